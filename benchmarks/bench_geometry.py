@@ -1,0 +1,57 @@
+"""Median time of the geometry queries in the P7 world (facts §1.9): contacts, penetration, finger squares.
+
+Run from the repository root: python -m benchmarks.bench_geometry
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from cmg_ompl.geometry import Environment, Polygon
+
+P7_BOXES = [(-4.5, -4.0, 4.5, -2.5), (-4.5, -2.5, -3.0, 4.0), (-1.0, -2.5, 3.0, 0.0), (3.0, -2.5, 4.5, 4.0),
+            (-1.2, 1.3, 1.2, 4.0), (-4.5, 4.0, 4.5, 5.5)]
+LEAN = 0.5 * math.cos(math.pi / 4) + 1.0 * math.sin(math.pi / 4)  # half the width of the 1 x 2 box at 45 degrees
+POSES = {
+    "start (free)": (-2.0, -1.25, 0.0),
+    "goal (free)": (2.1, 2.75, 0.0),
+    "on the floor": (-2.0, -1.5, 0.0),
+    "in the corner": (-2.5, -1.5, 0.0),
+    "leaning on the wall": (-3.0 + LEAN, 1.0, math.pi / 4),
+    "lying in the passage": (0.0, 0.5, math.pi / 2),
+}
+CALLS, REPEATS = 2000, 9
+
+
+def median_us(call) -> float:
+    """Median over REPEATS runs of the mean wall time of CALLS calls, in microseconds."""
+    runs = []
+    for _ in range(REPEATS):
+        start = time.perf_counter()
+        for _ in range(CALLS):
+            call()
+        runs.append((time.perf_counter() - start) / CALLS)
+    return float(np.median(runs)) * 1e6
+
+
+def main() -> None:
+    env = Environment([Polygon.aabb(*b) for b in P7_BOXES])
+    obj = Polygon.box(1.0, 2.0)
+    small = np.ones((4, 2))
+    print(f"machine reference, one numpy add of two 4 x 2 arrays: {median_us(lambda: small + small):.2f} us")
+    print(f"{'pose':<22}{'contacts':>9}{'contacts() us':>15}{'penetration() us':>18}")
+    for name, q in POSES.items():
+        q = np.array(q)
+        count = len(env.contacts(obj, q))
+        print(f"{name:<22}{count:>9}{median_us(lambda: env.contacts(obj, q)):>15.1f}"
+              f"{median_us(lambda: env.penetration(obj, q)):>18.1f}")
+    one, two = np.array([[-2.5, -1.25]]), np.array([[-2.5, -1.25], [-1.5, -1.25]])
+    print(f"square_clear, 1 square of 0.15: {median_us(lambda: env.square_clear(one, 0.15)):.1f} us")
+    print(f"square_clear, 2 squares of 0.2: {median_us(lambda: env.square_clear(two, 0.2)):.1f} us")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,120 @@
+"""Median time of the mechanics QPs per backend, 2 fingers with 2 and 4 environment contacts.
+
+For every enumerated mode and a few desired twists it times
+  * closest_feasible_velocity, vertical (force QP + velocity QP) and tabletop (coupled QP, fixed point);
+  * the backend call alone on each assembled QP (the solver's share);
+  * the alternative for the vertical plane: one coupled QP in (v, forces) instead of the two separate ones;
+  * static_equilibrium.
+
+Run from the repository root: python -m benchmarks.bench_qp
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from cmg_ompl import mechanics as m
+from cmg_ompl.modes import enumerate_modes
+
+BACKENDS = ("proxqp", "daqp", "quadprog")
+FLOOR, LEFT_WALL = (0.0, 1.0), (1.0, 0.0)
+
+VERTICAL = m.Physics("vertical", weight=10.0, mu_env=0.3, mu_finger=0.8, finger_fn_max=15.0,
+                     ls_force=0.0, ls_moment=0.0)
+TABLETOP = m.Physics("tabletop", weight=10.0, mu_env=0.3, mu_finger=0.8, finger_fn_max=15.0,
+                     ls_force=3.0, ls_moment=3.0 * m.mean_distance([(-0.5, -0.2), (0.5, -0.2), (0.5, 0.2), (-0.5, 0.2)]))
+
+# A 1 x 0.4 block on the floor against a left wall, one finger on top and one on its right side.
+FINGER_POINTS = np.array([(0.1, 0.2), (0.5, 0.0)])
+FINGER_NORMALS = np.array([(0.0, -1.0), (-1.0, 0.0)])
+ENV = {
+    2: (np.array([(-0.5, -0.2), (0.5, -0.2)]), np.array([FLOOR, FLOOR])),
+    4: (np.array([(-0.5, -0.2), (0.5, -0.2), (-0.5, -0.2), (-0.5, 0.2)]),
+        np.array([FLOOR, FLOOR, LEFT_WALL, LEFT_WALL])),
+}
+
+
+def median_us(call, repeats: int) -> float:
+    """Median wall time of call() in microseconds, after one warm-up call."""
+    call()
+    samples = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        call()
+        samples.append(time.perf_counter() - start)
+    return 1e6 * float(np.median(samples))
+
+
+def pooled_median_us(calls, repeats: int) -> float:
+    """Median over all calls of their wall times (each call timed `repeats` times)."""
+    samples = []
+    for call in calls:
+        call()
+        for _ in range(repeats):
+            start = time.perf_counter()
+            call()
+            samples.append(time.perf_counter() - start)
+    return 1e6 * float(np.median(samples))
+
+
+def joint_vertical_qp(physics, env_points, env_normals, modes, v_desired) -> m._QP:
+    """The vertical eq. 5 as ONE QP in (v, forces), for comparison with the separated solve."""
+    fingers, env = m._contacts(FINGER_POINTS, FINGER_NORMALS), m._contacts(env_points, env_normals)
+    forces = m._force_model(physics, fingers, env, modes)
+    A_v, b_v, G_v, h_v = m._velocity_rows(env, [0.0] * len(env), modes)
+    k = len(forces.weight)
+    P = np.diag(np.concatenate([np.ones(3), m.EPS * forces.weight]))
+    A = np.zeros((len(A_v) + 3, 3 + k))
+    A[: len(A_v), :3] = A_v
+    A[len(A_v):, 3:] = forces.wrench
+    G = np.zeros((len(G_v) + len(forces.G), 3 + k))
+    G[: len(G_v), :3] = G_v
+    G[len(G_v):, 3:] = forces.G
+    b = np.concatenate([b_v, m._gravity_wrench(physics, 0.0)])
+    return m._assemble(P, np.concatenate([-v_desired, np.zeros(k)]), A, b, G, np.concatenate([h_v, forces.h]))
+
+
+def separated_qps(physics, env_points, env_normals, modes, v_desired) -> list[m._QP]:
+    """The force QP and the velocity QP that closest_feasible_velocity solves in the vertical plane."""
+    fingers, env = m._contacts(FINGER_POINTS, FINGER_NORMALS), m._contacts(env_points, env_normals)
+    forces = m._force_model(physics, fingers, env, modes)
+    qps = [m._assemble(np.diag(forces.weight), np.zeros(len(forces.weight)), forces.wrench,
+                       m._gravity_wrench(physics, 0.0), forces.G, forces.h)]
+    A, b, G, h = m._velocity_rows(env, [0.0] * len(env), modes)
+    if len(A) + len(G):
+        qps.append(m._assemble(np.eye(3), -v_desired, A, b, G, h))
+    return qps
+
+
+def main() -> None:
+    rng = np.random.default_rng(0)
+    desired = [0.2 * d / np.linalg.norm(d) for d in rng.normal(size=(3, 3))]
+    print("median microseconds; all modes x 3 desired twists; 2 fingers")
+    for n_env, (points, normals) in ENV.items():
+        modes = enumerate_modes(points, normals)
+        print(f"\nn_env = {n_env}: {len(modes)} modes")
+        for solver in BACKENDS:
+            def cfv(physics, mode, v):
+                return lambda: m.closest_feasible_velocity(physics, 0.0, FINGER_POINTS, FINGER_NORMALS, points,
+                                                           normals, np.zeros(n_env), mode, v, solver=solver)
+            vertical = pooled_median_us([cfv(VERTICAL, mode, v) for mode in modes for v in desired], 20)
+            tabletop = pooled_median_us([cfv(TABLETOP, mode, v) for mode in modes for v in desired], 20)
+            backend = m._BACKENDS[solver]
+            split = [qp for mode in modes for v in desired for qp in separated_qps(VERTICAL, points, normals, mode, v)]
+            joint = [joint_vertical_qp(VERTICAL, points, normals, mode, v) for mode in modes for v in desired]
+            split_solve = pooled_median_us([lambda qp=qp: backend(qp) for qp in split], 20)
+            joint_solve = pooled_median_us([lambda qp=qp: backend(qp) for qp in joint], 20)
+            joint_total = pooled_median_us(
+                [lambda mode=mode, v=v: m._solve(joint_vertical_qp(VERTICAL, points, normals, mode, v), solver)
+                 for mode in modes for v in desired], 20)
+            equilibrium = median_us(lambda: m.static_equilibrium(VERTICAL, 0.0, FINGER_POINTS, FINGER_NORMALS,
+                                                                 points, normals, solver=solver), 300)
+            print(f"  {solver:9s} closest_feasible_velocity vertical {vertical:7.1f}  tabletop {tabletop:7.1f}"
+                  f" | solver only: per separated QP {split_solve:6.1f}, joint QP {joint_solve:6.1f}"
+                  f" | joint vertical build+solve {joint_total:7.1f} | static_equilibrium {equilibrium:7.1f}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,22 @@
+"""cmg_ompl: contact-mode guided sampling-based planning for quasistatic dexterous manipulation in 2D.
+
+The physics (geometry, modes, mechanics, integrate) imports no OMPL; the OMPL pieces load on first use.
+"""
+
+from .errors import ProblemError
+from .problem import Problem, load_problem
+from .trajectory import Trajectory, TrajectoryError
+
+__version__ = "0.1.0"
+
+_LAZY = {"CMGPlanner": "planner", "make_setup": "setup", "plan": "api", "PlanResult": "api"}
+
+__all__ = ["ProblemError", "Problem", "load_problem", "Trajectory", "TrajectoryError", *_LAZY]
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        from importlib import import_module
+
+        return getattr(import_module(f".{_LAZY[name]}", __name__), name)
+    raise AttributeError(f"module 'cmg_ompl' has no attribute {name!r}")

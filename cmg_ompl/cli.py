@@ -1,0 +1,213 @@
+"""The `cmg-ompl` command: show a task, plan it, verify or draw a plan.
+
+Exit status: 0 success (a plan found / a plan valid), 1 not solved or invalid, 2 bad input (one line on stderr).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+from .errors import ProblemError
+from .trajectory import Trajectory, TrajectoryError
+
+
+class UsageError(Exception):
+    """A bad command-line argument."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):
+        raise UsageError(f"{self.prog}: {message}")
+
+
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
+    return value
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {text}")
+    return value
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {text}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of every subcommand."""
+    parser = _Parser(prog="cmg-ompl", description="Contact-mode guided planning for quasistatic dexterous "
+                     "manipulation in 2D (Cheng et al., ICRA 2021) as an OMPL planner.")
+    commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser, metavar="COMMAND")
+
+    show = commands.add_parser("show", help="draw a task: environment, start, goal, workspaces",
+                               description="Draw the environment, the object at the start (green) and the goal "
+                               "(red), forbidden finger edges, finger workspaces and the sampling bounds.")
+    show.add_argument("problem", metavar="PROBLEM.toml", help="the task file")
+    show.add_argument("--plot", metavar="OUT.png", required=True, help="the picture to write")
+
+    plan = commands.add_parser("plan", help="plan a task and write the trajectory and a picture",
+                               description="Plan with CMGPlanner through OMPL's SimpleSetup. Exit 0 solved, "
+                               "1 not solved within the limits, 2 bad input.")
+    plan.add_argument("problem", metavar="PROBLEM.toml", help="the task file")
+    plan.add_argument("--seed", type=_seed, default=0, help="random seed (default 0)")
+    plan.add_argument("--time-limit", type=_positive, metavar="SECONDS",
+                      help="planning time limit (default: the task file's, else 60)")
+    plan.add_argument("--max-nodes", type=_positive_int, metavar="N",
+                      help="tree-size cap (default: the task file's, else 200)")
+    plan.add_argument("--out", metavar="PLAN.json", help="write the trajectory here (also when unsolved)")
+    plan.add_argument("--plot", metavar="PLAN.png", help="draw the plan here")
+    plan.add_argument("--gif", metavar="PLAN.gif", help="animate the plan here")
+    plan.add_argument("--tree", metavar="TREE.png", help="draw the explored tree here")
+
+    plot = commands.add_parser("plot", help="draw a plan file", description="Draw a trajectory file like the "
+                               "paper's Fig. 4.")
+    plot.add_argument("problem", metavar="PROBLEM.toml")
+    plot.add_argument("trajectory", metavar="PLAN.json")
+    plot.add_argument("-o", "--out", metavar="OUT.png", required=True)
+
+    animate = commands.add_parser("animate", help="animate a plan file as a GIF",
+                                  description="Animate a trajectory file (object, fingers with forces, contacts "
+                                  "coloured by mode).")
+    animate.add_argument("problem", metavar="PROBLEM.toml")
+    animate.add_argument("trajectory", metavar="PLAN.json")
+    animate.add_argument("-o", "--out", metavar="OUT.gif", required=True)
+    animate.add_argument("--fps", type=_positive_int, default=10, help="frames per second (default 10)")
+    return parser
+
+
+def write_atomic(path: str, text: str) -> None:
+    """Write text to path through a temporary file and a rename: never a truncated file."""
+    target = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=target.parent if str(target.parent) else ".", prefix=f".{target.name}.")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as handle:
+            handle.write(text)
+        os.replace(tmp, target)
+    except BaseException:
+        os.unlink(tmp)
+        raise
+
+
+def _output_dir_ok(path: str | None, option: str) -> None:
+    if path is not None and not Path(path).resolve().parent.is_dir():
+        raise UsageError(f"{option} {path}: the folder does not exist")
+
+
+def _load_trajectory(path: str) -> Trajectory:
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as error:
+        raise TrajectoryError(f"{path}: (file): cannot read: {error}") from None
+    return Trajectory.from_json(text, source=path)
+
+
+def _show(args) -> int:
+    from .plot import draw_problem
+    from .problem import load_problem
+
+    _output_dir_ok(args.plot, "--plot")
+    problem = load_problem(args.problem)
+    draw_problem(problem, args.plot)
+    print(f"wrote {args.plot}")
+    return 0
+
+
+def _plan(args) -> int:
+    from .api import plan
+    from .problem import load_problem
+
+    for option in ("out", "plot", "gif", "tree"):
+        _output_dir_ok(getattr(args, option), f"--{option}")
+    problem = load_problem(args.problem)
+    time_limit = args.time_limit or problem.time_limit or 60.0
+    result = plan(problem, seed=args.seed, time_limit=time_limit, max_nodes=args.max_nodes)
+    trajectory = result.trajectory
+    stats = trajectory.stats()
+    print(f"{problem.name}: {'solved' if trajectory.solved else 'NOT solved'} in {trajectory.planning_time_s:.2f} s"
+          f" | tree nodes {stats['tree_nodes']} | path nodes {stats['path_nodes']}"
+          f" | contact modes {stats['contact_modes_in_path']} | relocations {stats['finger_relocations']}"
+          f" | status {result.status}")
+    if args.out:
+        write_atomic(args.out, trajectory.to_json())
+        print(f"wrote {args.out}")
+    _draw(problem, trajectory, args, result)
+    return 0 if trajectory.solved else 1
+
+
+def _draw(problem, trajectory, args, result) -> None:
+    from . import plot
+
+    if args.plot:
+        plot.draw_plan(problem, trajectory, args.plot)
+        print(f"wrote {args.plot}")
+    if args.gif:
+        plot.animate(problem, trajectory, args.gif)
+        print(f"wrote {args.gif}")
+    if args.tree:
+        poses, parents = result.tree_arrays()
+        plot.draw_tree(problem, poses, parents, result.path_indices, args.tree)
+        print(f"wrote {args.tree}")
+
+
+def _plot(args) -> int:
+    from .plot import draw_plan
+    from .problem import load_problem
+
+    _output_dir_ok(args.out, "--out")
+    problem = load_problem(args.problem)
+    draw_plan(problem, _load_trajectory(args.trajectory), args.out)
+    print(f"wrote {args.out}")
+    return 0
+
+
+def _animate(args) -> int:
+    from .plot import animate
+    from .problem import load_problem
+
+    _output_dir_ok(args.out, "--out")
+    problem = load_problem(args.problem)
+    animate(problem, _load_trajectory(args.trajectory), args.out, fps=args.fps)
+    print(f"wrote {args.out}")
+    return 0
+
+
+_COMMANDS = {"show": _show, "plan": _plan, "plot": _plot, "animate": _animate}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command line; returns the exit status."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        return _COMMANDS[args.command](args)
+    except (UsageError, ProblemError, TrajectoryError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

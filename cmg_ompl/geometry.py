@@ -1,0 +1,467 @@
+"""Polygons, environment contacts, penetration depth and finger clearance in the plane.
+
+Conventions (docs/interfaces.md): edge k of a polygon joins vertex k and vertex k+1 (mod N); a contact normal is a
+unit vector from the environment into the object; a signed distance is negative when the features penetrate.
+
+Contacts are vertex-edge pairs, found both ways: an object vertex against an obstacle edge (normal: the obstacle
+edge's outward normal) and an obstacle vertex against an object edge (normal: the object edge's inward normal),
+plus separated vertex-vertex pairs. The contact point is the vertex; the other feature's closest point lies on the
+normal line through it, |distance| away, so the normal force and the normal velocity are the same for either.
+
+- A vertex outside a polygon touches an edge when its projection falls on the segment (ends included) and its
+  signed distance to the edge's line is in (-GEOMETRY_EPS, threshold). When the projection falls on an end of the
+  segment, the vertex's two neighbours must also lie no deeper than the vertex behind that line, so the vertex's
+  polygon stays locally outside it; a corner flush with the end of a face thus gives the face normal only.
+- A vertex strictly inside a polygon touches only its closest edges of that polygon (ties all count), at minus its
+  distance to them; there is no depth bound: the planner rejects deep poses through `penetration`. (Inside a
+  part thinner than the threshold it also touches the far side of that part from outside.)
+- A vertex exactly on a vertex (within GEOMETRY_EPS) gives one contact for each of the four edges there whose
+  line separates the two polygons locally: one for a corner flush with the end of a face, the two faces of a
+  concave corner, and the two extreme normals for two convex corners tip to tip (between them they span every
+  normal such a contact can push along). Vertices closer than the threshold but apart, each beyond both edges of
+  the other's corner, give one contact along the line joining them.
+- Duplicates (points and normals both within CONTACT_MERGE, e.g. a corner found from both sides) are merged.
+"""
+
+from __future__ import annotations
+
+import math
+import weakref
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import numpy as np
+import shapely
+
+from cmg_ompl import se2
+from cmg_ompl.tolerances import CONTACT_DISTANCE, CONTACT_MERGE, FINGER_CLEARANCE, GEOMETRY_EPS
+
+
+def _readonly(values) -> np.ndarray:
+    """A read-only float copy of values."""
+    array = np.array(values, dtype=float)
+    array.flags.writeable = False
+    return array
+
+
+def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """The z-component u_x v_y - u_y v_x of 2-D vectors (broadcast over leading axes)."""
+    return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
+
+
+def _signed_area(vertices: np.ndarray) -> float:
+    """Shoelace formula: (1/2) sum_k v_k x v_{k+1}; positive for counter-clockwise vertices."""
+    return 0.5 * float(_cross(vertices, np.roll(vertices, -1, axis=0)).sum())
+
+
+def _is_simple(vertices: np.ndarray) -> bool:
+    """True when no edge touches a non-adjacent edge and adjacent edges meet only at their shared vertex."""
+    n = len(vertices)
+    vectors = np.roll(vertices, -1, axis=0) - vertices
+    lengths = np.hypot(vectors[:, 0], vectors[:, 1])
+    if np.any(lengths <= GEOMETRY_EPS):
+        return False
+    directions = vectors / lengths[:, None]
+    relative = vertices[:, None, :] - vertices[None, :, :]  # vertex i relative to the start of edge j
+    along = np.einsum("ijk,jk->ij", relative, directions)
+    offset = _cross(directions[None, :, :], relative)
+    gap = np.hypot(offset, along - np.clip(along, 0.0, lengths))
+    index = np.arange(n)
+    endpoint = (index[:, None] == index[None, :]) | (index[:, None] == (index[None, :] + 1) % n)
+    touches = (gap <= GEOMETRY_EPS) & ~endpoint
+    side = np.where(np.abs(offset) <= GEOMETRY_EPS, 0.0, np.sign(offset))
+    straddles = side * np.roll(side, -1, axis=0) < 0  # edge i's ends lie strictly on both sides of edge j's line
+    return not (touches.any() or (straddles & straddles.T).any())
+
+
+def polygon_problems(vertices) -> str | None:
+    """None if the vertices form a simple polygon with area > 0, else the fault as text."""
+    array = np.asarray(vertices, dtype=float)
+    if array.ndim != 2 or array.shape[1] != 2:
+        return "polygon vertices must be [x, y] pairs"
+    if len(array) < 3:
+        return "polygon needs at least 3 vertices"
+    if not np.all(np.isfinite(array)):
+        return "polygon vertices must be finite"
+    gaps = np.linalg.norm(array[:, None, :] - array[None, :, :], axis=2)
+    first, second = np.nonzero(np.triu(gaps <= GEOMETRY_EPS, 1))
+    if len(first):
+        return f"repeated vertex {second[0]} (same as vertex {first[0]})"
+    if np.linalg.svd(array - array.mean(axis=0), compute_uv=False)[-1] <= GEOMETRY_EPS:
+        return "polygon has zero area"  # all vertices on one line
+    if not _is_simple(array):
+        return "polygon is self-intersecting"
+    return None
+
+
+@dataclass(frozen=True, eq=False)
+class Polygon:
+    """A polygon with its vertices as given (either orientation, convex or not) and its derived edge arrays.
+
+    Construction rejects vertices that leave the derived arrays undefined (fewer than 3, non-finite, a
+    zero-length edge, zero area) with ValueError; a self-intersecting outline is accepted but not `is_simple`.
+    """
+
+    vertices: np.ndarray
+    signed_area: float = field(init=False, repr=False)
+    area: float = field(init=False, repr=False)
+    ccw: bool = field(init=False, repr=False)
+    edge_starts: np.ndarray = field(init=False, repr=False)
+    edge_ends: np.ndarray = field(init=False, repr=False)
+    edge_lengths: np.ndarray = field(init=False, repr=False)
+    edge_directions: np.ndarray = field(init=False, repr=False)
+    outward_normals: np.ndarray = field(init=False, repr=False)
+    inward_normals: np.ndarray = field(init=False, repr=False)
+    convex: bool = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        vertices = _readonly(self.vertices)
+        if vertices.ndim != 2 or vertices.shape[1] != 2 or len(vertices) < 3:
+            raise ValueError(f"polygon needs at least 3 [x, y] vertices, got shape {vertices.shape}")
+        if not np.all(np.isfinite(vertices)):
+            raise ValueError("polygon vertices must be finite")
+        ends = np.roll(vertices, -1, axis=0)
+        vectors = ends - vertices
+        lengths = np.hypot(vectors[:, 0], vectors[:, 1])
+        if np.any(lengths <= GEOMETRY_EPS):
+            raise ValueError("repeated vertex: polygon has a zero-length edge")
+        signed_area = _signed_area(vertices)
+        if abs(signed_area) <= GEOMETRY_EPS:
+            raise ValueError("polygon has zero area")
+        directions = vectors / lengths[:, None]
+        orientation = 1.0 if signed_area > 0.0 else -1.0
+        outward = orientation * np.column_stack([directions[:, 1], -directions[:, 0]])
+        turns = orientation * _cross(directions, np.roll(directions, -1, axis=0))
+        values = {
+            "vertices": vertices,
+            "signed_area": signed_area,
+            "area": abs(signed_area),
+            "ccw": bool(signed_area > 0.0),
+            "edge_starts": vertices,
+            "edge_ends": _readonly(ends),
+            "edge_lengths": _readonly(lengths),
+            "edge_directions": _readonly(directions),
+            "outward_normals": _readonly(outward),
+            "inward_normals": _readonly(-outward),
+            "convex": bool(np.all(turns >= -GEOMETRY_EPS)),
+        }
+        for name, value in values.items():
+            object.__setattr__(self, name, value)
+
+    @staticmethod
+    def box(width: float, height: float) -> Polygon:
+        """The box centred on the origin: (-w/2,-h/2), (w/2,-h/2), (w/2,h/2), (-w/2,h/2); edge 0 is the bottom."""
+        w, h = width / 2.0, height / 2.0
+        return Polygon(np.array([[-w, -h], [w, -h], [w, h], [-w, h]]))
+
+    @staticmethod
+    def aabb(xmin: float, ymin: float, xmax: float, ymax: float) -> Polygon:
+        """The axis-aligned box [xmin, xmax] x [ymin, ymax], counter-clockwise from (xmin, ymin)."""
+        return Polygon(np.array([[xmin, ymin], [xmax, ymin], [xmax, ymax], [xmin, ymax]]))
+
+    def posed(self, q) -> np.ndarray:
+        """The world vertices R(theta) v + (x, y) at pose q."""
+        return se2.to_world(q, self.vertices)
+
+    def is_simple(self) -> bool:
+        """True when the outline does not touch or cross itself."""
+        return _is_simple(self.vertices)
+
+
+@dataclass(frozen=True, eq=False)
+class Contacts:
+    """Environment contacts: points (n, 2), unit normals (n, 2) into the object, signed distances (n,)."""
+
+    points: np.ndarray
+    normals: np.ndarray
+    distances: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.distances)
+
+    @staticmethod
+    def empty() -> Contacts:
+        """No contacts."""
+        return Contacts(np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0))
+
+    def in_object_frame(self, q) -> Contacts:
+        """The same contacts with points R^T (p - t) and normals R^T n in the frame of the object at pose q."""
+        q = np.asarray(q, dtype=float)
+        return Contacts(se2.to_object(q, self.points), se2.rotate(-q[2], self.normals), self.distances)
+
+
+
+def _corners(polygon: Polygon) -> np.ndarray:
+    """Per vertex: True where the outline turns strictly convexly there (neither reflex nor straight)."""
+    incoming = np.roll(polygon.edge_directions, 1, axis=0)
+    turns = _cross(incoming, polygon.edge_directions) * (1.0 if polygon.ccw else -1.0)
+    return turns > GEOMETRY_EPS
+
+
+def _edge_basis(polygons: Sequence[Polygon]) -> tuple[np.ndarray, np.ndarray]:
+    """Rows [D^T | N^T] (2, 2k) of the polygons' unit edge directions and outward normals, and the terms
+    [v . d | v . n] (2k,) of each edge's start v: x . d - v . d is how far x lies along the edge from its start,
+    x . n - v . n how far in front of its line."""
+    vertices = np.concatenate([p.vertices for p in polygons])
+    directions = np.concatenate([p.edge_directions for p in polygons])
+    normals = np.concatenate([p.outward_normals for p in polygons])
+    terms = np.concatenate([np.einsum("ij,ij->i", vertices, directions), np.einsum("ij,ij->i", vertices, normals)])
+    return np.concatenate([directions.T, normals.T], axis=1), terms
+
+
+def _homogeneous(points: np.ndarray) -> np.ndarray:
+    """Rows [x, y, 1] of points (k, 2)."""
+    return np.column_stack([points, np.ones(len(points))])
+
+
+_EXTENT = np.array([[1.0, 0.0, -1.0, 0.0], [0.0, 1.0, 0.0, -1.0], [0.0, 0.0, 0.0, 0.0]])
+"""Maps rows [x, y, 1] to [x, y, -x, -y], whose column maxima are a box [xmax, ymax, -xmin, -ymin]."""
+
+
+@dataclass(frozen=True, eq=False)
+class _Scene:
+    """The object and some obstacles stacked for one combined vertex-edge pass in the world frame.
+
+    Index k < n is object vertex k and object edge k, which starts at it; n + j is obstacle vertex/edge j.
+    Polygon 0 is the object, polygon 1 + i is obstacle i. `basis` (5, 2K) holds, column by column (first the
+    along, then the offset columns of all K edges), the object edges' directions/normals in the object frame
+    (rows 0-1), the obstacle edges' in the world (rows 2-3) and the terms of `_edge_basis` (row 4), so that one
+    product maps it to the world at any pose (`_pass`). `apart` is +inf for the (vertex, edge) pairs of one
+    polygon, 0 for the pairs of the object and an obstacle: added to the offsets, it keeps every test off the
+    pairs of one polygon. `corner_pairs` marks the (object vertex, obstacle vertex) pairs, both convex.
+    """
+
+    size: int
+    obstacle_points: np.ndarray
+    basis: np.ndarray
+    apart: np.ndarray
+    lengths: np.ndarray
+    half_lengths: np.ndarray
+    interior_half_lengths: np.ndarray
+    prev_lengths: np.ndarray
+    owner: np.ndarray
+    firsts: np.ndarray
+    membership: np.ndarray
+    next: np.ndarray
+    prev: np.ndarray
+    corner_pairs: np.ndarray
+    normal_signs: np.ndarray
+
+
+def _compile(obj: Polygon, obstacles: Sequence[Polygon]) -> _Scene:
+    """The scene of obj among the obstacles (index layout in `_Scene`)."""
+    polygons = (obj, *obstacles)
+    counts = np.array([len(p.vertices) for p in polygons])
+    n, total = int(counts[0]), int(counts.sum())
+    firsts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    owner = np.repeat(np.arange(len(polygons)), counts)
+    local = np.arange(total) - firsts[owner]
+    prev_vertex = firsts[owner] + (local - 1) % counts[owner]
+    lengths = np.concatenate([p.edge_lengths for p in polygons])
+    on_object = owner == 0
+    convex = np.concatenate([_corners(p) for p in polygons])
+    object_columns = np.concatenate([np.arange(n), total + np.arange(n)])
+    obstacle_columns = np.concatenate([np.arange(n, total), total + np.arange(n, total)])
+    basis = np.zeros((5, 2 * total))
+    basis[0:2, object_columns], basis[4, object_columns] = _edge_basis([obj])
+    basis[2:4, obstacle_columns], basis[4, obstacle_columns] = _edge_basis(obstacles)
+    return _Scene(
+        size=n,
+        obstacle_points=_homogeneous(np.concatenate([o.vertices for o in obstacles])),
+        basis=basis,
+        apart=np.where(on_object[:, None] == on_object[None, :], np.inf, 0.0),
+        lengths=lengths,
+        half_lengths=lengths / 2.0,
+        interior_half_lengths=lengths / 2.0 - GEOMETRY_EPS,
+        prev_lengths=lengths[prev_vertex],
+        owner=owner,
+        firsts=firsts,
+        membership=(owner[:, None] == np.arange(len(polygons))[None, :]).astype(float),
+        next=firsts[owner] + (local + 1) % counts[owner],
+        prev=prev_vertex,
+        corner_pairs=(on_object & convex)[:, None] & (~on_object & convex)[None, :],
+        normal_signs=np.where(on_object, -1.0, 1.0)[:, None],
+    )
+
+
+class _Pass(NamedTuple):
+    """Every vertex of a scene against every edge, in the world frame at one pose (rows vertices, columns edges).
+
+    along: position of the projection along the edge from its start; offset: signed distance to the edge's line,
+    positive outside (+inf within one polygon); excess: how far the projection lies beyond the segment (negative
+    before its start); distance: to the segment; nearest (K, P): distance to each polygon's boundary; inside
+    (K, P): the vertex lies strictly inside the polygon; behind: the vertex lies strictly inside the edge's polygon
+    and this edge is (one of) its closest.
+    """
+
+    points: np.ndarray
+    normals: np.ndarray
+    along: np.ndarray
+    offset: np.ndarray
+    excess: np.ndarray
+    distance: np.ndarray
+    nearest: np.ndarray
+    inside: np.ndarray
+    behind: np.ndarray
+
+
+def _pass(scene: _Scene, world: np.ndarray, cos: float, sin: float, x: float, y: float) -> _Pass:
+    """The vertex-edge pass with the object at pose (x, y, theta) and its vertices `world` = [v_world, 1] rows.
+
+    One product maps the basis to the world: object edge frames turn by R(theta), and the last row becomes minus
+    each edge's world terms, -(t . R d + v . d) for an object edge, so that [p, 1] @ edges = (along, offset).
+    A vertex is inside a polygon iff it lies behind the lines of all its closest edges of that polygon: the sign
+    of the distance to the nearest boundary point (at a convex vertex both edges' lines have it in front, at a
+    reflex vertex both behind), which needs no separate point-in-polygon test. Asking all the edges tied within
+    GEOMETRY_EPS keeps a near tie with the edge beside a convex vertex from deciding.
+    """
+    k = len(scene.lengths)
+    mixer = np.array([[cos, -sin, 1.0, 0.0, 0.0], [sin, cos, 0.0, 1.0, 0.0],
+                      [-(x * cos + y * sin), x * sin - y * cos, 0.0, 0.0, -1.0]])
+    edges = mixer @ scene.basis
+    points = np.concatenate([world, scene.obstacle_points])
+    projections = points @ edges
+    along, offset = projections[:, :k], projections[:, k:] + scene.apart
+    excess = np.maximum(along - scene.lengths, np.minimum(along, 0.0))
+    distance = np.sqrt(offset * offset + excess * excess)
+    nearest = np.minimum.reduceat(distance, scene.firsts, axis=1)
+    closest = distance <= nearest[:, scene.owner] + GEOMETRY_EPS
+    inside = (closest & (offset >= -GEOMETRY_EPS)) @ scene.membership == 0.0
+    return _Pass(points[:, :2], edges[:2, k:].T, along, offset, excess, distance, nearest, inside,
+                 closest & inside[:, scene.owner])
+
+
+def _edge_contacts(scene: _Scene, p: _Pass, threshold: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Vertex-edge contacts (points, normals, distances), both ways round (module docstring)."""
+    tol = GEOMETRY_EPS
+    interior = np.abs(p.along - scene.half_lengths) < scene.interior_half_lengths
+    near = (p.offset > -tol) & (p.offset < threshold)
+    touching = (near & interior) | p.behind
+    at_end = near & ~interior & (np.abs(p.excess) <= tol)
+    if at_end.any():
+        stays_outside = (p.offset[scene.next] >= p.offset - tol) & (p.offset[scene.prev] >= p.offset - tol)
+        touching |= at_end & stays_outside
+    rows, cols = np.nonzero(touching)
+    distances = np.where(p.behind, -p.distance, p.offset)[rows, cols]
+    return p.points[rows], (p.normals * scene.normal_signs)[cols], distances
+
+
+def _corner_contacts(scene: _Scene, p: _Pass, threshold: float) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """Separated convex vertex-vertex contacts, each vertex beyond both edges at the other (module docstring),
+    or None if there are none. Vertex j starts edge j and ends edge prev[j]."""
+    tol = GEOMETRY_EPS
+    before_start = p.along < -tol
+    rows, cols = np.nonzero(scene.corner_pairs & before_start & (p.distance < threshold))
+    if len(rows):
+        beyond = before_start & (p.along[:, scene.prev] > scene.prev_lengths + tol)
+        keep = beyond[rows, cols] & beyond[cols, rows]
+        rows, cols = rows[keep], cols[keep]
+    if not len(rows):
+        return None
+    gaps = p.distance[rows, cols]
+    return p.points[rows], (p.points[rows] - p.points[cols]) / gaps[:, None], gaps
+
+
+def _merged(points: np.ndarray, normals: np.ndarray, distances: np.ndarray) -> Contacts:
+    """The contacts without later duplicates: point and normal both within CONTACT_MERGE (per coordinate)."""
+    if len(distances) > 1:
+        same_point = np.abs(points[:, None, :] - points[None, :, :]).max(axis=2) < CONTACT_MERGE
+        if np.count_nonzero(same_point) > len(distances):
+            same_normal = np.abs(normals[:, None, :] - normals[None, :, :]).max(axis=2) < CONTACT_MERGE
+            first = (same_point & same_normal).argmax(axis=0)  # the first contact each one repeats (or itself)
+            keep = first == np.arange(len(first))
+            points, normals, distances = points[keep], normals[keep], distances[keep]
+    return Contacts(points, normals, distances)
+
+
+@dataclass(frozen=True, eq=False)
+class _Compiled:
+    """An object's vertices as rows [v, 1] and its scenes, one per subset of near obstacles (keyed by the mask)."""
+
+    points: np.ndarray
+    scenes: dict[bytes, _Scene]
+
+
+class Environment:
+    """The obstacles, precompiled into stacked numpy arrays for fast queries.
+
+    A query first keeps the obstacles whose bounding boxes come near the object's; the stacked arrays of the
+    object with each such subset of obstacles are compiled once and kept while the object lives.
+    """
+
+    def __init__(self, obstacles: Sequence[Polygon]) -> None:
+        self.obstacles = tuple(obstacles)
+        self._boxes = np.array([[*o.vertices.min(axis=0), *-o.vertices.max(axis=0)] for o in self.obstacles])
+        self._compiled: weakref.WeakKeyDictionary[Polygon, _Compiled] = weakref.WeakKeyDictionary()
+        eroded = shapely.union_all([shapely.Polygon(o.vertices).buffer(-FINGER_CLEARANCE) for o in self.obstacles])
+        shapely.prepare(eroded)
+        self._eroded = eroded
+
+    def __reduce__(self) -> tuple:
+        """Pickle as the obstacles alone; the compiled arrays are rebuilt on use."""
+        return Environment, (self.obstacles,)
+
+    def _posed_pass(self, obj: Polygon, q, margin: float) -> tuple[_Scene, _Pass] | None:
+        """The scene and pass of the object at pose q among the obstacles whose boxes come within margin of its
+        box (boxes compared as [xmin, ymin, -xmax, -ymax] < [xmax, ymax, -xmin, -ymin] + margin); None if none."""
+        if not self.obstacles:
+            return None
+        x, y, theta = np.asarray(q, dtype=float).tolist()
+        cos, sin = math.cos(theta), math.sin(theta)
+        compiled = self._compiled.get(obj)
+        if compiled is None:
+            compiled = self._compiled[obj] = _Compiled(_homogeneous(obj.vertices), {})
+        world = compiled.points @ np.array([[cos, sin, 0.0], [-sin, cos, 0.0], [x, y, 1.0]])
+        near = (self._boxes < (world @ _EXTENT).max(axis=0) + margin).all(axis=1)
+        if not near.any():
+            return None
+        key = near.tobytes()
+        scene = compiled.scenes.get(key)
+        if scene is None:
+            scene = compiled.scenes[key] = _compile(obj, [o for o, kept in zip(self.obstacles, near) if kept])
+        return scene, _pass(scene, world, cos, sin, x, y)
+
+    def contacts(self, obj: Polygon, q, threshold: float = CONTACT_DISTANCE) -> Contacts:
+        """The contacts (module docstring) of the object at pose q with signed distance < threshold."""
+        posed = self._posed_pass(obj, q, threshold + GEOMETRY_EPS)
+        if posed is None:
+            return Contacts.empty()
+        scene, p = posed
+        points, normals, distances = _edge_contacts(scene, p, threshold)
+        corners = _corner_contacts(scene, p, threshold)
+        if corners is not None:
+            points, normals, distances = (np.concatenate(pair) for pair in zip((points, normals, distances), corners))
+        return _merged(points, normals, distances)
+
+    def penetration(self, obj: Polygon, q) -> float:
+        """Penetration depth >= 0 of the object at pose q; 0 when touching or apart.
+
+        The largest of: the distance of a vertex strictly inside the other polygon to that polygon's boundary
+        (object vertices in obstacles and obstacle vertices in the object), and, for each proper crossing of an
+        object edge with an obstacle edge, the smallest distance of the four segment ends to the other segment's
+        line. The second term makes a crossing with no vertex inside (a thin obstacle cutting through the object)
+        count, by at least as far as its shallowest end reaches past the other edge.
+        """
+        posed = self._posed_pass(obj, q, 0.0)
+        if posed is None:
+            return 0.0
+        scene, p = posed
+        start, end = p.offset, p.offset[scene.next]  # the ends of edge k (rows) against each edge's line
+        straddles = start * end < 0.0
+        shallow = np.minimum(np.abs(start), np.abs(end))
+        shallowest = np.minimum(shallow, shallow.T)
+        crossing = straddles & straddles.T & (shallowest > GEOMETRY_EPS)
+        return float(np.concatenate([p.nearest[p.inside], shallowest[crossing]]).max(initial=0.0))
+
+    def square_clear(self, centres_world, size: float) -> np.ndarray:
+        """Per centre: the world axis-aligned square of side size (a point if 0) there reaches no point deeper
+        than FINGER_CLEARANCE inside an obstacle (it misses every obstacle eroded by that clearance)."""
+        centres = np.asarray(centres_world, dtype=float).reshape(-1, 2)
+        half = size / 2.0
+        if half > 0.0:
+            shapes = shapely.box(centres[:, 0] - half, centres[:, 1] - half, centres[:, 0] + half,
+                                 centres[:, 1] + half)
+        else:
+            shapes = shapely.points(centres)
+        return ~shapely.intersects(self._eroded, shapes)

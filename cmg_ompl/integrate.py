@@ -1,0 +1,183 @@
+"""Projected forward integration (paper Section IV-B).
+
+From pose q toward a desired pose q_d under an environment contact mode, with the fingers fixed on the object:
+each step steers the body twist toward q_d to length h, projects it on the mode's feasible motions with the
+closest-feasible-velocity QP (eq. 5), moves by q <- q * exp(v) (eq. 7), re-detects contacts, and stops at the
+first event: q_d reached, zero velocity (q is the closest point of the mode's manifold), no feasible velocity,
+a finger colliding or leaving its workspace, or a contact appearing or being lost.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import Enum
+from typing import Callable, Sequence
+
+import numpy as np
+
+from . import se2
+from .fingers import Finger, fingers_ok
+from .geometry import Contacts, Environment, Polygon
+from .mechanics import Physics, Solution, closest_feasible_velocity
+from .tolerances import PENETRATION, ZERO_VELOCITY
+
+REACHED_DISTANCE = 1e-2
+"""The target counts as reached when the remaining twist is shorter than this (the original's 1e-2)."""
+
+_MATCH_DISTANCE = 0.02
+_MATCH_NORMAL = 1e-3
+_BISECTION_STEPS = 12
+
+
+class Stop(str, Enum):
+    """Why a forward integration ended."""
+
+    REACHED = "reached"
+    ZERO_VELOCITY = "zero velocity"
+    INFEASIBLE = "no feasible velocity"
+    FINGER_COLLISION = "finger collision"
+    NEW_CONTACT = "new contact"
+    CONTACT_LOST = "contact lost"
+    MAX_STEPS = "max steps"
+    INTERRUPTED = "interrupted"
+
+
+@dataclass(frozen=True, eq=False)
+class World:
+    """Everything the physics needs about a problem, without OMPL."""
+
+    obj: Polygon
+    env: Environment
+    physics: Physics
+    problem: object
+
+    def contacts(self, q) -> Contacts:
+        """Environment contacts of the object at pose q (world frame)."""
+        return self.env.contacts(self.obj, q)
+
+    def solve(self, q, fingers: Sequence[Finger], contacts: Contacts, modes: Sequence[str], v_desired,
+              solver: str) -> Solution:
+        """CLOSEST-FEASIBLE-VEL at pose q: eq. 5 with the fingers fixed and the contacts under `modes`."""
+        local = contacts.in_object_frame(q)
+        points = np.array([f.point for f in fingers], dtype=float).reshape(-1, 2)
+        normals = np.array([f.normal for f in fingers], dtype=float).reshape(-1, 2)
+        return closest_feasible_velocity(self.physics, float(q[2]), points, normals, local.points, local.normals,
+                                         local.distances, tuple(modes), np.asarray(v_desired, dtype=float),
+                                         solver=solver)
+
+    def hold(self, q, fingers: Sequence[Finger], contacts: Contacts, solver: str) -> Solution:
+        """Static equilibrium at q with forces: every contact sticking (gaps ignored), the fingers fixed, v = 0."""
+        touching = Contacts(contacts.points, contacts.normals, np.zeros(len(contacts)))
+        return self.solve(q, fingers, touching, ("fixed",) * len(contacts), np.zeros(3), solver)
+
+
+@dataclass(frozen=True, eq=False)
+class Segment:
+    """A dense forward-integration path: motion k goes from poses[k] to poses[k + 1] with solutions[k]."""
+
+    poses: np.ndarray                    # (N + 1, 3)
+    contacts: tuple[Contacts, ...]       # N: the contacts at poses[k] the motion k used
+    modes: tuple[tuple[str, ...], ...]   # N: their modes
+    solutions: tuple[Solution, ...]      # N: velocities and forces of motion k
+    end_contacts: Contacts               # the contacts at poses[-1]
+    stop: Stop
+
+    @property
+    def moved(self) -> bool:
+        """True when the segment has at least one motion step."""
+        return len(self.solutions) > 0
+
+
+def steered_twist(q, q_target, h: float) -> np.ndarray:
+    """The body twist from q toward q_target, shortened to Euclidean length h in (vx, vy, omega)."""
+    xi = se2.body_twist(q, q_target)
+    norm = float(np.linalg.norm(xi))
+    return xi if norm <= h else xi * (h / norm)
+
+
+def match_contacts(old: Contacts, q_old, new: Contacts, q_new) -> np.ndarray:
+    """For each new contact the index of the old one it continues, or -1.
+
+    An object-vertex contact moves with the object and keeps its world normal; an environment-vertex contact keeps
+    its world point and its normal turns with the object: a new contact continues an old one if either prediction
+    lands on it.
+    """
+    match = np.full(len(new), -1, dtype=int)
+    if len(old) == 0 or len(new) == 0:
+        return match
+    moving_points = se2.to_world(q_new, se2.to_object(q_old, old.points))
+    turned_normals = se2.rotate(float(q_new[2] - q_old[2]), old.normals)
+    candidates = ((moving_points, old.normals), (old.points, turned_normals))
+    best = np.full((len(new), len(old)), np.inf)
+    for points, normals in candidates:
+        gap = np.linalg.norm(new.points[:, None, :] - points[None, :, :], axis=2)
+        aligned = new.normals @ normals.T > 1.0 - _MATCH_NORMAL
+        best = np.minimum(best, np.where(aligned & (gap < _MATCH_DISTANCE), gap, np.inf))
+    for i in np.argsort(best.min(axis=1)):
+        j = int(np.argmin(best[i]))
+        if np.isfinite(best[i, j]):
+            match[i] = j
+            best[:, j] = np.inf
+    return match
+
+
+def _back_off(world: World, q, v) -> np.ndarray | None:
+    """The pose q * exp(t v), t in (0, 1], nearest to the contact boundary with penetration <= PENETRATION / 2."""
+    lo, hi = 0.0, 1.0
+    for _ in range(_BISECTION_STEPS):
+        mid = 0.5 * (lo + hi)
+        if world.env.penetration(world.obj, se2.step(q, mid * v)) <= 0.5 * PENETRATION:
+            lo = mid
+        else:
+            hi = mid
+    return se2.step(q, lo * v) if lo > 0.0 else None
+
+
+def forward_integrate(world: World, q_start, q_target, fingers: Sequence[Finger], contacts: Contacts,
+                      modes: Sequence[str], *, h: float = 0.2, max_steps: int = 50, solver: str = "proxqp",
+                      should_stop: Callable[[], bool] = lambda: False) -> Segment:
+    """FORWARD-INTEGRATE(q_start, q_target, fingers, mode): the dense path and the reason it ended."""
+    q = np.asarray(q_start, dtype=float)
+    modes = tuple(modes)
+    poses, used_contacts, used_modes, solutions = [q], [], [], []
+
+    def finish(stop: Stop, end_contacts: Contacts) -> Segment:
+        return Segment(np.array(poses), tuple(used_contacts), tuple(used_modes), tuple(solutions), end_contacts,
+                       stop)
+
+    for _ in range(max_steps):
+        if should_stop():
+            return finish(Stop.INTERRUPTED, contacts)
+        v_desired = steered_twist(q, q_target, h)
+        if np.linalg.norm(v_desired) < REACHED_DISTANCE:
+            return finish(Stop.REACHED, contacts)
+        solution = world.solve(q, fingers, contacts, modes, v_desired, solver)
+        if not solution.feasible:
+            return finish(Stop.INFEASIBLE, contacts)
+        if np.linalg.norm(solution.v) < ZERO_VELOCITY:
+            return finish(Stop.ZERO_VELOCITY, contacts)
+        q_next = se2.step(q, solution.v)
+        stop = None
+        if world.env.penetration(world.obj, q_next) > PENETRATION:
+            q_next = _back_off(world, q, solution.v)
+            if q_next is None:
+                return finish(Stop.NEW_CONTACT, contacts)
+            stop = Stop.NEW_CONTACT
+        if not fingers_ok(world.problem, world.env, fingers, q_next):
+            return finish(Stop.FINGER_COLLISION, contacts)
+        next_contacts = world.contacts(q_next)
+        match = match_contacts(contacts, q, next_contacts, q_next)
+        held = [i for i, m in enumerate(modes) if m != "separate"]
+        if stop is None and np.any(match < 0):
+            stop = Stop.NEW_CONTACT
+        if stop is None and not set(held) <= set(match[match >= 0].tolist()):
+            stop = Stop.CONTACT_LOST
+        poses.append(q_next)
+        used_contacts.append(contacts)
+        used_modes.append(modes)
+        solutions.append(solution)
+        if stop is not None:
+            return finish(stop, next_contacts)
+        modes = tuple(modes[j] for j in match)
+        contacts, q = next_contacts, q_next
+    return finish(Stop.MAX_STEPS, contacts)

@@ -1,0 +1,429 @@
+"""Quasistatic contact mechanics of a planar rigid object (paper Section IV, eq. 5 and 6).
+
+Conventions (docs/interfaces.md): contact points p and unit normals n are in the OBJECT frame, n points into the
+object, the tangent is t = (n_y, -n_x). The body twist is v = (vx, vy, omega). Contact i receives the force
+f = f_n n + (f_t+ - f_t-) t and so applies the wrench (f_x, f_y, p_x f_y - p_y f_x) to the object, about its origin.
+Its normal velocity is a.v with a = (n_x, n_y, p_x n_y - p_y n_x), its tangential velocity b.v with
+b = (t_x, t_y, p_x t_y - p_y t_x).
+
+Mode constraints (facts §2.3), d the signed distance of an environment contact:
+
+    separate:  no force,                          a.v >= -d
+    fixed:     f_t+ + f_t- <= mu f_n,             a.v = -d,  b.v = 0
+    right:     f_t- = mu f_n, f_t+ = 0,           a.v = -d,  b.v >= 0   (slides along +t, friction along -t)
+    left:      f_t+ = mu f_n, f_t- = 0,           a.v = -d,  b.v <= 0
+    finger:    fixed friction cone, f_n <= finger_fn_max, no velocity constraint (it follows the object)
+
+all forces >= 0. The finger normal-force limit applies in BOTH planes (the original applied it only in the vertical
+plane, facts §1.0). The forces are solved for as nonnegative amounts of force "columns": fixed contacts have the
+columns f_n, f_t+, f_t-; a sliding contact has one column, f_n with its friction mu f_n attached; a separating contact
+has none. This is the variable vector of eq. 5 with the mode's equalities eliminated.
+
+Equilibrium (eq. 6):
+  vertical: sum of contact wrenches = (R(theta)^T (0, weight), 0), cancelling gravity at the origin.
+  tabletop: the table's friction follows an ellipsoidal limit surface with A = diag(1/f_max^2, 1/f_max^2, 1/m_max^2),
+    f_max = support_mu weight, m_max = f_max r, r the mean distance of the object's area from its origin (uniform
+    pressure). At twist v != 0 the table applies -A^-1 v / |v|_A^-1 with |v|_A^-1 = sqrt(v^T A^-1 v), so the contacts
+    supply +A^-1 v / |v|_A^-1. This is linear in v only along a ray; it is solved exactly by a fixed point:
+    solve the QP with the linear model sum = A^-1 v / s, s = |v_d|_A^-1 (exact when |v|_A^-1 = s), then rescale all
+    forces by k = s / |v|_A^-1. All force constraints are homogeneous cones except the finger limit; if k breaks it,
+    s <- |v|_A^-1 and re-solve, at most LS_ITERATIONS times, else infeasible. At rest (v = 0) the table can hold any
+    wrench inside its limit surface; the linear model asks for the zero wrench, which always includes the rest state
+    of a free object.
+
+Cost (eq. 5): |v - v_d|^2 + EPS |lambda|^2. In the vertical plane the velocity rows involve only v and the force rows
+and equilibrium only lambda, so the QP separates: v is the Euclidean projection of v_d onto the mode's velocity
+polyhedron, and the forces are the least-norm solution of the force constraints (EPS then does not matter). In the
+tabletop plane the parts are coupled; the force term is weighted EPS (s / f_max^2)^2 so that a push through the centre
+costs EPS |v|^2 and yields v = v_d / (1 + EPS) as the original did (facts §3.3: -0.19980 for -0.2). The original used
+0.001 on f_n, f_t+ and 0.005 on f_t- (facts §2.3); we use a symmetric EPS = 1e-3.
+
+Every QP is checked: a solver that gives up, raises a solver error, or returns a point violating the constraints by
+more than tolerances.QP_RESIDUAL (scaled by 1 + the largest constraint bound) yields Solution(feasible=False).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import daqp
+import numpy as np
+import proxsuite
+import qpsolvers
+import quadprog
+
+from cmg_ompl.tolerances import QP_RESIDUAL
+
+EPS = 1e-3
+"""Weight of the force regularisation eps |lambda|^2 in eq. 5."""
+
+LS_ITERATIONS = 5
+"""Fixed-point iterations of the tabletop limit-surface scale before giving up."""
+
+MODES = ("separate", "fixed", "left", "right")
+
+PROXQP_EPS_ABS = 1e-8
+"""ProxQP's absolute stopping tolerance; its default (1e-3 through qpsolvers) is far looser than QP_RESIDUAL."""
+
+QUADPROG_SLACK = 1e-10
+"""quadprog has no feasibility tolerance: at a degenerate optimum (e.g. at rest, every cone at its apex) it adds a
+constraint violated only by rounding, finds it dependent on the active set and reports "inconsistent". Relaxing each
+inequality by this much (relative to 1 + |bound|), far below QP_RESIDUAL, prevents those false infeasibilities."""
+
+
+@dataclass(frozen=True)
+class Physics:
+    """The mechanical constants of one problem."""
+
+    plane: str
+    weight: float
+    mu_env: float
+    mu_finger: float
+    finger_fn_max: float
+    ls_force: float
+    ls_moment: float
+
+    @staticmethod
+    def from_problem(problem) -> "Physics":
+        """Read the constants of a Problem; m_max = f_max * (mean distance of the object's area from its origin)."""
+        ls_force = problem.support_mu * problem.gravity
+        return Physics(
+            plane=problem.plane,
+            weight=float(problem.gravity),
+            mu_env=float(problem.mu),
+            mu_finger=float(problem.fingers.mu),
+            finger_fn_max=float(problem.fingers.max_normal_force),
+            ls_force=float(ls_force),
+            ls_moment=float(ls_force * mean_distance(problem.obj.vertices)),
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class Solution:
+    """The outcome of a mechanics QP; forces are (normal, tangential) per contact, fingers then environment."""
+
+    feasible: bool
+    v: np.ndarray | None
+    finger_forces: np.ndarray | None
+    env_forces: np.ndarray | None
+
+
+INFEASIBLE = Solution(False, None, None, None)
+
+
+def mean_distance(vertices) -> float:
+    """Mean distance |p| over the polygon's area, exactly: a fan of triangles (0, a, b) from the origin.
+
+    Over the triangle (0, a, b), p = s (a + u (b - a)) with dA = s (a x b) ds du, so its integral of |p| is
+    (a x b) / 3 * mean of |a + u (b - a)| over u in [0, 1], a line integral with the closed form
+    F(x) = (x sqrt(h^2 + x^2) + h^2 asinh(x / h)) / 2, h the line's distance from the origin, x the position along it.
+    Signed areas make this exact for any simple polygon, convex or not, origin inside or not.
+    """
+    a = np.asarray(vertices, dtype=float)
+    b = np.roll(a, -1, axis=0)
+    cross = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    edge = b - a
+    length = np.hypot(edge[:, 0], edge[:, 1])
+    used = np.abs(cross) > 0.0
+    h = np.abs(cross[used]) / length[used]
+    direction = edge[used] / length[used, None]
+    x0 = np.einsum("ij,ij->i", a[used], direction)
+    x1 = np.einsum("ij,ij->i", b[used], direction)
+
+    def primitive(x):
+        return 0.5 * (x * np.hypot(h, x) + h * h * np.arcsinh(x / h))
+
+    line_mean = (primitive(x1) - primitive(x0)) / length[used]
+    return float(np.sum(cross[used] * line_mean / 3.0) / (0.5 * np.sum(cross)))
+
+
+def _contacts(points, normals) -> list[tuple[list[float], list[float]]]:
+    """(point, normal) pairs of Python floats, which are faster than numpy for a handful of contacts."""
+    points = np.asarray(points, dtype=float).reshape(-1, 2).tolist()
+    return list(zip(points, np.asarray(normals, dtype=float).reshape(-1, 2).tolist()))
+
+
+@dataclass(frozen=True, eq=False)
+class _QP:
+    """min 1/2 x^T P x + q^T x  s.t.  C[:n_eq] x = upper[:n_eq],  C[n_eq:] x <= upper[n_eq:],  x >= lower."""
+
+    P: np.ndarray
+    q: np.ndarray
+    C: np.ndarray
+    upper: np.ndarray
+    n_eq: int
+    lower: np.ndarray  # -inf for a free variable
+
+    def violation(self, x: np.ndarray) -> float:
+        """The largest constraint violation of x, relative to 1 + the largest bound."""
+        r = self.C @ x - self.upper
+        worst = max(r.max(initial=0.0), -r[: self.n_eq].min(initial=0.0), (self.lower - x).max())
+        return float(worst) / (1.0 + float(np.abs(self.upper).max(initial=0.0)))
+
+
+def _assemble(P, q, A, b, G, h, lower) -> _QP:
+    """The _QP with  A x = b,  G x <= h  and  x >= lower."""
+    return _QP(P, q, np.concatenate([A, G]), np.concatenate([b, h]), len(A), lower)
+
+
+def _daqp(qp: _QP) -> np.ndarray | None:
+    """DAQP (dual active set): bounds on every variable, then the rows; exit flags > 0 mean solved."""
+    n, m = len(qp.q), len(qp.C)
+    sense = np.zeros(n + m, dtype=np.intc)
+    sense[n:n + qp.n_eq] = 5  # DAQP's "equality" flag
+    upper = np.concatenate([np.full(n, np.inf), qp.upper])
+    lower = np.concatenate([qp.lower, np.full(m, -np.inf)])
+    x, _, exitflag, _ = daqp.solve(qp.P, qp.q, qp.C, upper, lower, sense)
+    return x if exitflag > 0 else None
+
+
+def _proxqp(qp: _QP) -> np.ndarray | None:
+    """ProxQP dense (augmented Lagrangian), solved to PROXQP_EPS_ABS. The bounds go in as box constraints: as rows
+    of C, ProxQP calls some feasible problems primal infeasible."""
+    e, n = qp.n_eq, len(qp.q)
+    result = proxsuite.proxqp.dense.solve(
+        qp.P, qp.q, qp.C[:e], qp.upper[:e], qp.C[e:], np.full(len(qp.C) - e, -np.inf), qp.upper[e:],
+        l_box=qp.lower, u_box=np.full(n, np.inf), eps_abs=PROXQP_EPS_ABS, eps_rel=0.0,
+    )
+    return result.x if result.info.status == proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED else None
+
+
+def _quadprog(qp: _QP) -> np.ndarray | None:
+    """quadprog (Goldfarb-Idnani), inequalities relaxed by QUADPROG_SLACK; it raises ValueError when inconsistent."""
+    bounded = np.isfinite(qp.lower)
+    rows = np.concatenate([qp.C, -np.eye(len(qp.q))[bounded]])
+    upper = np.concatenate([qp.upper, -qp.lower[bounded]])
+    upper[qp.n_eq:] += QUADPROG_SLACK * (1.0 + np.abs(upper[qp.n_eq:]))
+    try:
+        return quadprog.solve_qp(qp.P, -qp.q, -rows.T, -upper, qp.n_eq)[0]
+    except ValueError as error:
+        if "constraints are inconsistent" in str(error):
+            return None
+        raise
+
+
+def _qpsolvers(qp: _QP, solver: str) -> np.ndarray | None:
+    """Any other solver through qpsolvers.solve_qp with its default settings; None or a SolverError means no answer.
+    A solver whose default accuracy is looser than QP_RESIDUAL (e.g. proxqp there, eps_abs 1e-3) fails the check."""
+    e = qp.n_eq
+    try:
+        return qpsolvers.solve_qp(qp.P, qp.q, qp.C[e:], qp.upper[e:], qp.C[:e], qp.upper[:e], lb=qp.lower,
+                                  solver=solver)
+    except qpsolvers.SolverError:
+        return None
+
+
+_BACKENDS = {"proxqp": _proxqp, "daqp": _daqp, "quadprog": _quadprog}
+"""Solvers called directly (qpsolvers' conversions cost more than these small QPs); others go through qpsolvers."""
+
+
+def _solve(qp: _QP, solver: str) -> np.ndarray | None:
+    """The minimiser of qp, or None if the solver fails or its answer violates a constraint by > QP_RESIDUAL."""
+    backend = _BACKENDS.get(solver)
+    x = backend(qp) if backend is not None else _qpsolvers(qp, solver)
+    if x is None or not qp.violation(x) <= QP_RESIDUAL:  # "not <=" also rejects NaN
+        return None
+    return x
+
+
+@dataclass(frozen=True, eq=False)
+class _Forces:
+    """Contact forces as amounts alpha >= 0 of force columns, with friction and finger limits G alpha <= h
+    (the friction rows are homogeneous, h = 0)."""
+
+    wrench: np.ndarray      # (3, k): the wrench on the object per unit of each column
+    weight: np.ndarray      # (k,): |lambda|^2 per unit^2 of each column
+    G: np.ndarray           # (m, k)
+    h: np.ndarray           # (m,)
+    to_contact: np.ndarray  # (2 n, k): alpha -> (normal, tangential) of every contact, stacked
+
+
+def _columns(mode: str, mu: float) -> tuple[tuple[float, float], ...]:
+    """A contact's force columns as (normal, tangential) coefficients: f_n, f_t+, f_t- when fixed, else f_n with
+    its sliding friction (right slides along +t, so friction is -mu f_n along t; left +mu f_n), none if separate."""
+    if mode == "fixed":
+        return (1.0, 0.0), (0.0, 1.0), (0.0, -1.0)
+    if mode == "right":
+        return ((1.0, -mu),)
+    if mode == "left":
+        return ((1.0, mu),)
+    return ()
+
+
+def _dense(n_rows: int, n_columns: int, entries: list[tuple[int, int, float]]) -> np.ndarray:
+    """The (n_rows, n_columns) matrix with the given (row, column, value) entries and zeros elsewhere."""
+    matrix = np.zeros((n_rows, n_columns))
+    matrix.reshape(-1)[[r * n_columns + c for r, c, _ in entries]] = [value for _, _, value in entries]
+    return matrix
+
+
+def _force_model(physics: Physics, fingers, env, modes) -> _Forces:
+    """The force columns of the fingers (fixed, limited) then of the environment contacts (in their modes)."""
+    contacts = ([(p, n, physics.mu_finger, "fixed", True) for p, n in fingers]
+                + [(p, n, physics.mu_env, m, False) for (p, n), m in zip(env, modes)])
+    limited = math.isfinite(physics.finger_fn_max)
+    wrench, weight, bounds = [], [], []
+    rows, to_contact = [], []  # (row, column, value) entries of G and of the alpha -> contact force map
+    for i, ((px, py), (nx, ny), mu, mode, is_finger) in enumerate(contacts):
+        first = len(weight)
+        for column, (cn, ct) in enumerate(_columns(mode, mu), start=first):
+            ux, uy = cn * nx + ct * ny, cn * ny - ct * nx  # cn n + ct t with t = (n_y, -n_x)
+            wrench += [ux, uy, px * uy - py * ux]
+            weight.append(cn * cn + ct * ct)
+            to_contact += [(2 * i, column, cn), (2 * i + 1, column, ct)]
+        if mode == "fixed":  # f_t+ + f_t- - mu f_n <= 0
+            rows += [(len(bounds), first, -mu), (len(bounds), first + 1, 1.0), (len(bounds), first + 2, 1.0)]
+            bounds.append(0.0)
+        if is_finger and limited:  # f_n <= finger_fn_max
+            rows.append((len(bounds), first, 1.0))
+            bounds.append(physics.finger_fn_max)
+    k = len(weight)
+    return _Forces(wrench=np.array(wrench).reshape(k, 3).T, weight=np.array(weight),
+                   G=_dense(len(bounds), k, rows), h=np.array(bounds),
+                   to_contact=_dense(2 * len(contacts), k, to_contact))
+
+
+def _velocity_rows(env, distances, modes):
+    """The mode's velocity constraints on v as (A, b, G, h): A v = b and G v <= h."""
+    A, b, G, h = [], [], [], []
+    for ((px, py), (nx, ny)), d, mode in zip(env, distances, modes):
+        normal = [nx, ny, px * ny - py * nx]
+        tangent = [ny, -nx, -px * nx - py * ny]  # t = (n_y, -n_x)
+        if mode == "separate":
+            G += [-c for c in normal]  # a.v >= -d
+            h.append(d)
+            continue
+        A += normal  # a.v = -d
+        b.append(-d)
+        if mode == "fixed":
+            A += tangent  # b.v = 0
+            b.append(0.0)
+        elif mode == "right":
+            G += [-c for c in tangent]  # b.v >= 0
+            h.append(0.0)
+        else:
+            G += tangent  # left: b.v <= 0
+            h.append(0.0)
+    return np.array(A).reshape(-1, 3), np.array(b), np.array(G).reshape(-1, 3), np.array(h)
+
+
+def _check_modes(env, modes) -> None:
+    """Raise ValueError unless there is one known mode per environment contact."""
+    if len(modes) != len(env) or any(m not in MODES for m in modes):
+        raise ValueError(f"need one mode of {MODES} per environment contact, got {tuple(modes)}")
+
+
+def _gravity_wrench(physics: Physics, theta: float) -> np.ndarray:
+    """The wrench the contacts must supply against gravity, in the object frame: (R^T (0, weight), 0)."""
+    return physics.weight * np.array([math.sin(theta), math.cos(theta), 0.0])
+
+
+def _split(forces: _Forces, alpha: np.ndarray, n_fingers: int) -> tuple[np.ndarray, np.ndarray]:
+    """(finger_forces, env_forces) as (normal, tangential) rows from the column amounts alpha."""
+    per_contact = (forces.to_contact @ alpha).reshape(-1, 2)
+    return per_contact[:n_fingers], per_contact[n_fingers:]
+
+
+def _least_forces(forces: _Forces, target: np.ndarray, solver: str) -> np.ndarray | None:
+    """min |lambda|^2 over the force columns whose wrenches sum to target, or None if none do."""
+    if len(forces.weight) == 0:
+        balanced = np.max(np.abs(target)) <= QP_RESIDUAL * (1.0 + np.max(np.abs(target)))
+        return np.zeros(0) if balanced else None
+    k = len(forces.weight)
+    qp = _assemble(np.diag(forces.weight), np.zeros(k), forces.wrench, target, forces.G, forces.h, np.zeros(k))
+    return _solve(qp, solver)
+
+
+def _project_velocity(v_desired: np.ndarray, A, b, G, h, solver: str) -> np.ndarray | None:
+    """The Euclidean projection of v_d onto {v : A v = b, G v <= h}, or None if that set is empty."""
+    if len(A) == 0 and len(G) == 0:
+        return v_desired
+    return _solve(_assemble(np.eye(3), -v_desired, A, b, G, h, np.full(3, -np.inf)), solver)
+
+
+def _limit_surface_norm(physics: Physics, v: np.ndarray) -> float:
+    """|v|_A^-1 = sqrt(v^T A^-1 v) with A^-1 = diag(f_max^2, f_max^2, m_max^2)."""
+    return math.sqrt(physics.ls_force ** 2 * (v[0] ** 2 + v[1] ** 2) + physics.ls_moment ** 2 * v[2] ** 2)
+
+
+def _tabletop_qp(physics: Physics, forces: _Forces, v_desired: np.ndarray, velocity_rows,
+                 s: float) -> tuple[_QP, float]:
+    """The coupled QP in x = (v, beta) for the linear limit-surface model: sum of contact wrenches = A^-1 v / s.
+
+    The force columns are alpha = unit * beta with unit = f_max^2 / s, so the model reads
+    sum of beta wrenches = diag(1, 1, (m_max / f_max)^2) v for any s and the cost is |v - v_d|^2 + EPS |beta|^2,
+    conditioned like the vertical one. On a frictionless table the contact wrenches sum to zero (unit = 1).
+    Returns the QP and unit.
+    """
+    A_v, b_v, G_v, h_v = velocity_rows
+    k = len(forces.weight)
+    if physics.ls_force > 0.0:
+        unit, support = physics.ls_force ** 2 / s, np.array([1.0, 1.0, (physics.ls_moment / physics.ls_force) ** 2])
+    else:
+        unit, support = 1.0, np.zeros(3)
+    A = np.zeros((len(A_v) + 3, 3 + k))
+    A[: len(A_v), :3] = A_v
+    A[len(A_v):, :3] = -np.diag(support)
+    A[len(A_v):, 3:] = forces.wrench
+    G = np.zeros((len(G_v) + len(forces.G), 3 + k))
+    G[: len(G_v), :3] = G_v
+    G[len(G_v):, 3:] = forces.G
+    qp = _assemble(np.diag(np.concatenate([np.ones(3), EPS * forces.weight])), np.concatenate([-v_desired, np.zeros(k)]),
+                   A, np.concatenate([b_v, np.zeros(3)]), G, np.concatenate([h_v, forces.h / unit]),
+                   np.concatenate([np.full(3, -np.inf), np.zeros(k)]))
+    return qp, unit
+
+
+def _tabletop(physics: Physics, forces: _Forces, v_desired: np.ndarray, velocity_rows, n_fingers: int,
+              solver: str) -> Solution:
+    """The limit-surface fixed point of the module docstring."""
+    s = _limit_surface_norm(physics, v_desired) or 1.0
+    for _ in range(LS_ITERATIONS):
+        qp, unit = _tabletop_qp(physics, forces, v_desired, velocity_rows, s)
+        x = _solve(qp, solver)
+        if x is None:
+            return INFEASIBLE
+        v, alpha = x[:3], unit * x[3:]
+        norm = _limit_surface_norm(physics, v)
+        if norm <= QP_RESIDUAL * s:  # at rest: the zero wrench the linear model found is exact
+            return Solution(True, v, *_split(forces, alpha, n_fingers))
+        alpha = alpha * (s / norm)
+        limits = forces.h > 0.0  # scaling keeps the homogeneous rows (cones) that _solve checked; limits may break
+        if np.all((forces.G[limits] @ alpha) <= forces.h[limits] * (1.0 + QP_RESIDUAL)):
+            return Solution(True, v, *_split(forces, alpha, n_fingers))
+        s = norm
+    return INFEASIBLE
+
+
+def closest_feasible_velocity(physics: Physics, theta: float, finger_points, finger_normals, env_points,
+                              env_normals, env_distances, modes, v_desired, solver: str = "proxqp") -> Solution:
+    """Eq. 5: the twist closest to v_desired that the contact mode and quasistatic equilibrium allow."""
+    fingers, env = _contacts(finger_points, finger_normals), _contacts(env_points, env_normals)
+    _check_modes(env, modes)
+    v_desired = np.asarray(v_desired, dtype=float)
+    forces = _force_model(physics, fingers, env, modes)
+    velocity_rows = _velocity_rows(env, np.asarray(env_distances, dtype=float).reshape(-1).tolist(), modes)
+    n_fingers = len(fingers)
+    if physics.plane == "tabletop":
+        return _tabletop(physics, forces, v_desired, velocity_rows, n_fingers, solver)
+    alpha = _least_forces(forces, _gravity_wrench(physics, theta), solver)
+    if alpha is None:
+        return INFEASIBLE
+    v = _project_velocity(v_desired, *velocity_rows, solver)
+    if v is None:
+        return INFEASIBLE
+    return Solution(True, v, *_split(forces, alpha, n_fingers))
+
+
+def static_equilibrium(physics: Physics, theta: float, finger_points, finger_normals, env_points, env_normals,
+                       solver: str = "proxqp") -> bool:
+    """Whether the object can rest (v = 0) with env contacts sticking, fingers fixed and force limits on.
+
+    Depths are ignored. In the tabletop plane this is always True: zero contact forces hold a resting object.
+    """
+    if physics.plane == "tabletop":
+        return True
+    env = _contacts(env_points, env_normals)
+    forces = _force_model(physics, _contacts(finger_points, finger_normals), env, ("fixed",) * len(env))
+    return _least_forces(forces, _gravity_wrench(physics, theta), solver) is not None

@@ -1,0 +1,124 @@
+"""CMGPlanner: Algorithm 1 as an `ompl.base.Planner` over the SE(2) space of `make_setup`.
+
+OMPL's Python bindings cannot declare planner parameters, so the parameters are Python attributes (the fields of
+`Settings`), listed by `settings()`. Rules from the OMPL notes: no getPlannerData/printProperties/printSettings
+on the subclass, always return an `ob.PlannerStatus`, call the base setup/clear, catch everything in solve.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import fields, replace
+
+from ompl import base as ob
+from ompl import geometric as og
+
+from .search import Search, Settings
+from .setup import pose_of, set_pose
+from .trajectory import Trajectory
+
+log = logging.getLogger(__name__)
+
+_SETTING_NAMES = tuple(f.name for f in fields(Settings))
+
+
+class CMGPlanner(ob.Planner):
+    """The contact-mode guided RRT; `CMGPlanner(si, problem, seed=1, goal_bias=0.75, ...)`."""
+
+    def __init__(self, si, problem, name: str = "CMG", **params):
+        super().__init__(si, name)
+        self.problem = problem
+        defaults = Settings(max_nodes=problem.max_nodes or Settings.max_nodes)
+        unknown = sorted(set(params) - set(_SETTING_NAMES))
+        if unknown:
+            raise ValueError(f"unknown planner parameter {unknown[0]!r}; known: {', '.join(_SETTING_NAMES)}")
+        for key, value in replace(defaults, **params).validated().__dict__.items():
+            setattr(self, key, value)
+        self.search: Search | None = None
+        self.planning_time_s = 0.0
+        self.last_error: str | None = None
+
+    def settings(self) -> dict:
+        """The current parameters as a dict (they are plain attributes: set them before solve)."""
+        return {name: getattr(self, name) for name in _SETTING_NAMES}
+
+    def _settings(self) -> Settings:
+        return Settings(**self.settings()).validated()
+
+    def setup(self) -> None:
+        super().setup()
+
+    def clear(self) -> None:
+        super().clear()
+        self.search = None
+        self.planning_time_s = 0.0
+
+    @property
+    def tree(self) -> list:
+        """The tree's nodes (pose, fingers, contacts, parent, segment), or [] before solve."""
+        return [] if self.search is None else self.search.nodes
+
+    def solve(self, ptc) -> ob.PlannerStatus:
+        """Grow the tree until the goal is reached, the node cap is hit or ptc fires; add the path to pdef."""
+        try:
+            return self._solve(ptc)
+        except Exception as error:
+            self.last_error = f"{type(error).__name__}: {error}"
+            log.exception("CMGPlanner.solve failed")
+            return ob.PlannerStatus(ob.PlannerStatus.CRASH)
+
+    def _solve(self, ptc) -> ob.PlannerStatus:
+        started = time.perf_counter()
+        if self.search is None:
+            start = self.getPlannerInputStates().nextStart()
+            if start is None:
+                return ob.PlannerStatus(ob.PlannerStatus.INVALID_START)
+            self.search = Search(self.problem, self._settings(), start=pose_of(start))
+        else:
+            self.search.settings = self._settings()
+        solved = self.search.run(should_stop=lambda: bool(ptc()))
+        self.planning_time_s += time.perf_counter() - started
+        best = self.search.best_index()
+        self._add_path(best, solved)
+        if solved:
+            return ob.PlannerStatus(ob.PlannerStatus.EXACT_SOLUTION)
+        if best == 0:
+            return ob.PlannerStatus(ob.PlannerStatus.TIMEOUT)
+        return ob.PlannerStatus(ob.PlannerStatus.APPROXIMATE_SOLUTION)
+
+    def _add_path(self, best: int, solved: bool) -> None:
+        si = self.getSpaceInformation()
+        path = og.PathGeometric(si)
+        state = si.allocState()
+        for step in self.trajectory().steps:
+            set_pose(state, step.q)
+            path.append(state)
+        difference = 0.0 if solved else max(0.0, self.problem.goal_distance(self.search.nodes[best].q) - 1.0)
+        self.getProblemDefinition().addSolutionPath(path, not solved, difference, self.getName())
+
+    def trajectory(self) -> Trajectory:
+        """Every step of the solution path (or of the path to the closest node when unsolved)."""
+        if self.search is None:
+            raise RuntimeError("CMGPlanner.trajectory() needs a solve() first")
+        return self.search.trajectory(self.planning_time_s)
+
+    def planner_data(self) -> ob.PlannerData:
+        """The tree as a decoupled `ob.PlannerData` (vertices: node poses; edges: parent to child)."""
+        si = self.getSpaceInformation()
+        data = ob.PlannerData(si)
+        state = si.allocState()
+        for i, node in enumerate(self.tree):
+            set_pose(state, node.q)
+            vertex = ob.PlannerDataVertex(state)
+            if i == 0:
+                data.addStartVertex(vertex)
+            elif self.search.goal_index == i:
+                data.addGoalVertex(vertex)
+            else:
+                data.addVertex(vertex)
+            data.decoupleFromPlanner()
+        for i, node in enumerate(self.tree):
+            if node.parent is not None:
+                data.addEdge(node.parent, i)
+        return data

@@ -1,0 +1,483 @@
+"""Task files: the TOML schema, loading and validation into a `Problem`.
+
+A task file is TOML. Every key is listed here; any other key is an error. Numbers may be integers or floats
+(booleans are not numbers); ``nan`` is rejected everywhere and ``inf`` only where noted.
+
+Top level
+  ``name``            string, required.
+  ``description``     string, optional (default "").
+  ``plane``           required: ``"vertical"`` (gravity acts along world -y at the object origin) or
+                      ``"tabletop"`` (a horizontal plane; the table's friction resists the motion).
+  ``gravity``         number > 0, optional (default 10): the object's weight. Vertical: the force along -y at the
+                      object origin. Tabletop: the normal load on the table, which sets the support friction.
+
+``[object]``          the rigid object; its frame origin is the centre of mass.
+  ``box``             ``[width, height]``, both > 0: a box centred on the origin with vertices
+                      (-w/2, -h/2), (w/2, -h/2), (w/2, h/2), (-w/2, h/2), so edge 0 is the bottom, 1 the right,
+                      2 the top and 3 the left side.
+  ``vertices``        ``[[x, y], ...]``: a simple polygon in the object frame, either orientation, convex or not.
+                      Exactly one of ``box`` and ``vertices``. Edge k joins vertex k and vertex k+1 (mod N).
+  ``mu``              number >= 0, required: the object-environment friction coefficient.
+  ``support_mu``      number >= 0, tabletop only, optional (default 0.5): the object-table friction coefficient.
+                      An error in a vertical problem, whose Problem.support_mu is 0 (there is no table).
+
+``[fingers]``         the point fingers.
+  ``count``           integer >= 1, required.
+  ``mu``              number >= 0, required: the finger-object friction coefficient.
+  ``max_normal_force`` number > 0 (``inf`` allowed), optional (default inf): the bound on each finger's normal force.
+  ``size``            number >= 0, optional (default 0): the side of the world-axis-aligned square, centred on the
+                      contact point, that must stay clear of the environment.
+  ``forbidden_edges`` array of distinct object edge indices a finger may not touch, optional (default none);
+                      at least one edge must stay allowed.
+  ``workspaces``      optional: one world box ``[xmin, ymin, xmax, ymax]`` per finger (min < max) that the finger's
+                      contact point must stay in.
+
+``[[obstacles]]``     zero or more fixed obstacles, each with exactly one of
+  ``box``             ``[xmin, ymin, xmax, ymax]`` (min < max): a world axis-aligned box, or
+  ``vertices``        ``[[x, y], ...]``: a simple polygon in the world frame.
+
+``[start]``
+  ``q``               ``[x, y, theta]``, required: inside the bounds and not penetrating the obstacles.
+``[goal]``
+  ``q``               ``[x, y, theta]``, required: inside the bounds.
+  ``tolerance``       ``[tx, ty, ttheta]``, each > 0 (``inf`` frees the axis), required: the goal region is
+                      (dx/tx)^2 + (dy/ty)^2 + (wrap(dtheta)/ttheta)^2 <= 1.
+
+``[bounds]``          the sampling box; each is ``[min, max]`` with min < max.
+  ``x``, ``y``        required.
+  ``theta``           optional (default [-pi, pi]); raw, unwrapped angles are compared with it.
+
+``[planner]``         optional: termination only.
+  ``max_nodes``       integer >= 1, optional: the tree-size cap.
+  ``time_limit``      number > 0 (seconds), optional.
+
+A faulty file raises `ProblemError` with the message ``"<file>: <key>: <fault>"``.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cmg_ompl import se2
+from cmg_ompl.errors import ProblemError
+from cmg_ompl.geometry import Environment, Polygon, polygon_problems
+from cmg_ompl.tolerances import PENETRATION
+
+PLANES = ("vertical", "tabletop")
+DEFAULT_GRAVITY = 10.0
+DEFAULT_SUPPORT_MU = 0.5
+DEFAULT_THETA_BOUNDS = (-math.pi, math.pi)
+
+_TOP_KEYS = ("name", "description", "plane", "gravity", "object", "fingers", "obstacles", "start", "goal",
+             "bounds", "planner")
+_OBJECT_KEYS = ("box", "vertices", "mu", "support_mu")
+_FINGER_KEYS = ("count", "mu", "max_normal_force", "size", "forbidden_edges", "workspaces")
+_SHAPE_KEYS = ("box", "vertices")
+_START_KEYS = ("q",)
+_GOAL_KEYS = ("q", "tolerance")
+_BOUNDS_KEYS = ("x", "y", "theta")
+_PLANNER_KEYS = ("max_nodes", "time_limit")
+_AXES = ("x", "y", "theta")
+
+
+def _readonly(values) -> np.ndarray:
+    """A read-only float copy of values."""
+    array = np.array(values, dtype=float)
+    array.flags.writeable = False
+    return array
+
+
+@dataclass(frozen=True, eq=False)
+class FingerSpec:
+    """The point fingers: how many, their friction, force limit, clearance square and where they may go."""
+
+    count: int
+    mu: float
+    max_normal_force: float = math.inf
+    size: float = 0.0
+    forbidden_edges: tuple[int, ...] = ()
+    workspaces: tuple[tuple[float, float, float, float], ...] | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class Problem:
+    """A validated planning problem; `environment` is built once from the obstacles.
+
+    `support_mu` is 0 for a vertical problem (there is no table). `bounds` has rows x, y, theta of [min, max].
+    `goal_tolerance` holds the goal ellipse's semi-axes; inf frees an axis.
+    """
+
+    name: str
+    description: str
+    plane: str
+    gravity: float
+    obj: Polygon
+    mu: float
+    support_mu: float
+    fingers: FingerSpec
+    obstacles: tuple[Polygon, ...]
+    start: np.ndarray
+    goal: np.ndarray
+    goal_tolerance: np.ndarray
+    bounds: np.ndarray
+    max_nodes: int | None
+    time_limit: float | None
+    source: str
+    environment: Environment = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        for name in ("start", "goal", "goal_tolerance", "bounds"):
+            object.__setattr__(self, name, _readonly(getattr(self, name)))
+        object.__setattr__(self, "environment", Environment(self.obstacles))
+
+    def goal_distance(self, q) -> float:
+        """sqrt((dx/tx)^2 + (dy/ty)^2 + (wrap(dtheta)/ttheta)^2) to the goal, free (inf) axes dropped."""
+        q = np.asarray(q, dtype=float)
+        delta = q - self.goal
+        delta[2] = se2.wrap_angle(delta[2])
+        bounded = np.isfinite(self.goal_tolerance)
+        return float(np.linalg.norm(delta[bounded] / self.goal_tolerance[bounded]))
+
+    def in_goal(self, q) -> bool:
+        """True when q lies in the goal ellipse (goal_distance <= 1)."""
+        return self.goal_distance(q) <= 1.0
+
+    def allowed_edges(self) -> tuple[int, ...]:
+        """The object edges a finger may touch, in increasing order."""
+        forbidden = set(self.fingers.forbidden_edges)
+        return tuple(k for k in range(len(self.obj.vertices)) if k not in forbidden)
+
+
+class _Fault(Exception):
+    """A fault at a key, before the file name is known to the raiser."""
+
+    def __init__(self, key: str, text: str) -> None:
+        super().__init__(f"{key}: {text}")
+        self.key = key
+        self.text = text
+
+
+def load_problem(path) -> Problem:
+    """Read and validate a TOML task file; raises ProblemError("<file>: <key>: <fault>")."""
+    source = str(path)
+    try:
+        with Path(path).open("rb") as stream:
+            data = tomllib.load(stream)
+    except OSError as exc:
+        raise ProblemError(f"{source}: (file): cannot read: {exc.strerror or exc}") from exc
+    except UnicodeDecodeError as exc:
+        raise ProblemError(f"{source}: (file): not UTF-8 text: {exc.reason}") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise ProblemError(f"{source}: (toml): {exc}") from exc
+    return parse_problem(data, source)
+
+
+def parse_problem(data: dict, source: str) -> Problem:
+    """Validate a parsed task file (a dict as tomllib returns it); source names the file in error messages."""
+    try:
+        problem = _build(data, source)
+        _check_start_clear(problem)
+    except _Fault as fault:
+        raise ProblemError(f"{source}: {fault.key}: {fault.text}") from None
+    return problem
+
+
+def _build(data: dict, source: str) -> Problem:
+    """The Problem described by data, every key validated except the start's clearance."""
+    top = _as_table(data, "(top level)")
+    _check_keys(top, "", _TOP_KEYS)
+    name = _as_string(_require(top, "", "name"), "name")
+    description = _as_string(top.get("description", ""), "description")
+    plane = _as_string(_require(top, "", "plane"), "plane")
+    if plane not in PLANES:
+        raise _Fault("plane", f"unknown plane {plane!r} (expected one of {', '.join(map(repr, PLANES))})")
+    gravity = _as_number(top.get("gravity", DEFAULT_GRAVITY), "gravity")
+    if gravity <= 0.0:
+        raise _Fault("gravity", f"must be > 0, got {gravity:g}")
+    obj, mu, support_mu = _parse_object(_as_table(_require(top, "", "object"), "object"), plane)
+    fingers = _parse_fingers(_as_table(_require(top, "", "fingers"), "fingers"), len(obj.vertices))
+    obstacles = _parse_obstacles(top.get("obstacles", []))
+    bounds = _parse_bounds(_as_table(_require(top, "", "bounds"), "bounds"))
+    start = _parse_start(_as_table(_require(top, "", "start"), "start"), bounds)
+    goal, tolerance = _parse_goal(_as_table(_require(top, "", "goal"), "goal"), bounds)
+    max_nodes, time_limit = _parse_planner(_as_table(top.get("planner", {}), "planner"))
+    return Problem(name=name, description=description, plane=plane, gravity=gravity, obj=obj, mu=mu,
+                   support_mu=support_mu, fingers=fingers, obstacles=obstacles, start=start, goal=goal,
+                   goal_tolerance=tolerance, bounds=bounds, max_nodes=max_nodes, time_limit=time_limit,
+                   source=source)
+
+
+def _check_start_clear(problem: Problem) -> None:
+    """Raise a fault when the start pose penetrates the obstacles deeper than PENETRATION."""
+    depth = problem.environment.penetration(problem.obj, problem.start)
+    if depth > PENETRATION:
+        raise _Fault("start.q", f"the object penetrates an obstacle by {depth:.3g} (> {PENETRATION:g})")
+
+
+def _parse_object(table: dict, plane: str) -> tuple[Polygon, float, float]:
+    """The object polygon, its environment friction and its support friction (0 when vertical)."""
+    _check_keys(table, "object", _OBJECT_KEYS)
+    polygon = _parse_shape(table, "object", _object_box)
+    mu = _friction(_require(table, "object", "mu"), "object.mu")
+    if plane == "vertical":
+        if "support_mu" in table:
+            raise _Fault("object.support_mu", "only a tabletop problem has support friction (it would be ignored)")
+        return polygon, mu, 0.0
+    support_mu = _friction(table.get("support_mu", DEFAULT_SUPPORT_MU), "object.support_mu")
+    return polygon, mu, support_mu
+
+
+def _parse_obstacles(value: Any) -> tuple[Polygon, ...]:
+    """The obstacle polygons of the ``[[obstacles]]`` array (may be empty)."""
+    items = _as_list(value, "obstacles")
+    obstacles = []
+    for index, item in enumerate(items):
+        key = f"obstacles[{index}]"
+        table = _as_table(item, key)
+        _check_keys(table, key, _SHAPE_KEYS)
+        obstacles.append(_parse_shape(table, key, _world_box))
+    return tuple(obstacles)
+
+
+def _parse_shape(table: dict, prefix: str, box_reader) -> Polygon:
+    """The polygon given by exactly one of ``box`` (read by box_reader) and ``vertices``."""
+    has_box, has_vertices = "box" in table, "vertices" in table
+    if has_box == has_vertices:
+        which = "both" if has_box else "neither"
+        raise _Fault(prefix, f"give exactly one of 'box' and 'vertices' (got {which})")
+    if has_box:
+        return box_reader(table["box"], f"{prefix}.box")
+    key = f"{prefix}.vertices"
+    vertices = _as_points(table["vertices"], key)
+    fault = polygon_problems(vertices)
+    if fault is not None:
+        raise _Fault(key, fault)
+    return Polygon(_readonly(vertices))
+
+
+def _object_box(value: Any, key: str) -> Polygon:
+    """The centred box of ``[width, height]``."""
+    width, height = _as_vector(value, key, 2)
+    if width <= 0.0 or height <= 0.0:
+        raise _Fault(key, f"width and height must be > 0, got [{width:g}, {height:g}]")
+    return Polygon.box(width, height)
+
+
+def _world_box(value: Any, key: str) -> Polygon:
+    """The world axis-aligned box of ``[xmin, ymin, xmax, ymax]``."""
+    xmin, ymin, xmax, ymax = _as_box(value, key)
+    return Polygon.aabb(xmin, ymin, xmax, ymax)
+
+
+def _parse_fingers(table: dict, edge_count: int) -> FingerSpec:
+    """The finger specification; edge_count is the object's number of edges."""
+    _check_keys(table, "fingers", _FINGER_KEYS)
+    count = _as_int(_require(table, "fingers", "count"), "fingers.count")
+    if count < 1:
+        raise _Fault("fingers.count", f"must be >= 1, got {count}")
+    mu = _friction(_require(table, "fingers", "mu"), "fingers.mu")
+    max_force = _as_number(table.get("max_normal_force", math.inf), "fingers.max_normal_force", allow_inf=True)
+    if max_force <= 0.0:
+        raise _Fault("fingers.max_normal_force", f"must be > 0, got {max_force:g}")
+    size = _as_number(table.get("size", 0.0), "fingers.size")
+    if size < 0.0:
+        raise _Fault("fingers.size", f"must be >= 0, got {size:g}")
+    return FingerSpec(
+        count=count,
+        mu=mu,
+        max_normal_force=max_force,
+        size=size,
+        forbidden_edges=_parse_forbidden(table.get("forbidden_edges", []), edge_count),
+        workspaces=_parse_workspaces(table.get("workspaces"), count),
+    )
+
+
+def _parse_forbidden(value: Any, edge_count: int) -> tuple[int, ...]:
+    """The sorted forbidden edge indices, each in range, distinct, leaving at least one edge allowed."""
+    key = "fingers.forbidden_edges"
+    edges = [_as_int(item, f"{key}[{i}]") for i, item in enumerate(_as_list(value, key))]
+    for i, edge in enumerate(edges):
+        if not 0 <= edge < edge_count:
+            raise _Fault(f"{key}[{i}]", f"edge {edge} out of range (the object has edges 0..{edge_count - 1})")
+        if edge in edges[:i]:
+            raise _Fault(f"{key}[{i}]", f"edge {edge} is listed twice")
+    if len(edges) == edge_count:
+        raise _Fault(key, "every edge is forbidden: a finger could touch nothing")
+    return tuple(sorted(edges))
+
+
+def _parse_workspaces(value: Any, count: int) -> tuple[tuple[float, float, float, float], ...] | None:
+    """One world box per finger, or None when absent."""
+    if value is None:
+        return None
+    key = "fingers.workspaces"
+    items = _as_list(value, key)
+    if len(items) != count:
+        raise _Fault(key, f"expected one workspace per finger ({count}), got {len(items)}")
+    return tuple(_as_box(item, f"{key}[{i}]") for i, item in enumerate(items))
+
+
+def _parse_bounds(table: dict) -> np.ndarray:
+    """The (3, 2) sampling bounds, rows x, y, theta."""
+    _check_keys(table, "bounds", _BOUNDS_KEYS)
+    rows = []
+    for axis in _AXES:
+        key = f"bounds.{axis}"
+        if axis == "theta" and axis not in table:
+            rows.append(DEFAULT_THETA_BOUNDS)
+            continue
+        low, high = _as_vector(_require(table, "bounds", axis), key, 2)
+        if low >= high:
+            raise _Fault(key, f"min must be < max, got [{low:g}, {high:g}]")
+        rows.append((low, high))
+    return np.array(rows)
+
+
+def _parse_start(table: dict, bounds: np.ndarray) -> np.ndarray:
+    """The start pose, inside the bounds."""
+    _check_keys(table, "start", _START_KEYS)
+    return _pose_in_bounds(_require(table, "start", "q"), "start.q", bounds)
+
+
+def _parse_goal(table: dict, bounds: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The goal pose (inside the bounds) and the goal ellipse's semi-axes (> 0, inf frees an axis)."""
+    _check_keys(table, "goal", _GOAL_KEYS)
+    goal = _pose_in_bounds(_require(table, "goal", "q"), "goal.q", bounds)
+    key = "goal.tolerance"
+    tolerance = _as_vector(_require(table, "goal", "tolerance"), key, 3, allow_inf=True)
+    for axis, value in zip(_AXES, tolerance):
+        if value <= 0.0:
+            raise _Fault(key, f"the {axis} tolerance must be > 0, got {value:g}")
+    return goal, tolerance
+
+
+def _pose_in_bounds(value: Any, key: str, bounds: np.ndarray) -> np.ndarray:
+    """A pose [x, y, theta] whose raw components lie inside the bounds."""
+    pose = _as_vector(value, key, 3)
+    for axis, component, (low, high) in zip(_AXES, pose, bounds):
+        if not low <= component <= high:
+            raise _Fault(key, f"{axis} = {component:g} is outside the bounds [{low:g}, {high:g}]")
+    return pose
+
+
+def _parse_planner(table: dict) -> tuple[int | None, float | None]:
+    """The termination settings (max_nodes, time_limit), None when absent."""
+    _check_keys(table, "planner", _PLANNER_KEYS)
+    max_nodes = None
+    if "max_nodes" in table:
+        max_nodes = _as_int(table["max_nodes"], "planner.max_nodes")
+        if max_nodes < 1:
+            raise _Fault("planner.max_nodes", f"must be >= 1, got {max_nodes}")
+    time_limit = None
+    if "time_limit" in table:
+        time_limit = _as_number(table["time_limit"], "planner.time_limit")
+        if time_limit <= 0.0:
+            raise _Fault("planner.time_limit", f"must be > 0, got {time_limit:g}")
+    return max_nodes, time_limit
+
+
+def _friction(value: Any, key: str) -> float:
+    """A friction coefficient: a finite number >= 0."""
+    mu = _as_number(value, key)
+    if mu < 0.0:
+        raise _Fault(key, f"friction must be >= 0, got {mu:g}")
+    return mu
+
+
+def _as_box(value: Any, key: str) -> tuple[float, float, float, float]:
+    """A world box [xmin, ymin, xmax, ymax] with min < max on both axes."""
+    xmin, ymin, xmax, ymax = (float(v) for v in _as_vector(value, key, 4))
+    if xmin >= xmax or ymin >= ymax:
+        raise _Fault(key, f"need xmin < xmax and ymin < ymax, got [{xmin:g}, {ymin:g}, {xmax:g}, {ymax:g}]")
+    return xmin, ymin, xmax, ymax
+
+
+def _join(prefix: str, name: str) -> str:
+    """The dotted key of name inside the table at prefix."""
+    return f"{prefix}.{name}" if prefix else name
+
+
+def _check_keys(table: dict, prefix: str, known: tuple[str, ...]) -> None:
+    """Raise a fault for the first key of table that is not known, suggesting the closest known key."""
+    for name in table:
+        if name not in known:
+            close = difflib.get_close_matches(name, known, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else f" (known keys: {', '.join(known)})"
+            raise _Fault(_join(prefix, name), f"unknown key{hint}")
+
+
+def _require(table: dict, prefix: str, name: str) -> Any:
+    """The value of a required key."""
+    if name not in table:
+        raise _Fault(_join(prefix, name), "missing required key")
+    return table[name]
+
+
+def _type_name(value: Any) -> str:
+    """How a TOML value's type reads in an error message."""
+    names = {bool: "a boolean", int: "an integer", float: "a number", str: "a string", list: "an array",
+             dict: "a table"}
+    return names.get(type(value), f"a {type(value).__name__}")
+
+
+def _as_table(value: Any, key: str) -> dict:
+    """value, which must be a TOML table."""
+    if not isinstance(value, dict):
+        raise _Fault(key, f"expected a table, got {_type_name(value)}")
+    return value
+
+
+def _as_list(value: Any, key: str) -> list:
+    """value, which must be a TOML array."""
+    if not isinstance(value, list):
+        raise _Fault(key, f"expected an array, got {_type_name(value)}")
+    return value
+
+
+def _as_string(value: Any, key: str) -> str:
+    """value, which must be a string."""
+    if not isinstance(value, str):
+        raise _Fault(key, f"expected a string, got {_type_name(value)}")
+    return value
+
+
+def _as_int(value: Any, key: str) -> int:
+    """value, which must be an integer (not a boolean, not a float)."""
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise _Fault(key, f"expected an integer, got {_type_name(value)}")
+    return value
+
+
+def _as_number(value: Any, key: str, allow_inf: bool = False) -> float:
+    """value as a float: an integer or float, never a boolean or NaN; inf only when allowed."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise _Fault(key, f"expected a number, got {_type_name(value)}")
+    number = float(value)
+    if math.isnan(number):
+        raise _Fault(key, "NaN is not allowed")
+    if math.isinf(number) and not allow_inf:
+        raise _Fault(key, "must be finite")
+    return number
+
+
+def _as_vector(value: Any, key: str, length: int, allow_inf: bool = False) -> np.ndarray:
+    """An array of exactly length numbers."""
+    items = _as_list(value, key)
+    if len(items) != length:
+        raise _Fault(key, f"expected {length} numbers, got {len(items)}")
+    return np.array([_as_number(item, f"{key}[{i}]", allow_inf) for i, item in enumerate(items)])
+
+
+def _as_points(value: Any, key: str) -> np.ndarray:
+    """An (N, 2) array of [x, y] points, N >= 3."""
+    items = _as_list(value, key)
+    if len(items) < 3:
+        raise _Fault(key, f"a polygon needs at least 3 vertices, got {len(items)}")
+    return np.array([_as_vector(item, f"{key}[{i}]", 2) for i, item in enumerate(items)])

@@ -1,0 +1,105 @@
+"""SE(2) helpers over numpy arrays: poses q = (x, y, theta), body twists xi = (vx, vy, omega).
+
+A pose maps object-frame points p to world points R(theta) p + (x, y). A body twist integrated for unit
+time from q reaches q * exp(xi) (paper eq. 7).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+_SMALL_ANGLE = 1e-9
+
+
+def wrap_angle(a):
+    """Wrap angles to [-pi, pi)."""
+    return (np.asarray(a, dtype=float) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def rotation(theta: float) -> np.ndarray:
+    """The 2x2 rotation matrix R(theta)."""
+    c, s = np.cos(theta), np.sin(theta)
+    return np.array([[c, -s], [s, c]])
+
+
+def to_world(q, points) -> np.ndarray:
+    """World coordinates R(theta) p + t of object-frame points (shape (..., 2))."""
+    q = np.asarray(q, dtype=float)
+    return np.asarray(points, dtype=float) @ rotation(q[2]).T + q[:2]
+
+
+def to_object(q, points) -> np.ndarray:
+    """Object-frame coordinates R(theta)^T (p - t) of world points (shape (..., 2))."""
+    q = np.asarray(q, dtype=float)
+    return (np.asarray(points, dtype=float) - q[:2]) @ rotation(q[2])
+
+
+def rotate(theta: float, vectors) -> np.ndarray:
+    """Rotate free vectors (shape (..., 2)) by theta."""
+    return np.asarray(vectors, dtype=float) @ rotation(theta).T
+
+
+def compose(q1, q2) -> np.ndarray:
+    """The pose q1 * q2: first q1, then q2 expressed in q1's frame."""
+    q1, q2 = np.asarray(q1, dtype=float), np.asarray(q2, dtype=float)
+    xy = q1[:2] + rotation(q1[2]) @ q2[:2]
+    return np.array([xy[0], xy[1], q1[2] + q2[2]])
+
+
+def inverse(q) -> np.ndarray:
+    """The pose q^-1 with q * q^-1 = identity."""
+    q = np.asarray(q, dtype=float)
+    xy = -(rotation(q[2]).T @ q[:2])
+    return np.array([xy[0], xy[1], -q[2]])
+
+
+def _v_matrix(w: float) -> np.ndarray:
+    """V(w) with exp(vx, vy, w) translating by V(w) (vx, vy): [[sin w, cos w - 1], [1 - cos w, sin w]] / w."""
+    if abs(w) < _SMALL_ANGLE:
+        return np.array([[1.0 - w * w / 6.0, -w / 2.0], [w / 2.0, 1.0 - w * w / 6.0]])
+    s, c = np.sin(w), np.cos(w)
+    return np.array([[s, c - 1.0], [1.0 - c, s]]) / w
+
+
+def exp(xi) -> np.ndarray:
+    """The pose reached from the identity by the body twist xi in unit time."""
+    xi = np.asarray(xi, dtype=float)
+    xy = _v_matrix(xi[2]) @ xi[:2]
+    return np.array([xy[0], xy[1], xi[2]])
+
+
+def log(q) -> np.ndarray:
+    """The twist xi, omega in [-pi, pi), with exp(xi) = q (the inverse of exp)."""
+    q = np.asarray(q, dtype=float)
+    w = float(wrap_angle(q[2]))
+    v = np.linalg.solve(_v_matrix(w), q[:2])
+    return np.array([v[0], v[1], w])
+
+
+def body_twist(q_from, q_to) -> np.ndarray:
+    """The body twist xi with q_from * exp(xi) = q_to, rotating the short way."""
+    return log(compose(inverse(q_from), q_to))
+
+
+def step(q, xi) -> np.ndarray:
+    """Integrate the body twist xi from q for unit time: q * exp(xi)."""
+    return compose(q, exp(xi))
+
+
+def world_velocity(q, xi) -> np.ndarray:
+    """(xdot, ydot, thetadot) of the pose when the body twist xi acts at q."""
+    q = np.asarray(q, dtype=float)
+    xi = np.asarray(xi, dtype=float)
+    v = rotation(q[2]) @ xi[:2]
+    return np.array([v[0], v[1], xi[2]])
+
+
+def interpolate(q1, q2, t: float) -> np.ndarray:
+    """The pose a fraction t along the constant-twist motion from q1 to q2."""
+    return step(q1, t * body_twist(q1, q2))
+
+
+def distance(q1, q2, w_r: float = 1.0) -> float:
+    """Paper eq. 8: ||(dx, dy)|| + w_r |wrap(dtheta)|."""
+    q1, q2 = np.asarray(q1, dtype=float), np.asarray(q2, dtype=float)
+    return float(np.hypot(*(q1[:2] - q2[:2])) + w_r * abs(wrap_angle(q1[2] - q2[2])))

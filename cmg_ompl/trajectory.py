@@ -1,0 +1,207 @@
+"""The plan as a value and as a file: every forward-integration step from the start to the end of the path.
+
+Step k holds the pose, the fingers touching the object, and the environment contacts detected at that pose with
+the mode and force of the motion from step k to step k + 1 (for the last step: of holding it still). A finger
+relocation is two consecutive steps with the same pose and different fingers; the first of them lists the forces
+that hold the object while the released fingers are lifted (zero on those).
+
+File format "cmg-ompl-trajectory/1" (JSON): {"format", "problem", "solved", "seed", "planning_time_s",
+"stats": {"tree_nodes", "path_nodes", "contact_modes_in_path", "finger_relocations"}, "steps": [{"q",
+"fingers": [{"finger", "p", "n", "force"}], "env_contacts": [{"p", "n", "mode", "force"}]}]}. Finger p and n are
+in the object frame, contact p and n in the world frame; a force is (normal, tangential) with the tangent
+t = (n_y, -n_x).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+FORMAT = "cmg-ompl-trajectory/1"
+MODES = ("separate", "fixed", "left", "right")
+_DIGITS = 12
+
+
+@dataclass(frozen=True)
+class FingerContact:
+    """A finger on the object: index, point and inward normal in the object frame, force (normal, tangential)."""
+
+    finger: int
+    p: tuple[float, float]
+    n: tuple[float, float]
+    force: tuple[float, float]
+
+
+@dataclass(frozen=True)
+class EnvContact:
+    """An environment contact in the world frame with its mode and force (normal, tangential)."""
+
+    p: tuple[float, float]
+    n: tuple[float, float]
+    mode: str
+    force: tuple[float, float]
+
+
+@dataclass(frozen=True)
+class Step:
+    """One pose of the plan with what touches the object there."""
+
+    q: tuple[float, float, float]
+    fingers: tuple[FingerContact, ...]
+    env_contacts: tuple[EnvContact, ...]
+
+    def finger_key(self) -> tuple:
+        """The finger placements, without forces."""
+        return tuple((f.finger, f.p, f.n) for f in self.fingers)
+
+    def mode_key(self) -> tuple:
+        """The contact state: modes of the touching contacts and the finger placements."""
+        touching = tuple(sorted(c.mode for c in self.env_contacts if c.mode != "separate"))
+        return touching, self.finger_key()
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A plan (or the path to the closest node when unsolved) and its statistics."""
+
+    problem: str
+    solved: bool
+    seed: int
+    planning_time_s: float
+    steps: tuple[Step, ...]
+    tree_nodes: int
+    path_nodes: int
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def finger_relocations(self) -> int:
+        """Consecutive steps at the same pose with different fingers."""
+        return sum(1 for a, b in zip(self.steps, self.steps[1:]) if a.q == b.q and a.finger_key() != b.finger_key())
+
+    @property
+    def contact_modes_in_path(self) -> int:
+        """Maximal runs of steps with the same touching-contact modes and finger placements."""
+        keys = [s.mode_key() for s in self.steps]
+        return sum(1 for k, key in enumerate(keys) if k == 0 or key != keys[k - 1])
+
+    def stats(self) -> dict:
+        """The statistics block of the file."""
+        return {"tree_nodes": self.tree_nodes, "path_nodes": self.path_nodes,
+                "contact_modes_in_path": self.contact_modes_in_path,
+                "finger_relocations": self.finger_relocations, **self.extra}
+
+    def to_dict(self) -> dict:
+        """The JSON-ready dict of the file format."""
+        return {"format": FORMAT, "problem": self.problem, "solved": self.solved, "seed": self.seed,
+                "planning_time_s": round(self.planning_time_s, 4), "stats": self.stats(),
+                "steps": [_step_dict(s) for s in self.steps]}
+
+    def to_json(self) -> str:
+        """The trajectory file's text."""
+        return json.dumps(self.to_dict(), indent=1)
+
+    @staticmethod
+    def from_json(text: str, source: str = "<trajectory>") -> "Trajectory":
+        """Parse a trajectory file; raises TrajectoryError naming the source, the key and the fault."""
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as error:
+            raise TrajectoryError(f"{source}: (json): {error}") from None
+        return _parse(data, source)
+
+
+class TrajectoryError(ValueError):
+    """A malformed trajectory file: the message names the file, the key and the fault."""
+
+
+def _num(x: float) -> float:
+    return round(float(x), _DIGITS) + 0.0
+
+
+def _pair(v) -> list[float]:
+    return [_num(v[0]), _num(v[1])]
+
+
+def _step_dict(step: Step) -> dict:
+    return {"q": [_num(x) for x in step.q],
+            "fingers": [{"finger": f.finger, "p": _pair(f.p), "n": _pair(f.n), "force": _pair(f.force)}
+                        for f in step.fingers],
+            "env_contacts": [{"p": _pair(c.p), "n": _pair(c.n), "mode": c.mode, "force": _pair(c.force)}
+                             for c in step.env_contacts]}
+
+
+def _require(data: dict, key: str, kind, where: str, source: str):
+    if not isinstance(data, dict) or key not in data:
+        raise TrajectoryError(f"{source}: {where}{key}: missing")
+    value = data[key]
+    if kind is float:
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    elif kind is int:
+        ok = isinstance(value, int) and not isinstance(value, bool)
+    else:
+        ok = isinstance(value, kind)
+    if not ok:
+        raise TrajectoryError(f"{source}: {where}{key}: expected {getattr(kind, '__name__', kind)}, got {value!r}")
+    return value
+
+
+def _vector(data: dict, key: str, length: int, where: str, source: str) -> tuple[float, ...]:
+    value = _require(data, key, list, where, source)
+    if len(value) != length or not all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                       and math.isfinite(x) for x in value):
+        raise TrajectoryError(f"{source}: {where}{key}: expected {length} finite numbers, got {value!r}")
+    return tuple(float(x) for x in value)
+
+
+def _parse(data, source: str) -> Trajectory:
+    if not isinstance(data, dict):
+        raise TrajectoryError(f"{source}: (top level): expected a JSON object")
+    if data.get("format") != FORMAT:
+        raise TrajectoryError(f"{source}: format: expected {FORMAT!r}, got {data.get('format')!r}")
+    stats = _require(data, "stats", dict, "", source)
+    steps_data = _require(data, "steps", list, "", source)
+    if not steps_data:
+        raise TrajectoryError(f"{source}: steps: the trajectory has no steps")
+    steps = []
+    for k, s in enumerate(steps_data):
+        where = f"steps[{k}]."
+        fingers = []
+        for j, f in enumerate(_require(s, "fingers", list, where, source)):
+            fw = f"{where}fingers[{j}]."
+            fingers.append(FingerContact(_require(f, "finger", int, fw, source), _vector(f, "p", 2, fw, source),
+                                         _vector(f, "n", 2, fw, source), _vector(f, "force", 2, fw, source)))
+        contacts = []
+        for j, c in enumerate(_require(s, "env_contacts", list, where, source)):
+            cw = f"{where}env_contacts[{j}]."
+            mode = _require(c, "mode", str, cw, source)
+            if mode not in MODES:
+                raise TrajectoryError(f"{source}: {cw}mode: expected one of {', '.join(MODES)}, got {mode!r}")
+            contacts.append(EnvContact(_vector(c, "p", 2, cw, source), _vector(c, "n", 2, cw, source), mode,
+                                       _vector(c, "force", 2, cw, source)))
+        steps.append(Step(_vector(s, "q", 3, where, source), tuple(fingers), tuple(contacts)))
+    known = {"tree_nodes", "path_nodes", "contact_modes_in_path", "finger_relocations"}
+    for key in ("tree_nodes", "path_nodes"):
+        _require(stats, key, int, "stats.", source)
+    return Trajectory(problem=_require(data, "problem", str, "", source),
+                      solved=_require(data, "solved", bool, "", source),
+                      seed=_require(data, "seed", int, "", source),
+                      planning_time_s=_require(data, "planning_time_s", float, "", source),
+                      steps=tuple(steps), tree_nodes=stats["tree_nodes"], path_nodes=stats["path_nodes"],
+                      extra={k: v for k, v in stats.items() if k not in known})
+
+
+def fingers_at(fingers, forces) -> tuple[FingerContact, ...]:
+    """FingerContacts from Finger records and their (k, 2) forces."""
+    forces = np.zeros((len(fingers), 2)) if forces is None else np.asarray(forces).reshape(-1, 2)
+    return tuple(FingerContact(f.index, tuple(map(float, f.point)), tuple(map(float, f.normal)),
+                               tuple(map(float, force))) for f, force in zip(fingers, forces))
+
+
+def contacts_at(contacts, modes, forces) -> tuple[EnvContact, ...]:
+    """EnvContacts from a Contacts value, its modes and (n, 2) forces."""
+    forces = np.zeros((len(contacts), 2)) if forces is None else np.asarray(forces).reshape(-1, 2)
+    return tuple(EnvContact(tuple(map(float, p)), tuple(map(float, n)), m, tuple(map(float, f)))
+                 for p, n, m, f in zip(contacts.points, contacts.normals, modes, forces))

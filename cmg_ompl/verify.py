@@ -1,0 +1,465 @@
+"""An independent plan checker: does a trajectory obey the geometry and quasistatic mechanics of its problem?
+
+It reads only the Problem and the Trajectory (see cmg_ompl.trajectory for the step semantics), recomputes the
+environment contacts from the geometry and solves its own linear programs (scipy's HiGHS); it shares no code with
+the planner's integration, search or QP solvers, and ignores the forces and contact modes recorded in the file
+(they appear in failure messages only).
+
+Checks, each failure named by a stable code:
+
+- ``problem``: the trajectory names this problem.
+- ``start``: the first pose is the problem's start within SAME_POSE (per coordinate, angles wrapped).
+- ``goal``: a plan marked solved ends inside the goal ellipse (Problem.in_goal). An unsolved plan, the path to the
+  node closest to the goal, is checked in every other respect.
+- ``penetration``: every pose penetrates the obstacles by at most tolerances.PENETRATION.
+- ``jump``: consecutive poses are one integration step apart: the body twist xi = log(q_k^-1 q_k+1) has Euclidean
+  length |xi| <= max_step (MAX_STEP = 0.25: the planner's steered twist has length h = 0.2, plus the QP's depth
+  correction of at most a few CONTACT_DISTANCE). A jump is not checked further.
+- ``interpolation``: along the constant-twist motion q_k exp(t xi), t in (0, 1), the penetration stays at most
+  tolerances.PENETRATION_INTERPOLATED. The motion's eq. 8 length (w_r = 1) is L = |(vx, vy)| + |omega|; it is
+  sampled at t = i / n, i = 1 .. n - 1, with n = max(MIN_INTERPOLATION_SAMPLES + 1, ceil(L / INTERPOLATION_SPACING)):
+  at least 4 interior samples, at most 0.01 of eq. 8 length apart (a point at distance r from the object's origin
+  moves at most 0.01 max(1, r) between samples).
+- Fingers, at every step: ``finger-count`` at most fingers.count of them; ``finger-index`` each index in
+  [0, count) and none twice; ``finger-boundary`` the point lies within FINGER_ON_EDGE of an object edge;
+  ``finger-edge`` one of those edges is allowed (not forbidden); ``finger-normal`` the normal equals the inward
+  normal of such an allowed edge within FINGER_ON_EDGE; ``finger-workspace`` the world point lies in the finger's
+  workspace box (within GEOMETRY_EPS); ``finger-clearance`` the finger square is clear of the environment
+  (Environment.square_clear).
+- ``finger-moved``: between two steps with different poses the fingers (index, point, normal) are the same, within
+  SAME_POSE per coordinate: fingers stay fixed on the moving object.
+- ``relocation-equilibrium``: at a relocation (the same pose, different fingers) the fingers that stay (the same
+  index, point and normal in both steps) and every environment contact detected at the pose, all sticking, hold
+  the object: vertical plane, they balance gravity; tabletop, the table can hold any wrench inside its limit
+  surface, in particular the zero wrench of forces all zero, so a tabletop relocation always holds.
+- ``penetrating-motion`` and ``quasistatic``: every motion step (below).
+
+The motion k -> k + 1 with twist xi. The contacts detected at q_k (Environment.contacts, object frame: point p,
+inward normal n, signed distance d) behave as the motion says. The object's material point at p moves with
+u = (vx - omega p_y, vy + omega p_x), normal velocity vn = u . n, tangential vt = u . t, t = (n_y, -n_x). With the
+velocity tolerance tol = VELOCITY_ABSOLUTE + VELOCITY_RELATIVE |xi| (the planner's QP meets its mode equalities to
+about 1e-6; 1e-3 of the step is far above that and far below a real slide):
+
+- separating if vn > max(0, -d) + tol: it moves away faster than correcting a penetration of depth -d needs, and so
+  carries no force;
+- otherwise in contact: sticking if |vt| <= tol, sliding right if vt > tol, left if vt < -tol.
+
+The ambiguous cases resolve permissively: a contact the plan meant to separate but which barely moves away (vn
+within tol, or gap-closing vn = -d) may carry force, and a barely sliding one is sticking, whose friction cone
+contains both of its sliding edges. Force is still only allowed where the geometry says contact and the motion does
+not separate it. A contact moving into the environment, vn < -max(d, 0) - tol (deeper than its gap, or deeper into
+a penetration), is a ``penetrating-motion`` failure.
+
+Then a linear program (balance_residual) asks for forces: fingers in their friction cones (mu_finger,
+0 <= f_n <= finger_fn_max), sticking contacts in their cones (mu_env), sliding ones on the cone's edge against the
+slip (sliding right: f_t = -mu_env f_n), separating ones none, supplying the wrench (body frame, about the object's
+origin) that the load asks for: vertical, R(theta)^T (0, weight) against gravity; tabletop, the limit-surface wrench
+A^-1 xi / sqrt(xi^T A^-1 xi), A = diag(1/f_max^2, 1/f_max^2, 1/m_max^2), f_max = ls_force, m_max = ls_moment. The
+step passes when the best forces leave a wrench residual (max norm) of at most EQUILIBRIUM_SLACK (1 + weight).
+The fingers of motion k are those of step k.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import linprog
+
+from . import se2
+from .mechanics import Physics
+from .problem import Problem
+from .tolerances import GEOMETRY_EPS, PENETRATION, PENETRATION_INTERPOLATED
+from .trajectory import Step, Trajectory
+
+MAX_STEP = 0.25
+"""Default bound on the Euclidean length of the body twist between consecutive poses."""
+
+SAME_POSE = 1e-9
+"""Two poses (per coordinate, angles wrapped) or finger placements (per coordinate) closer than this are the same."""
+
+FINGER_ON_EDGE = 1e-6
+"""A finger point this close to an edge is on it; its normal this close (Euclidean) to the edge's is that normal."""
+
+INTERPOLATION_SPACING = 0.01
+"""Largest eq. 8 path length (w_r = 1) between two penetration samples of a motion."""
+
+MIN_INTERPOLATION_SAMPLES = 4
+"""Fewest interior samples of a motion's interpolation."""
+
+VELOCITY_ABSOLUTE = 1e-6
+"""Absolute part of the contact-velocity tolerance (per step)."""
+
+VELOCITY_RELATIVE = 1e-3
+"""Part of the contact-velocity tolerance proportional to the step's twist length |xi|."""
+
+EQUILIBRIUM_SLACK = 1e-6
+"""Largest wrench residual of a balance, relative to 1 + weight."""
+
+SUMMARY_LINES = 20
+"""Failures listed by Report.summary before the rest are only counted."""
+
+
+@dataclass(frozen=True)
+class Failure:
+    """A broken check: the step (None for the plan as a whole), the check's code and the reason with numbers."""
+
+    step: int | None
+    check: str
+    reason: str
+
+    def __str__(self) -> str:
+        where = "plan" if self.step is None else f"step {self.step}"
+        return f"{where}: {self.check}: {self.reason}"
+
+
+@dataclass(frozen=True)
+class Report:
+    """The verdict on a plan: valid when no check failed."""
+
+    problem: str
+    solved: bool
+    valid: bool
+    failures: tuple[Failure, ...]
+    steps_checked: int
+
+    def summary(self) -> str:
+        """A readable multi-line account: the verdict, the failures counted by check, the first failures."""
+        kind = "solved plan" if self.solved else "unsolved plan (path to the closest node, goal not required)"
+        verdict = "VALID" if self.valid else f"INVALID, {len(self.failures)} failure(s)"
+        lines = [f"{self.problem}: {kind}, {self.steps_checked} steps checked: {verdict}"]
+        if self.failures:
+            counts = Counter(f.check for f in self.failures)
+            lines.append("  by check: " + ", ".join(f"{check} {n}" for check, n in counts.items()))
+            lines.extend(f"  {failure}" for failure in self.failures[:SUMMARY_LINES])
+            if len(self.failures) > SUMMARY_LINES:
+                lines.append(f"  ... and {len(self.failures) - SUMMARY_LINES} more")
+        return "\n".join(lines)
+
+
+def verify(problem: Problem, trajectory: Trajectory, max_step: float = MAX_STEP) -> Report:
+    """Check every step and every transition of the trajectory against the problem (module docstring)."""
+    physics = Physics.from_problem(problem)
+    steps = trajectory.steps
+    failures = list(_check_plan(problem, trajectory))
+    for k, step in enumerate(steps):
+        failures.extend(_check_pose(problem, k, step))
+        failures.extend(_check_fingers(problem, k, step))
+        if k + 1 < len(steps):
+            failures.extend(_check_transition(problem, physics, k, step, steps[k + 1], max_step))
+    failures.sort(key=lambda f: -1 if f.step is None else f.step)
+    return Report(problem=trajectory.problem, solved=trajectory.solved, valid=not failures,
+                  failures=tuple(failures), steps_checked=len(steps))
+
+
+def _fmt(values) -> str:
+    return "(" + ", ".join(f"{float(v):.6g}" for v in values) + ")"
+
+
+def pose_gap(q1, q2) -> float:
+    """max(|dx|, |dy|, |wrap(dtheta)|)."""
+    delta = np.asarray(q2, dtype=float) - np.asarray(q1, dtype=float)
+    return float(max(abs(delta[0]), abs(delta[1]), abs(se2.wrap_angle(delta[2]))))
+
+
+def _check_plan(problem: Problem, trajectory: Trajectory) -> list[Failure]:
+    """The plan as a whole: its problem, its start and, when solved, its goal."""
+    failures = []
+    if trajectory.problem != problem.name:
+        failures.append(Failure(None, "problem", f"the plan is for {trajectory.problem!r}, not {problem.name!r}"))
+    if not trajectory.steps:
+        return failures + [Failure(None, "start", "the plan has no steps")]
+    first, last = trajectory.steps[0].q, trajectory.steps[-1].q
+    gap = pose_gap(first, problem.start)
+    if gap > SAME_POSE:
+        failures.append(Failure(0, "start", f"the first pose {_fmt(first)} is not the start {_fmt(problem.start)} "
+                                            f"(off by {gap:.3g} > {SAME_POSE:g})"))
+    if trajectory.solved and not problem.in_goal(last):
+        failures.append(Failure(len(trajectory.steps) - 1, "goal",
+                                f"the plan is marked solved but its last pose {_fmt(last)} is outside the goal "
+                                f"ellipse (goal distance {problem.goal_distance(last):.4g} > 1)"))
+    return failures
+
+
+def _check_pose(problem: Problem, k: int, step: Step) -> list[Failure]:
+    depth = problem.environment.penetration(problem.obj, step.q)
+    if depth > PENETRATION:
+        return [Failure(k, "penetration", f"the object at {_fmt(step.q)} penetrates the obstacles by {depth:.4g} "
+                                          f"(> {PENETRATION:g})")]
+    return []
+
+
+def _check_fingers(problem: Problem, k: int, step: Step) -> list[Failure]:
+    """The count, the indices and each finger's placement, workspace and clearance at one step."""
+    spec = problem.fingers
+    failures = []
+    if len(step.fingers) > spec.count:
+        failures.append(Failure(k, "finger-count", f"{len(step.fingers)} fingers, the problem has {spec.count}"))
+    seen: set[int] = set()
+    for finger in step.fingers:
+        if not 0 <= finger.finger < spec.count:
+            failures.append(Failure(k, "finger-index", f"finger index {finger.finger} is outside [0, {spec.count})"))
+        elif finger.finger in seen:
+            failures.append(Failure(k, "finger-index", f"finger {finger.finger} is listed twice"))
+        seen.add(finger.finger)
+        failures.extend(_check_placement(problem, k, finger.finger, np.array(finger.p), np.array(finger.n)))
+    world = se2.to_world(step.q, np.array([f.p for f in step.fingers], dtype=float).reshape(-1, 2))
+    if spec.workspaces is not None:
+        for finger, point in zip(step.fingers, world):
+            if 0 <= finger.finger < spec.count and not _in_box(point, spec.workspaces[finger.finger]):
+                failures.append(Failure(k, "finger-workspace", f"finger {finger.finger} at world {_fmt(point)} is "
+                                                               f"outside its workspace "
+                                                               f"{_fmt(spec.workspaces[finger.finger])}"))
+    clear = problem.environment.square_clear(world, spec.size)
+    for finger, point, ok in zip(step.fingers, world, clear):
+        if not ok:
+            failures.append(Failure(k, "finger-clearance", f"finger {finger.finger}'s square of side {spec.size:g} "
+                                                           f"at world {_fmt(point)} overlaps an obstacle"))
+    return failures
+
+
+def _in_box(point: np.ndarray, box: tuple[float, float, float, float]) -> bool:
+    xmin, ymin, xmax, ymax = box
+    return (xmin - GEOMETRY_EPS <= point[0] <= xmax + GEOMETRY_EPS
+            and ymin - GEOMETRY_EPS <= point[1] <= ymax + GEOMETRY_EPS)
+
+
+def edge_distances(vertices: np.ndarray, point: np.ndarray) -> np.ndarray:
+    """Distance from point to each polygon edge k (segment from vertex k to vertex k + 1)."""
+    starts = np.asarray(vertices, dtype=float)
+    vectors = np.roll(starts, -1, axis=0) - starts
+    along = np.clip(np.einsum("ij,ij->i", point - starts, vectors) / np.einsum("ij,ij->i", vectors, vectors),
+                    0.0, 1.0)
+    return np.linalg.norm(point - starts - along[:, None] * vectors, axis=1)
+
+
+def _check_placement(problem: Problem, k: int, index: int, p: np.ndarray, n: np.ndarray) -> list[Failure]:
+    """The finger point on the boundary, on an allowed edge, with that edge's inward normal."""
+    distances = edge_distances(problem.obj.vertices, p)
+    touched = np.flatnonzero(distances < FINGER_ON_EDGE)
+    if not len(touched):
+        return [Failure(k, "finger-boundary", f"finger {index} at {_fmt(p)} is {distances.min():.3g} from the "
+                                              f"nearest object edge (> {FINGER_ON_EDGE:g})")]
+    allowed = [e for e in touched.tolist() if e not in problem.fingers.forbidden_edges]
+    if not allowed:
+        return [Failure(k, "finger-edge", f"finger {index} at {_fmt(p)} is on forbidden edge(s) "
+                                          f"{', '.join(map(str, touched.tolist()))}")]
+    errors = [float(np.linalg.norm(n - problem.obj.inward_normals[e])) for e in allowed]
+    if min(errors) > FINGER_ON_EDGE:
+        best = allowed[int(np.argmin(errors))]
+        return [Failure(k, "finger-normal", f"finger {index} has normal {_fmt(n)}, edge {best}'s inward normal is "
+                                            f"{_fmt(problem.obj.inward_normals[best])} (off by {min(errors):.3g})")]
+    return []
+
+
+def _placements(step: Step) -> list[tuple[int, np.ndarray]]:
+    """The fingers as (index, [px, py, nx, ny]), sorted."""
+    return sorted(((f.finger, np.array([*f.p, *f.n])) for f in step.fingers), key=lambda item: item[0])
+
+
+def _same_placement(a: tuple[int, np.ndarray], b: tuple[int, np.ndarray]) -> bool:
+    return a[0] == b[0] and float(np.abs(a[1] - b[1]).max()) <= SAME_POSE
+
+
+def same_fingers(a: Step, b: Step) -> bool:
+    """True when both steps hold the same fingers (index, point, normal) within SAME_POSE."""
+    pa, pb = _placements(a), _placements(b)
+    return len(pa) == len(pb) and all(_same_placement(x, y) for x, y in zip(pa, pb))
+
+
+def kept_fingers(a: Step, b: Step) -> tuple[int, ...]:
+    """Positions in a.fingers of the fingers that b holds too, at the same index, point and normal."""
+    others = _placements(b)
+    return tuple(i for i, f in enumerate(a.fingers)
+                 if any(_same_placement((f.finger, np.array([*f.p, *f.n])), o) for o in others))
+
+
+def _check_transition(problem: Problem, physics: Physics, k: int, a: Step, b: Step,
+                      max_step: float) -> list[Failure]:
+    """The move from step k to step k + 1: a relocation, a jump, or a motion."""
+    if pose_gap(a.q, b.q) <= SAME_POSE:
+        return [] if same_fingers(a, b) else _check_relocation(problem, physics, k, a, b)
+    xi = se2.body_twist(a.q, b.q)
+    length = float(np.linalg.norm(xi))
+    if length > max_step:
+        return [Failure(k, "jump", f"poses {_fmt(a.q)} and {_fmt(b.q)} are a twist of length {length:.4g} apart "
+                                   f"(> {max_step:g})")]
+    failures = _check_interpolation(problem, k, a, b, xi)
+    if not same_fingers(a, b):
+        failures.append(Failure(k, "finger-moved", f"the fingers change while the object moves to step {k + 1}: "
+                                                   f"{_finger_text(a)} -> {_finger_text(b)}"))
+    return failures + _check_motion(problem, physics, k, a, xi)
+
+
+def _finger_text(step: Step) -> str:
+    return "[" + ", ".join(f"{f.finger} at {_fmt(f.p)} n {_fmt(f.n)}" for f in step.fingers) + "]"
+
+
+def interpolation_times(xi: np.ndarray) -> np.ndarray:
+    """The interior sample times i / n of a motion with twist xi (module docstring)."""
+    length = float(np.hypot(xi[0], xi[1]) + abs(xi[2]))
+    n = max(MIN_INTERPOLATION_SAMPLES + 1, math.ceil(length / INTERPOLATION_SPACING))
+    return np.arange(1, n) / n
+
+
+def _check_interpolation(problem: Problem, k: int, a: Step, b: Step, xi: np.ndarray) -> list[Failure]:
+    times = interpolation_times(xi)
+    depths = [problem.environment.penetration(problem.obj, se2.interpolate(a.q, b.q, t)) for t in times]
+    worst = int(np.argmax(depths))
+    if depths[worst] > PENETRATION_INTERPOLATED:
+        return [Failure(k, "interpolation", f"the motion to step {k + 1} penetrates the obstacles by "
+                                            f"{depths[worst]:.4g} (> {PENETRATION_INTERPOLATED:g}) at "
+                                            f"t = {times[worst]:.3g}")]
+    return []
+
+
+def contact_velocities(points: np.ndarray, normals: np.ndarray, xi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(vn, vt) of the object's material points p under the body twist xi: u = (vx - w p_y, vy + w p_x),
+    vn = u . n, vt = u . t with t = (n_y, -n_x) (object frame)."""
+    points = np.asarray(points, dtype=float).reshape(-1, 2)
+    normals = np.asarray(normals, dtype=float).reshape(-1, 2)
+    u = xi[:2] + xi[2] * np.column_stack([-points[:, 1], points[:, 0]])
+    tangents = np.column_stack([normals[:, 1], -normals[:, 0]])
+    return np.einsum("ij,ij->i", u, normals), np.einsum("ij,ij->i", u, tangents)
+
+
+def infer_modes(vn: np.ndarray, vt: np.ndarray, distances: np.ndarray, tol: float) -> tuple[str, ...]:
+    """Each contact's behaviour: "separate" if vn > max(0, -d) + tol, else "right" if vt > tol, "left" if
+    vt < -tol, "fixed" otherwise."""
+    modes = []
+    for normal, tangential, d in zip(vn.tolist(), vt.tolist(), np.asarray(distances).tolist()):
+        if normal > max(0.0, -d) + tol:
+            modes.append("separate")
+        elif tangential > tol:
+            modes.append("right")
+        elif tangential < -tol:
+            modes.append("left")
+        else:
+            modes.append("fixed")
+    return tuple(modes)
+
+
+def velocity_tolerance(xi: np.ndarray) -> float:
+    """VELOCITY_ABSOLUTE + VELOCITY_RELATIVE |xi|."""
+    return VELOCITY_ABSOLUTE + VELOCITY_RELATIVE * float(np.linalg.norm(xi))
+
+
+def load_wrench(physics: Physics, theta: float, xi: np.ndarray | None) -> np.ndarray:
+    """The body-frame wrench the contacts must supply: vertical, (R(theta)^T (0, weight), 0); tabletop at twist xi,
+    A^-1 xi / sqrt(xi^T A^-1 xi) with A^-1 = diag(f_max^2, f_max^2, m_max^2); tabletop at rest (xi None) or on a
+    frictionless table, zero."""
+    if physics.plane == "vertical":
+        return np.array([physics.weight * math.sin(theta), physics.weight * math.cos(theta), 0.0])
+    if xi is None:
+        return np.zeros(3)
+    scaled = np.array([physics.ls_force ** 2, physics.ls_force ** 2, physics.ls_moment ** 2]) * xi
+    norm = math.sqrt(float(xi @ scaled))
+    return scaled / norm if norm > 0.0 else np.zeros(3)
+
+
+def _force_directions(normals: np.ndarray, mu: float, modes: tuple[str, ...]) -> tuple[list[int], np.ndarray]:
+    """The cone generators each contact's force is a nonnegative combination of, and the contact of each:
+    fixed n + mu t and n - mu t, right n - mu t (friction against +t), left n + mu t, separate none."""
+    signs = {"fixed": (1.0, -1.0), "right": (-1.0,), "left": (1.0,), "separate": ()}
+    owners, directions = [], []
+    for i, (n, mode) in enumerate(zip(np.asarray(normals, dtype=float).reshape(-1, 2), modes)):
+        t = np.array([n[1], -n[0]])
+        for sign in signs[mode]:
+            owners.append(i)
+            directions.append(n + sign * mu * t)
+    return owners, np.array(directions).reshape(-1, 2)
+
+
+def _wrench_columns(points: np.ndarray, directions: np.ndarray) -> np.ndarray:
+    """(3, m): the wrench (f_x, f_y, p_x f_y - p_y f_x) of each unit generator f applied at its point p."""
+    moments = points[:, 0] * directions[:, 1] - points[:, 1] * directions[:, 0]
+    return np.vstack([directions.T, moments])
+
+
+def balance_residual(physics: Physics, finger_points, finger_normals, env_points, env_normals,
+                     env_modes: tuple[str, ...], wrench: np.ndarray) -> float:
+    """min ||sum of contact wrenches - wrench||_inf over admissible forces, by linear programming (inf if HiGHS
+    fails).
+
+    Forces are nonnegative amounts of cone generators (_force_directions): fingers sticking with mu_finger and
+    f_n (the sum of a finger's two amounts) <= finger_fn_max, environment contacts by env_modes with mu_env.
+    Object frame; wrenches about the object's origin.
+    """
+    finger_points = np.asarray(finger_points, dtype=float).reshape(-1, 2)
+    env_points = np.asarray(env_points, dtype=float).reshape(-1, 2)
+    finger_owners, finger_dirs = _force_directions(finger_normals, physics.mu_finger, ("fixed",) * len(finger_points))
+    env_owners, env_dirs = _force_directions(env_normals, physics.mu_env, env_modes)
+    columns = np.hstack([_wrench_columns(finger_points[finger_owners], finger_dirs),
+                         _wrench_columns(env_points[env_owners], env_dirs)])
+    m = columns.shape[1]
+    residual = -np.ones((3, 1))
+    a_ub = [np.hstack([columns, residual]), np.hstack([-columns, residual])]
+    b_ub = [wrench, -wrench]
+    if math.isfinite(physics.finger_fn_max):
+        limits = np.zeros((len(finger_points), m + 1))
+        limits[finger_owners, np.arange(len(finger_owners))] = 1.0
+        a_ub.append(limits)
+        b_ub.append(np.full(len(finger_points), physics.finger_fn_max))
+    cost = np.zeros(m + 1)
+    cost[-1] = 1.0
+    result = linprog(cost, A_ub=np.vstack(a_ub), b_ub=np.concatenate(b_ub), bounds=(0.0, None), method="highs")
+    return float(result.fun) if result.status == 0 else math.inf
+
+
+def _slack(physics: Physics) -> float:
+    return EQUILIBRIUM_SLACK * (1.0 + physics.weight)
+
+
+def _finger_arrays(step: Step, positions=None) -> tuple[np.ndarray, np.ndarray]:
+    fingers = step.fingers if positions is None else [step.fingers[i] for i in positions]
+    return (np.array([f.p for f in fingers], dtype=float).reshape(-1, 2),
+            np.array([f.n for f in fingers], dtype=float).reshape(-1, 2))
+
+
+def _mode_text(modes) -> str:
+    counts = Counter(modes)
+    return ", ".join(f"{n} {mode}" for mode, n in sorted(counts.items())) or "none"
+
+
+def _check_relocation(problem: Problem, physics: Physics, k: int, a: Step, b: Step) -> list[Failure]:
+    """The fingers that stay and every detected contact, sticking, hold the object still while the others move."""
+    contacts = problem.environment.contacts(problem.obj, a.q).in_object_frame(a.q)
+    kept = kept_fingers(a, b)
+    points, normals = _finger_arrays(a, kept)
+    residual = balance_residual(physics, points, normals, contacts.points, contacts.normals,
+                                ("fixed",) * len(contacts), load_wrench(physics, a.q[2], None))
+    if residual > _slack(physics):
+        indices = ", ".join(str(a.fingers[i].finger) for i in kept) or "none"
+        return [Failure(k, "relocation-equilibrium", f"while fingers relocate, the fingers that stay ({indices}) "
+                                                     f"and {len(contacts)} sticking environment contact(s) cannot "
+                                                     f"hold the object: best wrench residual {residual:.4g} "
+                                                     f"(> {_slack(physics):.3g})")]
+    return []
+
+
+def _check_motion(problem: Problem, physics: Physics, k: int, step: Step, xi: np.ndarray) -> list[Failure]:
+    """The contacts at step k behave as the twist says, and forces exist for that behaviour (module docstring)."""
+    q = np.asarray(step.q, dtype=float)
+    contacts = problem.environment.contacts(problem.obj, q).in_object_frame(q)
+    vn, vt = contact_velocities(contacts.points, contacts.normals, xi)
+    tol = velocity_tolerance(xi)
+    failures = []
+    for i in np.flatnonzero(vn < -np.maximum(contacts.distances, 0.0) - tol).tolist():
+        failures.append(Failure(k, "penetrating-motion",
+                                f"the contact at object point {_fmt(contacts.points[i])} (normal "
+                                f"{_fmt(contacts.normals[i])}, distance {contacts.distances[i]:.3g}) moves into the "
+                                f"environment at vn = {vn[i]:.3g} (< -{max(contacts.distances[i], 0.0):.3g} - "
+                                f"{tol:.2g})"))
+    modes = infer_modes(vn, vt, contacts.distances, tol)
+    points, normals = _finger_arrays(step)
+    wrench = load_wrench(physics, float(q[2]), xi)
+    residual = balance_residual(physics, points, normals, contacts.points, contacts.normals, modes, wrench)
+    if residual > _slack(physics):
+        listed = f"; the plan lists {_mode_text(c.mode for c in step.env_contacts)}" if step.env_contacts else ""
+        failures.append(Failure(k, "quasistatic",
+                                f"no forces of {len(step.fingers)} finger(s) and the environment contacts "
+                                f"({_mode_text(modes)}{listed}) produce the motion {_fmt(xi)}: best wrench residual "
+                                f"{residual:.4g} (> {_slack(physics):.3g})"))
+    return failures

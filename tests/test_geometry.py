@@ -1,0 +1,359 @@
+"""Polygons, contacts, penetration depth and square clearance (cmg_ompl.geometry)."""
+
+from __future__ import annotations
+
+import math
+import pickle
+
+import numpy as np
+import pytest
+import shapely
+from shapely.ops import nearest_points
+
+from cmg_ompl import se2
+from cmg_ompl.geometry import Contacts, Environment, Polygon, polygon_problems
+from cmg_ompl.tolerances import CONTACT_DISTANCE, FINGER_CLEARANCE, PENETRATION
+
+ROOT_HALF = 1.0 / math.sqrt(2.0)
+T_SHAPE = [(-0.5, 0.0), (-0.5, 0.5), (0.5, 0.5), (0.5, 0.0), (0.25, 0.0), (0.25, -0.5), (-0.25, -0.5), (-0.25, 0.0)]
+U_CUP = [(-0.6, -1.0), (0.6, -1.0), (0.6, 0.0), (0.3, 0.0), (0.3, -0.6), (-0.3, -0.6), (-0.3, 0.0), (-0.6, 0.0)]
+P1_FLOOR, P1_WALL = Polygon.aabb(-1.0, -1.0, 4.0, 0.0), Polygon.aabb(-1.0, 0.0, 0.0, 4.0)  # problems/p1_move_pivot
+P7_BOXES = [(-4.5, -4.0, 4.5, -2.5), (-4.5, -2.5, -3.0, 4.0), (-1.0, -2.5, 3.0, 0.0), (3.0, -2.5, 4.5, 4.0),
+            (-1.2, 1.3, 1.2, 4.0), (-4.5, 4.0, 4.5, 5.5)]  # facts §1.9
+FLOOR = Polygon.aabb(-5.0, -1.0, 5.0, 0.0)
+UNIT = Polygon.box(1.0, 1.0)
+
+
+def rows(contacts: Contacts) -> np.ndarray:
+    """The contacts as rows (px, py, nx, ny, d), sorted, for order-free comparison."""
+    table = np.column_stack([contacts.points, contacts.normals, contacts.distances])
+    return table[np.lexsort(np.round(table, 9).T[::-1])]
+
+
+def assert_contacts(contacts: Contacts, expected) -> None:
+    """The contacts are exactly the expected (px, py, nx, ny, d) rows, in any order."""
+    wanted = np.array(expected, dtype=float).reshape(-1, 5)
+    np.testing.assert_allclose(rows(contacts), wanted[np.lexsort(np.round(wanted, 9).T[::-1])], atol=1e-9)
+
+
+# --- Polygon ----------------------------------------------------------------------------------------------------
+
+def test_box_layout_and_normals():
+    box = Polygon.box(2.0, 0.4)
+    np.testing.assert_array_equal(box.vertices, [[-1, -0.2], [1, -0.2], [1, 0.2], [-1, 0.2]])
+    assert box.ccw and box.convex and box.area == pytest.approx(0.8) and box.signed_area == pytest.approx(0.8)
+    np.testing.assert_allclose(box.edge_lengths, [2.0, 0.4, 2.0, 0.4])
+    np.testing.assert_allclose(box.inward_normals, [[0, 1], [-1, 0], [0, -1], [1, 0]], atol=1e-15)
+    np.testing.assert_allclose(box.outward_normals, -box.inward_normals)
+    np.testing.assert_array_equal(box.edge_ends, np.roll(box.edge_starts, -1, axis=0))
+    assert not box.vertices.flags.writeable
+
+
+def test_aabb_is_ccw_from_the_lower_left_corner():
+    box = Polygon.aabb(-1.0, 2.0, 3.0, 5.0)
+    np.testing.assert_array_equal(box.vertices, [[-1, 2], [3, 2], [3, 5], [-1, 5]])
+    assert box.ccw and box.area == pytest.approx(12.0)
+
+
+def test_clockwise_input_gets_inward_normals_into_the_polygon():
+    box = Polygon(np.array([[-1.0, -1.0], [-1.0, 1.0], [1.0, 1.0], [1.0, -1.0]]))
+    assert not box.ccw and box.signed_area == pytest.approx(-4.0) and box.area == pytest.approx(4.0)
+    np.testing.assert_allclose(box.inward_normals, [[1, 0], [0, -1], [-1, 0], [0, 1]], atol=1e-15)
+
+
+def test_t_shape_is_clockwise_and_not_convex():
+    t = Polygon(np.array(T_SHAPE))
+    assert not t.ccw and not t.convex and t.is_simple()
+    assert t.area == pytest.approx(0.5 * 1.0 + 0.5 * 0.5)
+    np.testing.assert_allclose(t.inward_normals[1], [0, -1], atol=1e-15)  # the bar's top face
+    np.testing.assert_allclose(t.inward_normals[3], [0, 1], atol=1e-15)   # the underside of the right overhang
+    np.testing.assert_allclose(t.inward_normals[4], [-1, 0], atol=1e-15)  # the stem's right side
+
+
+def test_posed_vertices():
+    world = UNIT.posed([1.0, 2.0, math.pi / 2])
+    np.testing.assert_allclose(world, [[1.5, 1.5], [1.5, 2.5], [0.5, 2.5], [0.5, 1.5]], atol=1e-12)
+
+
+@pytest.mark.parametrize(("vertices", "fault"), [
+    ([(0, 0), (1, 1), (1, 0), (0, 1)], "polygon is self-intersecting"),           # bowtie
+    ([(0, 0), (2, 0), (1, 0), (1, 1)], "polygon is self-intersecting"),           # edge folds back on itself
+    ([(0, 0), (2, 0), (2, 2), (1, 0.0), (0, 2)], "polygon is self-intersecting"),  # a vertex on another edge
+    ([(0, 0), (1, 1), (2, 2)], "polygon has zero area"),                          # collinear
+    ([(0, 0), (1, 0)], "polygon needs at least 3 vertices"),
+    ([(0, 0), (1, 0), (1, 1), (1, 0)], "repeated vertex 3 (same as vertex 1)"),
+    ([(0, 0), (1, 0), (float("nan"), 1)], "polygon vertices must be finite"),
+])
+def test_polygon_problems_names_the_fault(vertices, fault):
+    assert polygon_problems(vertices) == fault
+
+
+@pytest.mark.parametrize("vertices", [T_SHAPE, U_CUP, [(0, 0), (1, 0), (2, 0), (2, 1)], [(0, 0), (0, 1), (1, 0)]])
+def test_polygon_problems_accepts_simple_polygons(vertices):
+    assert polygon_problems(vertices) is None  # including a straight (collinear) vertex and a CW triangle
+
+
+def test_polygon_rejects_what_leaves_its_arrays_undefined():
+    with pytest.raises(ValueError, match="zero area"):
+        Polygon(np.array([[0.0, 0.0], [1.0, 1.0], [2.0, 2.0]]))
+    with pytest.raises(ValueError, match="repeated vertex"):
+        Polygon(np.array([[0.0, 0.0], [0.0, 0.0], [1.0, 1.0]]))
+    with pytest.raises(ValueError, match="at least 3"):
+        Polygon(np.array([[0.0, 0.0], [1.0, 1.0]]))
+    assert not Polygon(np.array([[0.0, 0.0], [2.0, 2.0], [2.0, 0.0], [0.0, 1.0]])).is_simple()  # a bowtie
+
+
+# --- contacts -----------------------------------------------------------------------------------------------------
+
+def test_box_resting_on_a_floor_touches_at_its_bottom_corners():
+    contacts = Environment([FLOOR]).contacts(UNIT, [0.3, 0.5, 0.0])
+    assert_contacts(contacts, [(-0.2, 0, 0, 1, 0), (0.8, 0, 0, 1, 0)])
+
+
+def test_contacts_in_the_object_frame():
+    q = np.array([0.7, 0.5, 0.0])
+    local = Environment([FLOOR]).contacts(UNIT, q).in_object_frame(q)
+    assert_contacts(local, [(-0.5, -0.5, 0, 1, 0), (0.5, -0.5, 0, 1, 0)])
+    q = np.array([ROOT_HALF, ROOT_HALF, -math.pi / 4])
+    world = Environment([P1_FLOOR, P1_WALL]).contacts(UNIT, q)
+    local = world.in_object_frame(q)
+    np.testing.assert_allclose(se2.to_world(q, local.points), world.points, atol=1e-12)
+    np.testing.assert_allclose(se2.rotate(q[2], local.normals), world.normals, atol=1e-12)
+
+
+def test_box_tilted_into_the_corner_touches_floor_and_wall():
+    # The P1 goal: the unit box at 45 degrees, one corner on the floor and one on the wall.
+    contacts = Environment([P1_FLOOR, P1_WALL]).contacts(UNIT, [ROOT_HALF, ROOT_HALF, -math.pi / 4])
+    assert_contacts(contacts, [(ROOT_HALF, 0, 0, 1, 0), (0, ROOT_HALF, 1, 0, 0)])
+
+
+def test_box_in_the_corner_matches_the_original_contact_set():
+    # facts §3.2: floor (-0.5, -0.5), (0.5, -0.5) with n = (0, 1); wall (-0.5, -0.5), (-0.5, 0.5) with n = (1, 0).
+    q = np.array([0.5, 0.5, 0.0])
+    local = Environment([P1_FLOOR, P1_WALL]).contacts(UNIT, q).in_object_frame(q)
+    assert_contacts(local, [(-0.5, -0.5, 0, 1, 0), (0.5, -0.5, 0, 1, 0), (-0.5, -0.5, 1, 0, 0),
+                            (-0.5, 0.5, 1, 0, 0)])
+
+
+def test_t_shape_top_face_touches_the_palm():
+    palm = Polygon.aabb(-1.5, 1.5, 1.5, 2.0)  # problems/p6_inhand_t.toml
+    contacts = Environment([palm]).contacts(Polygon(np.array(T_SHAPE)), [0.0, 1.0, 0.0])
+    assert_contacts(contacts, [(-0.5, 1.5, 0, -1, 0), (0.5, 1.5, 0, -1, 0)])
+
+
+def test_lifted_box_has_no_contacts():
+    contacts = Environment([FLOOR]).contacts(UNIT, [0.0, 1.0, 0.0])
+    assert len(contacts) == 0 and contacts.points.shape == (0, 2) and contacts.normals.shape == (0, 2)
+
+
+def test_contact_threshold_includes_slightly_separated_points():
+    env = Environment([FLOOR])
+    assert_contacts(env.contacts(UNIT, [0.0, 0.51, 0.0]), [(-0.5, 0.01, 0, 1, 0.01), (0.5, 0.01, 0, 1, 0.01)])
+    assert CONTACT_DISTANCE == 0.015  # facts §2.6
+    assert len(env.contacts(UNIT, [0.0, 0.52, 0.0])) == 0
+    assert len(env.contacts(UNIT, [0.0, 0.51, 0.0], threshold=0.005)) == 0
+
+
+def test_tilted_box_reports_each_corner_within_the_threshold():
+    # Tilted by 0.01 rad about its lower-left corner on the floor: the lower-right corner rises 0.01.
+    theta = 0.01
+    centre = se2.to_world([-0.5, 0.0, theta], [0.5, 0.5])
+    contacts = Environment([FLOOR]).contacts(UNIT, [*centre, theta])
+    rise = math.sin(theta)
+    assert_contacts(contacts, [(-0.5, 0, 0, 1, 0), (-0.5 + math.cos(theta), rise, 0, 1, rise)])
+
+
+def test_sunk_box_reports_penetrating_corners_against_their_closest_edge():
+    contacts = Environment([FLOOR]).contacts(UNIT, [0.0, 0.495, 0.0])
+    assert_contacts(contacts, [(-0.5, -0.005, 0, 1, -0.005), (0.5, -0.005, 0, 1, -0.005)])
+    # Near the floor's right end the sunk corner is closer to the floor's side than to its top; the floor's
+    # corner, 0.002 beside the box's right face, is a separated contact of that face.
+    contacts = Environment([FLOOR]).contacts(UNIT, [4.498, 0.495, 0.0])
+    assert_contacts(contacts, [(3.998, -0.005, 0, 1, -0.005), (4.998, -0.005, 1, 0, -0.002),
+                               (5.0, 0.0, -1, 0, 0.002)])
+
+
+def test_flush_corners_give_the_face_normal_only_once():
+    # A box on a pedestal of its own width: each corner sits on a pedestal corner and is found from both sides.
+    pedestal = Polygon.aabb(-0.5, -1.0, 0.5, 0.0)
+    contacts = Environment([pedestal]).contacts(UNIT, [0.0, 0.5, 0.0])
+    assert_contacts(contacts, [(-0.5, 0, 0, 1, 0), (0.5, 0, 0, 1, 0)])
+
+
+def test_convex_corners_tip_to_tip_give_the_two_extreme_normals():
+    obstacle = Polygon.aabb(0.0, -1.0, 1.0, 0.0)
+    contacts = Environment([obstacle]).contacts(UNIT, [-0.5, 0.5, 0.0])
+    assert_contacts(contacts, [(0, 0, 0, 1, 0), (0, 0, -1, 0, 0)])
+
+
+def test_separated_corners_give_one_contact_along_their_gap():
+    obstacle = Polygon.aabb(0.0, -1.0, 1.0, 0.0)
+    gap = 0.005
+    contacts = Environment([obstacle]).contacts(UNIT, [-0.5 - gap, 0.5 + gap, 0.0])
+    assert_contacts(contacts, [(-gap, gap, -ROOT_HALF, ROOT_HALF, gap * math.sqrt(2.0))])
+
+
+def test_corner_in_a_concave_obstacle_corner_gives_both_normals():
+    ell = Polygon(np.array([[-1.0, -1.0], [3.0, -1.0], [3.0, 0.0], [0.0, 0.0], [0.0, 3.0], [-1.0, 3.0]]))
+    contacts = Environment([ell]).contacts(UNIT, [0.5, 0.5, 0.0])
+    assert_contacts(contacts, [(0, 0, 0, 1, 0), (0, 0, 1, 0, 0), (1, 0, 0, 1, 0), (0, 1, 1, 0, 0)])
+
+
+def test_overlapping_obstacles_with_one_top_face_give_no_duplicates():
+    env = Environment([Polygon.aabb(-2.0, -1.0, 1.0, 0.0), Polygon.aabb(-1.0, -1.0, 2.0, 0.0)])
+    assert_contacts(env.contacts(UNIT, [0.0, 0.5, 0.0]), [(-0.5, 0, 0, 1, 0), (0.5, 0, 0, 1, 0)])
+
+
+def test_obstacle_corner_under_an_object_face():
+    # A box 2 wide on a pedestal 1 wide: the pedestal's corners touch the object's bottom face.
+    env = Environment([Polygon.aabb(-0.5, -1.0, 0.5, 0.0)])
+    wide = Polygon.box(2.0, 1.0)
+    assert_contacts(env.contacts(wide, [0.0, 0.5, 0.0]), [(-0.5, 0, 0, 1, 0), (0.5, 0, 0, 1, 0)])
+    assert_contacts(env.contacts(wide, [0.0, 0.51, 0.0]), [(-0.5, 0, 0, 1, 0.01), (0.5, 0, 0, 1, 0.01)])
+    assert_contacts(env.contacts(wide, [0.0, 0.49, 0.0]), [(-0.5, 0, 0, 1, -0.01), (0.5, 0, 0, 1, -0.01)])
+
+
+def test_t_shape_in_a_cup():
+    # A non-convex object in a non-convex obstacle: the T's bar rests on the cup's rims, its stem in the slot.
+    env, t = Environment([Polygon(np.array(U_CUP))]), Polygon(np.array(T_SHAPE))
+    assert_contacts(env.contacts(t, [0.0, 0.0, 0.0]),
+                    [(-0.5, 0, 0, 1, 0), (0.5, 0, 0, 1, 0), (-0.3, 0, 0, 1, 0), (0.3, 0, 0, 1, 0)])
+    # Shifted right until the stem touches the slot's wall: the rim's inner corner sits in the T's concave corner.
+    assert_contacts(env.contacts(t, [0.05, 0.0, 0.0]),
+                    [(-0.45, 0, 0, 1, 0), (0.55, 0, 0, 1, 0), (-0.3, 0, 0, 1, 0), (0.3, 0, 0, 1, 0),
+                     (0.3, 0, -1, 0, 0), (0.3, -0.5, -1, 0, 0)])
+
+
+def test_contacts_turn_with_the_whole_scene():
+    # Rotating the world (obstacle and object pose) rotates the contacts: no axis-aligned shortcut is taken.
+    turn = np.array([0.3, -0.2, 0.7])
+    cup = Polygon(se2.to_world(turn, np.array(U_CUP)))
+    q = se2.compose(turn, [0.05, 0.0, 0.0])
+    contacts = Environment([cup]).contacts(Polygon(np.array(T_SHAPE)), q)
+    plain = Environment([Polygon(np.array(U_CUP))]).contacts(Polygon(np.array(T_SHAPE)), [0.05, 0.0, 0.0])
+    expected = np.column_stack([se2.to_world(turn, plain.points), se2.rotate(turn[2], plain.normals),
+                                plain.distances])
+    assert_contacts(contacts, expected)
+
+
+def test_far_obstacles_do_not_change_the_contacts():
+    everything = Environment([Polygon.aabb(*b) for b in P7_BOXES])
+    box = Polygon.box(1.0, 2.0)
+    for q, near in [((-2.5, -1.5, 0.0), [0, 1]), ((0.0, 0.5, math.pi / 2), [2]), ((-2.0, -1.25, 0.0), [])]:
+        alone = Environment([Polygon.aabb(*P7_BOXES[i]) for i in near])
+        np.testing.assert_allclose(rows(everything.contacts(box, q)), rows(alone.contacts(box, q)), atol=1e-12)
+
+
+def test_contacts_are_deterministic_and_ordered_the_same_on_every_call():
+    env = Environment([P1_FLOOR, P1_WALL])
+    first, second = env.contacts(UNIT, [0.5, 0.5, 0.0]), env.contacts(UNIT, [0.5, 0.5, 0.0])
+    np.testing.assert_array_equal(first.points, second.points)
+    np.testing.assert_array_equal(first.normals, second.normals)
+
+
+def test_environment_pickles_as_its_obstacles():
+    env = Environment([P1_FLOOR, P1_WALL])
+    env.contacts(UNIT, [0.5, 0.5, 0.0])
+    copy = pickle.loads(pickle.dumps(env))
+    np.testing.assert_array_equal(rows(copy.contacts(UNIT, [0.5, 0.5, 0.0])), rows(env.contacts(UNIT, [0.5, 0.5, 0.0])))
+    assert copy.square_clear(np.array([[0.5, -0.5]]), 0.0).tolist() == [False]
+
+
+def test_no_obstacles():
+    env = Environment([])
+    assert len(env.contacts(UNIT, [0.0, 0.0, 0.0])) == 0
+    assert env.penetration(UNIT, [0.0, 0.0, 0.0]) == 0.0
+    assert env.square_clear(np.zeros((2, 2)), 0.2).tolist() == [True, True]
+
+
+# --- penetration --------------------------------------------------------------------------------------------------
+
+def test_resting_and_separated_poses_do_not_penetrate():
+    env = Environment([P1_FLOOR, P1_WALL])
+    assert env.penetration(UNIT, [0.5, 0.5, 0.0]) == 0.0
+    assert env.penetration(UNIT, [ROOT_HALF, ROOT_HALF, -math.pi / 4]) == 0.0
+    assert env.penetration(UNIT, [2.0, 2.0, 0.3]) == 0.0
+    assert Environment([Polygon(np.array(U_CUP))]).penetration(Polygon(np.array(T_SHAPE)), [0.05, 0.0, 0.0]) == 0.0
+
+
+def test_penetration_of_a_sunk_box():
+    env = Environment([FLOOR])
+    assert env.penetration(UNIT, [0.0, 0.4, 0.0]) == pytest.approx(0.1)
+    assert env.penetration(UNIT, [0.0, ROOT_HALF - 0.05, math.pi / 4]) == pytest.approx(0.05)
+    assert env.penetration(UNIT, [0.0, 0.5 - 0.004, 0.2]) == pytest.approx(0.004 + 0.5 * (math.cos(0.2)
+                                                                                            + math.sin(0.2) - 1.0))
+
+
+def test_penetration_by_an_obstacle_corner():
+    # The object's vertices stay outside; the pedestal's corners are 0.03 inside the object.
+    env = Environment([Polygon.aabb(-0.5, -1.0, 0.5, 0.0)])
+    assert env.penetration(Polygon.box(2.0, 1.0), [0.0, 0.47, 0.0]) == pytest.approx(0.03)
+
+
+def test_penetration_of_a_thin_obstacle_crossing_the_object():
+    # A pole 0.02 thick cuts through the box; no vertex of either lies inside the other.
+    pole = Polygon.aabb(-0.01, -5.0, 0.01, 5.0)
+    depth = Environment([pole]).penetration(UNIT, [0.0, 0.0, 0.0])
+    assert depth == pytest.approx(0.49) and depth > PENETRATION
+
+
+def test_penetration_of_an_obstacle_inside_the_object():
+    pebble = Polygon.aabb(-0.1, -0.1, 0.1, 0.1)
+    assert Environment([pebble]).penetration(UNIT, [0.0, 0.0, 0.0]) == pytest.approx(0.4)
+
+
+def test_penetration_in_a_non_convex_cup():
+    env, t = Environment([Polygon(np.array(U_CUP))]), Polygon(np.array(T_SHAPE))
+    assert env.penetration(t, [0.06, 0.0, 0.0]) == pytest.approx(0.01)   # the stem 0.01 into the slot's wall
+    assert env.penetration(t, [0.0, -0.02, 0.0]) == pytest.approx(0.02)  # the bar 0.02 into the rims
+
+
+def test_overlap_and_gap_agree_with_shapely():
+    # Random poses of the T among a cup and a floor, and of the cup around a T obstacle: the depth is positive
+    # exactly when the interiors overlap; apart but within the threshold, the smallest contact distance is the gap.
+    rng = np.random.default_rng(5)
+    scenes = [([Polygon(np.array(U_CUP)), Polygon.aabb(-2.0, -2.5, 2.0, -1.2)], Polygon(np.array(T_SHAPE))),
+              ([Polygon(np.array(T_SHAPE))], Polygon(np.array(U_CUP)))]
+    near = 0
+    for obstacles, obj in scenes:
+        env = Environment(obstacles)
+        solid = shapely.union_all([shapely.Polygon(o.vertices) for o in obstacles])
+        for _ in range(300):
+            q = np.array([*rng.uniform(-1.2, 1.2, 2), rng.uniform(-math.pi, math.pi)])
+            shape = shapely.Polygon(obj.posed(q))
+            if not shape.intersects(solid):  # move it to within a random gap below the threshold
+                ours, theirs = nearest_points(shape, solid)
+                gap = shape.distance(solid)
+                q[:2] += (np.array(theirs.coords[0]) - ours.coords[0]) / gap * (gap - rng.uniform(0.0, 0.014))
+                shape = shapely.Polygon(obj.posed(q))
+            overlap = shapely.intersection(shape, solid).area > 1e-12
+            assert (env.penetration(obj, q) > 1e-9) == overlap
+            gap = shape.distance(solid)
+            if not overlap and gap < CONTACT_DISTANCE:
+                near += 1
+                assert env.contacts(obj, q).distances.min() == pytest.approx(gap, abs=1e-9)
+    assert near > 100
+
+
+# --- square clearance ---------------------------------------------------------------------------------------------
+
+def test_squares_in_a_narrow_gap():
+    # A finger square beside a box in a 0.11 gap: 0.25 wide it reaches 0.015 into the neighbour, 0.2 wide it fits.
+    env = Environment([Polygon.aabb(0.0, -1.0, 2.0, 1.0)])
+    centre = np.array([[-0.11, 0.0]])
+    assert env.square_clear(centre, 0.25).tolist() == [False]
+    assert env.square_clear(centre, 0.2).tolist() == [True]
+    assert env.square_clear(centre, 0.22 + 2 * FINGER_CLEARANCE - 1e-6).tolist() == [True]
+    assert env.square_clear(centre, 0.22 + 2 * FINGER_CLEARANCE + 1e-6).tolist() == [False]
+
+
+def test_points_collide_only_deeper_than_the_clearance():
+    env = Environment([FLOOR])
+    points = np.array([[0.0, 0.5], [0.0, -0.5 * FINGER_CLEARANCE], [0.0, -2.0 * FINGER_CLEARANCE], [0.0, -0.5]])
+    assert env.square_clear(points, 0.0).tolist() == [True, True, False, False]
+
+
+def test_squares_are_checked_one_by_one():
+    env = Environment([FLOOR, Polygon.aabb(-1.0, 2.0, 1.0, 3.0)])
+    centres = np.array([[0.0, 0.2], [0.0, 0.05], [0.0, 1.95], [3.0, 1.0]])
+    assert env.square_clear(centres, 0.2).tolist() == [True, False, False, True]
