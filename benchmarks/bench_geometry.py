@@ -26,14 +26,16 @@ POSES = {
 CALLS, REPEATS = 2000, 9
 
 
-def median_us(call) -> float:
-    """Median over REPEATS runs of the mean wall time of CALLS calls, in microseconds."""
+def median_us(call, poses) -> float:
+    """Median over REPEATS runs of the mean wall time of call(q), in microseconds, cycling through poses (so
+    that no call repeats the pose before it: the environment keeps the last pose's pass)."""
     runs = []
     for _ in range(REPEATS):
         start = time.perf_counter()
-        for _ in range(CALLS):
-            call()
-        runs.append((time.perf_counter() - start) / CALLS)
+        for _ in range(CALLS // len(poses)):
+            for q in poses:
+                call(q)
+        runs.append((time.perf_counter() - start) / (CALLS // len(poses) * len(poses)))
     return float(np.median(runs)) * 1e6
 
 
@@ -41,16 +43,18 @@ def main() -> None:
     env = Environment([Polygon.aabb(*b) for b in P7_BOXES])
     obj = Polygon.box(1.0, 2.0)
     small = np.ones((4, 2))
-    print(f"machine reference, one numpy add of two 4 x 2 arrays: {median_us(lambda: small + small):.2f} us")
-    print(f"{'pose':<22}{'contacts':>9}{'contacts() us':>15}{'penetration() us':>18}")
+    print(f"machine reference, one numpy add of two 4 x 2 arrays: {median_us(lambda q: small + small, [0]):.2f} us")
+    print(f"{'pose':<22}{'contacts':>9}{'contacts us':>13}{'penetration us':>16}{'both, one pose us':>19}")
     for name, q in POSES.items():
-        q = np.array(q)
-        count = len(env.contacts(obj, q))
-        print(f"{name:<22}{count:>9}{median_us(lambda: env.contacts(obj, q)):>15.1f}"
-              f"{median_us(lambda: env.penetration(obj, q)):>18.1f}")
+        poses = [np.array(q), np.array(q) + [1e-12, 0.0, 0.0]]  # the same contacts, a fresh pass each call
+        count = len(env.contacts(obj, poses[0]))
+        contacts = median_us(lambda p: env.contacts(obj, p), poses)
+        penetration = median_us(lambda p: env.penetration(obj, p), poses)
+        both = median_us(lambda p: (env.penetration(obj, p), env.contacts(obj, p)), poses)
+        print(f"{name:<22}{count:>9}{contacts:>13.1f}{penetration:>16.1f}{both:>19.1f}")
     one, two = np.array([[-2.5, -1.25]]), np.array([[-2.5, -1.25], [-1.5, -1.25]])
-    print(f"square_clear, 1 square of 0.15: {median_us(lambda: env.square_clear(one, 0.15)):.1f} us")
-    print(f"square_clear, 2 squares of 0.2: {median_us(lambda: env.square_clear(two, 0.2)):.1f} us")
+    print(f"square_clear, 1 square of 0.15: {median_us(lambda c: env.square_clear(c, 0.15), [one]):.1f} us")
+    print(f"square_clear, 2 squares of 0.2: {median_us(lambda c: env.square_clear(c, 0.2), [two]):.1f} us")
 
 
 if __name__ == "__main__":

@@ -1,8 +1,8 @@
 """Median time of the mechanics QPs per backend, 2 fingers with 2 and 4 environment contacts.
 
 For every enumerated mode and a few desired twists it times
-  * closest_feasible_velocity, vertical (force QP + velocity QP) and tabletop (coupled QP, fixed point);
-  * the backend call alone on each assembled QP (the solver's share);
+  * closest_feasible_velocity, vertical (force QP + velocity QP) and tabletop (coupled QP, twice if a limit binds);
+  * the backend call alone on each assembled QP (the solver's share), and with the residual check;
   * the alternative for the vertical plane: one coupled QP in (v, forces) instead of the two separate ones;
   * static_equilibrium.
 
@@ -23,8 +23,9 @@ FLOOR, LEFT_WALL = (0.0, 1.0), (1.0, 0.0)
 
 VERTICAL = m.Physics("vertical", weight=10.0, mu_env=0.3, mu_finger=0.8, finger_fn_max=15.0,
                      ls_force=0.0, ls_moment=0.0)
+BLOCK = [(-0.5, -0.2), (0.5, -0.2), (0.5, 0.2), (-0.5, 0.2)]
 TABLETOP = m.Physics("tabletop", weight=10.0, mu_env=0.3, mu_finger=0.8, finger_fn_max=15.0,
-                     ls_force=3.0, ls_moment=3.0 * m.mean_distance([(-0.5, -0.2), (0.5, -0.2), (0.5, 0.2), (-0.5, 0.2)]))
+                     ls_force=3.0, ls_moment=3.0 * m.mean_distance(BLOCK))
 
 # A 1 x 0.4 block on the floor against a left wall, one finger on top and one on its right side.
 FINGER_POINTS = np.array([(0.1, 0.2), (0.5, 0.0)])
@@ -73,25 +74,29 @@ def joint_vertical_qp(physics, env_points, env_normals, modes, v_desired) -> m._
     G[: len(G_v), :3] = G_v
     G[len(G_v):, 3:] = forces.G
     b = np.concatenate([b_v, m._gravity_wrench(physics, 0.0)])
-    return m._assemble(P, np.concatenate([-v_desired, np.zeros(k)]), A, b, G, np.concatenate([h_v, forces.h]))
+    return m._assemble(P, np.concatenate([-v_desired, np.zeros(k)]), A, b, G, np.concatenate([h_v, forces.h]),
+                       np.concatenate([np.full(3, -np.inf), np.zeros(k)]))
 
 
 def separated_qps(physics, env_points, env_normals, modes, v_desired) -> list[m._QP]:
     """The force QP and the velocity QP that closest_feasible_velocity solves in the vertical plane."""
     fingers, env = m._contacts(FINGER_POINTS, FINGER_NORMALS), m._contacts(env_points, env_normals)
     forces = m._force_model(physics, fingers, env, modes)
-    qps = [m._assemble(np.diag(forces.weight), np.zeros(len(forces.weight)), forces.wrench,
-                       m._gravity_wrench(physics, 0.0), forces.G, forces.h)]
+    k = len(forces.weight)
+    qps = [m._assemble(np.diag(forces.weight), np.zeros(k), forces.wrench, m._gravity_wrench(physics, 0.0),
+                       forces.G, forces.h, np.zeros(k))]
     A, b, G, h = m._velocity_rows(env, [0.0] * len(env), modes)
     if len(A) + len(G):
-        qps.append(m._assemble(np.eye(3), -v_desired, A, b, G, h))
+        qps.append(m._assemble(np.eye(3), -v_desired, A, b, G, h, np.full(3, -np.inf)))
     return qps
 
 
 def main() -> None:
     rng = np.random.default_rng(0)
     desired = [0.2 * d / np.linalg.norm(d) for d in rng.normal(size=(3, 3))]
-    print("median microseconds; all modes x 3 desired twists; 2 fingers")
+    small = np.ones(5)
+    calibration = median_us(lambda: np.max(small), 3000)
+    print(f"median microseconds; all modes x 3 desired twists; 2 fingers (np.max of 5 numbers: {calibration:.2f} us)")
     for n_env, (points, normals) in ENV.items():
         modes = enumerate_modes(points, normals)
         print(f"\nn_env = {n_env}: {len(modes)} modes")
@@ -105,6 +110,7 @@ def main() -> None:
             split = [qp for mode in modes for v in desired for qp in separated_qps(VERTICAL, points, normals, mode, v)]
             joint = [joint_vertical_qp(VERTICAL, points, normals, mode, v) for mode in modes for v in desired]
             split_solve = pooled_median_us([lambda qp=qp: backend(qp) for qp in split], 20)
+            split_checked = pooled_median_us([lambda qp=qp: m._solve(qp, solver) for qp in split], 20)
             joint_solve = pooled_median_us([lambda qp=qp: backend(qp) for qp in joint], 20)
             joint_total = pooled_median_us(
                 [lambda mode=mode, v=v: m._solve(joint_vertical_qp(VERTICAL, points, normals, mode, v), solver)
@@ -112,7 +118,8 @@ def main() -> None:
             equilibrium = median_us(lambda: m.static_equilibrium(VERTICAL, 0.0, FINGER_POINTS, FINGER_NORMALS,
                                                                  points, normals, solver=solver), 300)
             print(f"  {solver:9s} closest_feasible_velocity vertical {vertical:7.1f}  tabletop {tabletop:7.1f}"
-                  f" | solver only: per separated QP {split_solve:6.1f}, joint QP {joint_solve:6.1f}"
+                  f" | per separated QP: solver {split_solve:6.1f}, +check {split_checked:6.1f}"
+                  f" | joint QP solver {joint_solve:6.1f}"
                   f" | joint vertical build+solve {joint_total:7.1f} | static_equilibrium {equilibrium:7.1f}")
 
 

@@ -81,3 +81,10 @@ def fingers_ok(problem, env: Environment, fingers: Sequence[Finger], q) -> bool:
             if box is not None and not (box[0] <= x <= box[2] and box[1] <= y <= box[3]):
                 return False
     return bool(np.all(env.square_clear(world, problem.fingers.size)))
+
+
+def initial_fingers(problem) -> tuple[Finger, ...]:
+    """The fingers on the object at the start (problem.start_fingers: (edge, x, y) for finger 0, 1, ...)."""
+    normals = problem.obj.inward_normals
+    return tuple(Finger(k, edge, (x, y), (float(normals[edge][0]), float(normals[edge][1])))
+                 for k, (edge, x, y) in enumerate(problem.start_fingers))

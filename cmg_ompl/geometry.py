@@ -387,13 +387,15 @@ class Environment:
     """The obstacles, precompiled into stacked numpy arrays for fast queries.
 
     A query first keeps the obstacles whose bounding boxes come near the object's; the stacked arrays of the
-    object with each such subset of obstacles are compiled once and kept while the object lives.
+    object with each such subset of obstacles are compiled once and kept while the object lives. The last pose's
+    pass is kept too, so `penetration` and `contacts` at one pose (as the integrator asks) share it.
     """
 
     def __init__(self, obstacles: Sequence[Polygon]) -> None:
         self.obstacles = tuple(obstacles)
         self._boxes = np.array([[*o.vertices.min(axis=0), *-o.vertices.max(axis=0)] for o in self.obstacles])
         self._compiled: weakref.WeakKeyDictionary[Polygon, _Compiled] = weakref.WeakKeyDictionary()
+        self._last: tuple[Polygon, bytes, tuple[_Scene, _Pass] | None] | None = None
         eroded = shapely.union_all([shapely.Polygon(o.vertices).buffer(-FINGER_CLEARANCE) for o in self.obstacles])
         shapely.prepare(eroded)
         self._eroded = eroded
@@ -407,7 +409,17 @@ class Environment:
         box (boxes compared as [xmin, ymin, -xmax, -ymax] < [xmax, ymax, -xmin, -ymin] + margin); None if none."""
         if not self.obstacles:
             return None
-        x, y, theta = np.asarray(q, dtype=float).tolist()
+        q = np.asarray(q, dtype=float)
+        key = q.tobytes() + np.float64(margin).tobytes()
+        if self._last is not None and self._last[0] is obj and self._last[1] == key:
+            return self._last[2]
+        posed = self._fresh_pass(obj, q, margin)
+        self._last = (obj, key, posed)
+        return posed
+
+    def _fresh_pass(self, obj: Polygon, q: np.ndarray, margin: float) -> tuple[_Scene, _Pass] | None:
+        """`_posed_pass` without the last-pose memory."""
+        x, y, theta = q.tolist()
         cos, sin = math.cos(theta), math.sin(theta)
         compiled = self._compiled.get(obj)
         if compiled is None:
@@ -416,10 +428,10 @@ class Environment:
         near = (self._boxes < (world @ _EXTENT).max(axis=0) + margin).all(axis=1)
         if not near.any():
             return None
-        key = near.tobytes()
-        scene = compiled.scenes.get(key)
+        subset = near.tobytes()
+        scene = compiled.scenes.get(subset)
         if scene is None:
-            scene = compiled.scenes[key] = _compile(obj, [o for o, kept in zip(self.obstacles, near) if kept])
+            scene = compiled.scenes[subset] = _compile(obj, [o for o, kept in zip(self.obstacles, near) if kept])
         return scene, _pass(scene, world, cos, sin, x, y)
 
     def contacts(self, obj: Polygon, q, threshold: float = CONTACT_DISTANCE) -> Contacts:
@@ -443,7 +455,7 @@ class Environment:
         line. The second term makes a crossing with no vertex inside (a thin obstacle cutting through the object)
         count, by at least as far as its shallowest end reaches past the other edge.
         """
-        posed = self._posed_pass(obj, q, 0.0)
+        posed = self._posed_pass(obj, q, CONTACT_DISTANCE + GEOMETRY_EPS)  # the margin `contacts` uses: shared
         if posed is None:
             return 0.0
         scene, p = posed

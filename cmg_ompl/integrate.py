@@ -18,7 +18,7 @@ import numpy as np
 from . import se2
 from .fingers import Finger, fingers_ok
 from .geometry import Contacts, Environment, Polygon
-from .mechanics import Physics, Solution, closest_feasible_velocity
+from .mechanics import DEFAULT_SOLVER, Physics, Solution, closest_feasible_velocity
 from .tolerances import PENETRATION, ZERO_VELOCITY
 
 REACHED_DISTANCE = 1e-2
@@ -134,7 +134,7 @@ def _back_off(world: World, q, v) -> np.ndarray | None:
 
 
 def forward_integrate(world: World, q_start, q_target, fingers: Sequence[Finger], contacts: Contacts,
-                      modes: Sequence[str], *, h: float = 0.2, max_steps: int = 50, solver: str = "proxqp",
+                      modes: Sequence[str], *, h: float = 0.2, max_steps: int = 50, solver: str = DEFAULT_SOLVER,
                       should_stop: Callable[[], bool] = lambda: False) -> Segment:
     """FORWARD-INTEGRATE(q_start, q_target, fingers, mode): the dense path and the reason it ended."""
     q = np.asarray(q_start, dtype=float)

@@ -24,19 +24,23 @@ Equilibrium (eq. 6):
   tabletop: the table's friction follows an ellipsoidal limit surface with A = diag(1/f_max^2, 1/f_max^2, 1/m_max^2),
     f_max = support_mu weight, m_max = f_max r, r the mean distance of the object's area from its origin (uniform
     pressure). At twist v != 0 the table applies -A^-1 v / |v|_A^-1 with |v|_A^-1 = sqrt(v^T A^-1 v), so the contacts
-    supply +A^-1 v / |v|_A^-1. This is linear in v only along a ray; it is solved exactly by a fixed point:
-    solve the QP with the linear model sum = A^-1 v / s, s = |v_d|_A^-1 (exact when |v|_A^-1 = s), then rescale all
-    forces by k = s / |v|_A^-1. All force constraints are homogeneous cones except the finger limit; if k breaks it,
-    s <- |v|_A^-1 and re-solve, at most LS_ITERATIONS times, else infeasible. At rest (v = 0) the table can hold any
-    wrench inside its limit surface; the linear model asks for the zero wrench, which always includes the rest state
-    of a free object.
+    supply +A^-1 v / |v|_A^-1: the forces depend on the direction of v only. Writing the forces as
+    lambda = f_max^2 beta / |v|_A^-1 makes this linear, sum of beta wrenches = diag(1, 1, (m_max / f_max)^2) v, and
+    every force constraint homogeneous, except the finger limit, which becomes f_max^2 beta_n <= fn_max |v|_A^-1:
+    not convex. So the QP is solved without the limits first; if the exact forces of that answer v_0 break a limit,
+    it is solved again with f_max^2 beta_n <= fn_max g.v, g = A^-1 v_0 / |v_0|_A^-1. Since g.v <= |v|_A^-1, that
+    answer is exactly feasible; the bound is tight along v_0 and conservative elsewhere (one convex-concave step:
+    it may stop an object that some other direction, e.g. a turn, could still move).
+    At rest (v = 0) the table can hold any wrench inside its limit surface; the model asks the contacts for the zero
+    wrench, so a free object, or one pushed more weakly than f_max, is feasible at rest.
 
 Cost (eq. 5): |v - v_d|^2 + EPS |lambda|^2. In the vertical plane the velocity rows involve only v and the force rows
 and equilibrium only lambda, so the QP separates: v is the Euclidean projection of v_d onto the mode's velocity
 polyhedron, and the forces are the least-norm solution of the force constraints (EPS then does not matter). In the
-tabletop plane the parts are coupled; the force term is weighted EPS (s / f_max^2)^2 so that a push through the centre
-costs EPS |v|^2 and yields v = v_d / (1 + EPS) as the original did (facts §3.3: -0.19980 for -0.2). The original used
-0.001 on f_n, f_t+ and 0.005 on f_t- (facts §2.3); we use a symmetric EPS = 1e-3.
+tabletop plane the parts are coupled and the force term is EPS |beta|^2 (beta, unlike lambda, scales with the speed,
+and a push through the centre has |beta| = |v|): that push yields v = v_d / (1 + EPS), as the original did
+(facts §3.3: -0.19980 for -0.2). The original weighted f_n, f_t+ by 0.001 and f_t- by 0.005 (facts §2.3); we use a
+symmetric EPS = 1e-3, which reproduces every reference value.
 
 Every QP is checked: a solver that gives up, raises a solver error, or returns a point violating the constraints by
 more than tolerances.QP_RESIDUAL (scaled by 1 + the largest constraint bound) yields Solution(feasible=False).
@@ -55,11 +59,12 @@ import quadprog
 
 from cmg_ompl.tolerances import QP_RESIDUAL
 
+DEFAULT_SOLVER = "daqp"
+"""The default QP backend: daqp was the fastest here and agreed with quadprog on 2000 random cases, where proxqp
+(ProxSuite) was 3x slower and called about 1% of feasible problems infeasible (benchmarks/bench_qp.py)."""
+
 EPS = 1e-3
 """Weight of the force regularisation eps |lambda|^2 in eq. 5."""
-
-LS_ITERATIONS = 5
-"""Fixed-point iterations of the tabletop limit-surface scale before giving up."""
 
 MODES = ("separate", "fixed", "left", "right")
 
@@ -180,7 +185,8 @@ def _daqp(qp: _QP) -> np.ndarray | None:
 
 def _proxqp(qp: _QP) -> np.ndarray | None:
     """ProxQP dense (augmented Lagrangian), solved to PROXQP_EPS_ABS. The bounds go in as box constraints: as rows
-    of C, ProxQP calls some feasible problems primal infeasible."""
+    of C, ProxQP calls more feasible problems primal infeasible. Its infeasibility test (eps_primal_inf 1e-4) still
+    misjudges about 1 in 100 random contact problems; tightening it makes infeasible problems run 10^4 iterations."""
     e, n = qp.n_eq, len(qp.q)
     result = proxsuite.proxqp.dense.solve(
         qp.P, qp.q, qp.C[:e], qp.upper[:e], qp.C[e:], np.full(len(qp.C) - e, -np.inf), qp.upper[e:],
@@ -236,7 +242,8 @@ class _Forces:
     weight: np.ndarray      # (k,): |lambda|^2 per unit^2 of each column
     G: np.ndarray           # (m, k)
     h: np.ndarray           # (m,)
-    to_contact: np.ndarray  # (2 n, k): alpha -> (normal, tangential) of every contact, stacked
+    n_contacts: int
+    owners: list[tuple[int, int, float]]  # (row, column, value) of the map alpha -> stacked (normal, tangential)
 
 
 def _columns(mode: str, mu: float) -> tuple[tuple[float, float], ...]:
@@ -264,24 +271,24 @@ def _force_model(physics: Physics, fingers, env, modes) -> _Forces:
                 + [(p, n, physics.mu_env, m, False) for (p, n), m in zip(env, modes)])
     limited = math.isfinite(physics.finger_fn_max)
     wrench, weight, bounds = [], [], []
-    rows, to_contact = [], []  # (row, column, value) entries of G and of the alpha -> contact force map
+    rows, owners = [], []  # (row, column, value) entries of G and of the alpha -> contact force map
     for i, ((px, py), (nx, ny), mu, mode, is_finger) in enumerate(contacts):
         first = len(weight)
         for column, (cn, ct) in enumerate(_columns(mode, mu), start=first):
             ux, uy = cn * nx + ct * ny, cn * ny - ct * nx  # cn n + ct t with t = (n_y, -n_x)
             wrench += [ux, uy, px * uy - py * ux]
             weight.append(cn * cn + ct * ct)
-            to_contact += [(2 * i, column, cn), (2 * i + 1, column, ct)]
+            owners += [(2 * i, column, cn), (2 * i + 1, column, ct)]
         if mode == "fixed":  # f_t+ + f_t- - mu f_n <= 0
-            rows += [(len(bounds), first, -mu), (len(bounds), first + 1, 1.0), (len(bounds), first + 2, 1.0)]
+            row = len(bounds)
+            rows += [(row, first, -mu), (row, first + 1, 1.0), (row, first + 2, 1.0)]
             bounds.append(0.0)
         if is_finger and limited:  # f_n <= finger_fn_max
             rows.append((len(bounds), first, 1.0))
             bounds.append(physics.finger_fn_max)
     k = len(weight)
     return _Forces(wrench=np.array(wrench).reshape(k, 3).T, weight=np.array(weight),
-                   G=_dense(len(bounds), k, rows), h=np.array(bounds),
-                   to_contact=_dense(2 * len(contacts), k, to_contact))
+                   G=_dense(len(bounds), k, rows), h=np.array(bounds), n_contacts=len(contacts), owners=owners)
 
 
 def _velocity_rows(env, distances, modes):
@@ -321,7 +328,8 @@ def _gravity_wrench(physics: Physics, theta: float) -> np.ndarray:
 
 def _split(forces: _Forces, alpha: np.ndarray, n_fingers: int) -> tuple[np.ndarray, np.ndarray]:
     """(finger_forces, env_forces) as (normal, tangential) rows from the column amounts alpha."""
-    per_contact = (forces.to_contact @ alpha).reshape(-1, 2)
+    to_contact = _dense(2 * forces.n_contacts, len(alpha), forces.owners)
+    per_contact = (to_contact @ alpha).reshape(-1, 2)
     return per_contact[:n_fingers], per_contact[n_fingers:]
 
 
@@ -338,7 +346,7 @@ def _least_forces(forces: _Forces, target: np.ndarray, solver: str) -> np.ndarra
 def _project_velocity(v_desired: np.ndarray, A, b, G, h, solver: str) -> np.ndarray | None:
     """The Euclidean projection of v_d onto {v : A v = b, G v <= h}, or None if that set is empty."""
     if len(A) == 0 and len(G) == 0:
-        return v_desired
+        return v_desired.copy()
     return _solve(_assemble(np.eye(3), -v_desired, A, b, G, h, np.full(3, -np.inf)), solver)
 
 
@@ -347,57 +355,73 @@ def _limit_surface_norm(physics: Physics, v: np.ndarray) -> float:
     return math.sqrt(physics.ls_force ** 2 * (v[0] ** 2 + v[1] ** 2) + physics.ls_moment ** 2 * v[2] ** 2)
 
 
-def _tabletop_qp(physics: Physics, forces: _Forces, v_desired: np.ndarray, velocity_rows,
-                 s: float) -> tuple[_QP, float]:
-    """The coupled QP in x = (v, beta) for the linear limit-surface model: sum of contact wrenches = A^-1 v / s.
+def _limit_surface_gradient(physics: Physics, v: np.ndarray) -> np.ndarray:
+    """g = A^-1 v / |v|_A^-1, the gradient of |.|_A^-1 at v (zero at v = 0); g.u <= |u|_A^-1 for every u."""
+    norm = _limit_surface_norm(physics, v)
+    if norm == 0.0:
+        return np.zeros(3)
+    return np.array([physics.ls_force ** 2 * v[0], physics.ls_force ** 2 * v[1], physics.ls_moment ** 2 * v[2]]) / norm
 
-    The force columns are alpha = unit * beta with unit = f_max^2 / s, so the model reads
-    sum of beta wrenches = diag(1, 1, (m_max / f_max)^2) v for any s and the cost is |v - v_d|^2 + EPS |beta|^2,
-    conditioned like the vertical one. On a frictionless table the contact wrenches sum to zero (unit = 1).
-    Returns the QP and unit.
-    """
+
+def _tabletop_qp(physics: Physics, forces: _Forces, v_desired: np.ndarray, velocity_rows,
+                 gradient: np.ndarray | None) -> _QP:
+    """The coupled QP in x = (v, beta), beta the force columns per unit of |v|_A^-1 in units of f_max^2:
+    sum of beta wrenches = diag(1, 1, (m_max / f_max)^2) v, and the finger limits f_max^2 beta_n <= fn_max g.v with
+    g = gradient (None: without the limits). On a frictionless table beta are the forces, their wrenches sum to zero
+    and the limits are beta_n <= fn_max."""
     A_v, b_v, G_v, h_v = velocity_rows
-    k = len(forces.weight)
-    if physics.ls_force > 0.0:
-        unit, support = physics.ls_force ** 2 / s, np.array([1.0, 1.0, (physics.ls_moment / physics.ls_force) ** 2])
+    k, n_a, n_g = len(forces.weight), len(A_v), len(G_v)
+    if physics.ls_force == 0.0:
+        support, G_beta, h_forces, G_v_forces = np.zeros(3), forces.G, forces.h, np.zeros((len(forces.G), 3))
     else:
-        unit, support = 1.0, np.zeros(3)
-    A = np.zeros((len(A_v) + 3, 3 + k))
-    A[: len(A_v), :3] = A_v
-    A[len(A_v):, :3] = -np.diag(support)
-    A[len(A_v):, 3:] = forces.wrench
-    G = np.zeros((len(G_v) + len(forces.G), 3 + k))
-    G[: len(G_v), :3] = G_v
-    G[len(G_v):, 3:] = forces.G
-    qp = _assemble(np.diag(np.concatenate([np.ones(3), EPS * forces.weight])), np.concatenate([-v_desired, np.zeros(k)]),
-                   A, np.concatenate([b_v, np.zeros(3)]), G, np.concatenate([h_v, forces.h / unit]),
-                   np.concatenate([np.full(3, -np.inf), np.zeros(k)]))
-    return qp, unit
+        support = np.array([1.0, 1.0, (physics.ls_moment / physics.ls_force) ** 2])
+        rows = forces.h == 0.0 if gradient is None else np.ones(len(forces.h), dtype=bool)  # cones, and limits
+        G_beta = physics.ls_force ** 2 * forces.G[rows]
+        h_forces = np.zeros(len(G_beta))
+        G_v_forces = np.zeros((len(G_beta), 3)) if gradient is None else -np.outer(forces.h, gradient)
+    A = np.zeros((n_a + 3, 3 + k))
+    A[:n_a, :3] = A_v
+    A[n_a:, :3] = -np.diag(support)
+    A[n_a:, 3:] = forces.wrench
+    G = np.zeros((n_g + len(G_beta), 3 + k))
+    G[:n_g, :3] = G_v
+    G[n_g:, :3] = G_v_forces
+    G[n_g:, 3:] = G_beta
+    P = np.diag(np.concatenate([np.ones(3), EPS * forces.weight]))
+    return _assemble(P, np.concatenate([-v_desired, np.zeros(k)]), A, np.concatenate([b_v, np.zeros(3)]),
+                     G, np.concatenate([h_v, h_forces]), np.concatenate([np.full(3, -np.inf), np.zeros(k)]))
+
+
+def _table_forces(physics: Physics, beta: np.ndarray, v: np.ndarray, v_desired: np.ndarray) -> np.ndarray:
+    """The force columns lambda = f_max^2 beta / |v|_A^-1 of a solution of _tabletop_qp. At rest (every |v_i| within
+    QP_RESIDUAL, the solvers' accuracy) |v_d|_A^-1 stands in: the forces then balance the zero wrench of rest."""
+    if physics.ls_force == 0.0:
+        return beta
+    at_rest = np.max(np.abs(v)) <= QP_RESIDUAL
+    speed = (_limit_surface_norm(physics, v_desired) or 1.0) if at_rest else _limit_surface_norm(physics, v)
+    return physics.ls_force ** 2 * beta / speed
 
 
 def _tabletop(physics: Physics, forces: _Forces, v_desired: np.ndarray, velocity_rows, n_fingers: int,
               solver: str) -> Solution:
-    """The limit-surface fixed point of the module docstring."""
-    s = _limit_surface_norm(physics, v_desired) or 1.0
-    for _ in range(LS_ITERATIONS):
-        qp, unit = _tabletop_qp(physics, forces, v_desired, velocity_rows, s)
-        x = _solve(qp, solver)
+    """Eq. 5 on the table: solve without the finger limits; if the exact forces break one, solve again with the
+    limits linearised at that twist (module docstring), whose answer is exactly feasible."""
+    x = _solve(_tabletop_qp(physics, forces, v_desired, velocity_rows, None), solver)
+    if x is None:
+        return INFEASIBLE
+    forces_found = _table_forces(physics, x[3:], x[:3], v_desired)
+    limits = forces.h > 0.0
+    if physics.ls_force > 0.0 and np.any(forces.G[limits] @ forces_found > forces.h[limits] * (1.0 + QP_RESIDUAL)):
+        x = _solve(_tabletop_qp(physics, forces, v_desired, velocity_rows, _limit_surface_gradient(physics, x[:3])),
+                   solver)
         if x is None:
             return INFEASIBLE
-        v, alpha = x[:3], unit * x[3:]
-        norm = _limit_surface_norm(physics, v)
-        if norm <= QP_RESIDUAL * s:  # at rest: the zero wrench the linear model found is exact
-            return Solution(True, v, *_split(forces, alpha, n_fingers))
-        alpha = alpha * (s / norm)
-        limits = forces.h > 0.0  # scaling keeps the homogeneous rows (cones) that _solve checked; limits may break
-        if np.all((forces.G[limits] @ alpha) <= forces.h[limits] * (1.0 + QP_RESIDUAL)):
-            return Solution(True, v, *_split(forces, alpha, n_fingers))
-        s = norm
-    return INFEASIBLE
+        forces_found = _table_forces(physics, x[3:], x[:3], v_desired)
+    return Solution(True, x[:3], *_split(forces, forces_found, n_fingers))
 
 
 def closest_feasible_velocity(physics: Physics, theta: float, finger_points, finger_normals, env_points,
-                              env_normals, env_distances, modes, v_desired, solver: str = "proxqp") -> Solution:
+                              env_normals, env_distances, modes, v_desired, solver: str = DEFAULT_SOLVER) -> Solution:
     """Eq. 5: the twist closest to v_desired that the contact mode and quasistatic equilibrium allow."""
     fingers, env = _contacts(finger_points, finger_normals), _contacts(env_points, env_normals)
     _check_modes(env, modes)
@@ -417,7 +441,7 @@ def closest_feasible_velocity(physics: Physics, theta: float, finger_points, fin
 
 
 def static_equilibrium(physics: Physics, theta: float, finger_points, finger_normals, env_points, env_normals,
-                       solver: str = "proxqp") -> bool:
+                       solver: str = DEFAULT_SOLVER) -> bool:
     """Whether the object can rest (v = 0) with env contacts sticking, fingers fixed and force limits on.
 
     Depths are ignored. In the tabletop plane this is always True: zero contact forces hold a resting object.

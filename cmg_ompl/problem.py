@@ -38,6 +38,8 @@ Top level
 
 ``[start]``
   ``q``               ``[x, y, theta]``, required: inside the bounds and not penetrating the obstacles.
+  ``fingers``         ``[[x, y], ...]``, optional (default none): object-frame points of the fingers already on
+                      the object at the start, finger k first; each inside an allowed edge (not at a vertex).
 ``[goal]``
   ``q``               ``[x, y, theta]``, required: inside the bounds.
   ``tolerance``       ``[tx, ty, ttheta]``, each > 0 (``inf`` frees the axis), required: the goal region is
@@ -80,7 +82,7 @@ _TOP_KEYS = ("name", "description", "plane", "gravity", "object", "fingers", "ob
 _OBJECT_KEYS = ("box", "vertices", "mu", "support_mu")
 _FINGER_KEYS = ("count", "mu", "max_normal_force", "size", "forbidden_edges", "workspaces")
 _SHAPE_KEYS = ("box", "vertices")
-_START_KEYS = ("q",)
+_START_KEYS = ("q", "fingers")
 _GOAL_KEYS = ("q", "tolerance")
 _BOUNDS_KEYS = ("x", "y", "theta")
 _PLANNER_KEYS = ("max_nodes", "time_limit")
@@ -124,6 +126,7 @@ class Problem:
     fingers: FingerSpec
     obstacles: tuple[Polygon, ...]
     start: np.ndarray
+    start_fingers: tuple[tuple[int, float, float], ...]
     goal: np.ndarray
     goal_tolerance: np.ndarray
     bounds: np.ndarray
@@ -205,11 +208,12 @@ def _build(data: dict, source: str) -> Problem:
     fingers = _parse_fingers(_as_table(_require(top, "", "fingers"), "fingers"), len(obj.vertices))
     obstacles = _parse_obstacles(top.get("obstacles", []))
     bounds = _parse_bounds(_as_table(_require(top, "", "bounds"), "bounds"))
-    start = _parse_start(_as_table(_require(top, "", "start"), "start"), bounds)
+    start, start_fingers = _parse_start(_as_table(_require(top, "", "start"), "start"), bounds, obj, fingers)
     goal, tolerance = _parse_goal(_as_table(_require(top, "", "goal"), "goal"), bounds)
     max_nodes, time_limit = _parse_planner(_as_table(top.get("planner", {}), "planner"))
     return Problem(name=name, description=description, plane=plane, gravity=gravity, obj=obj, mu=mu,
-                   support_mu=support_mu, fingers=fingers, obstacles=obstacles, start=start, goal=goal,
+                   support_mu=support_mu, fingers=fingers, obstacles=obstacles, start=start,
+                   start_fingers=start_fingers, goal=goal,
                    goal_tolerance=tolerance, bounds=bounds, max_nodes=max_nodes, time_limit=time_limit,
                    source=source)
 
@@ -340,10 +344,39 @@ def _parse_bounds(table: dict) -> np.ndarray:
     return np.array(rows)
 
 
-def _parse_start(table: dict, bounds: np.ndarray) -> np.ndarray:
-    """The start pose, inside the bounds."""
+def _parse_start(table: dict, bounds: np.ndarray, obj: Polygon,
+                 fingers: FingerSpec) -> tuple[np.ndarray, tuple[tuple[int, float, float], ...]]:
+    """The start pose (inside the bounds) and the fingers already on the object, as (edge, x, y)."""
     _check_keys(table, "start", _START_KEYS)
-    return _pose_in_bounds(_require(table, "start", "q"), "start.q", bounds)
+    q = _pose_in_bounds(_require(table, "start", "q"), "start.q", bounds)
+    points = table.get("fingers", [])
+    if not isinstance(points, list):
+        raise _Fault("start.fingers", f"expected an array of [x, y] points, got {type(points).__name__}")
+    if len(points) > fingers.count:
+        raise _Fault("start.fingers", f"{len(points)} fingers given but fingers.count is {fingers.count}")
+    placed = []
+    for k, point in enumerate(points):
+        key = f"start.fingers[{k}]"
+        x, y = _as_vector(point, key, 2)
+        placed.append((_finger_edge(obj, fingers, np.array([x, y]), key), float(x), float(y)))
+    return q, tuple(placed)
+
+
+def _finger_edge(obj: Polygon, fingers: FingerSpec, point: np.ndarray, key: str) -> int:
+    """The one allowed object edge whose interior holds point (object frame)."""
+    offsets = point - obj.edge_starts
+    along = np.einsum("ij,ij->i", offsets, obj.edge_directions)
+    across = np.abs(offsets[:, 0] * obj.edge_directions[:, 1] - offsets[:, 1] * obj.edge_directions[:, 0])
+    tol = 1e-9 * max(1.0, float(np.abs(obj.vertices).max()))
+    on = np.flatnonzero((across <= tol) & (along >= -tol) & (along <= obj.edge_lengths + tol))
+    if len(on) == 0:
+        raise _Fault(key, f"point ({point[0]:g}, {point[1]:g}) is not on the object's boundary")
+    if len(on) > 1:
+        raise _Fault(key, f"point ({point[0]:g}, {point[1]:g}) is a vertex: a finger needs an edge's interior")
+    edge = int(on[0])
+    if edge in fingers.forbidden_edges:
+        raise _Fault(key, f"point ({point[0]:g}, {point[1]:g}) is on forbidden edge {edge}")
+    return edge
 
 
 def _parse_goal(table: dict, bounds: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

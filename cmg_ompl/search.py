@@ -15,10 +15,10 @@ from typing import Callable
 import numpy as np
 
 from . import se2
-from .fingers import Finger, fingers_ok, sample_fingers
+from .fingers import Finger, fingers_ok, initial_fingers, sample_fingers
 from .geometry import Contacts
 from .integrate import Segment, Stop, World, forward_integrate
-from .mechanics import Physics, Solution
+from .mechanics import DEFAULT_SOLVER, Physics, Solution
 from .modes import enumerate_modes
 from .tolerances import ZERO_VELOCITY
 from .trajectory import Step, Trajectory, contacts_at, fingers_at
@@ -40,7 +40,7 @@ class Settings:
     max_steps_factor: int = 10         # >= 1: integration steps allowed per h of distance to the sample
     relocation_attempts: int = 4       # >= 1: tries of CHANGE-MANIP-CONTACT per extension
     waypoints: int = 2                 # >= 0: intermediate poses of each new edge added as nodes too
-    solver: str = "proxqp"             # a qpsolvers backend: "proxqp", "daqp", "quadprog", ...
+    solver: str = DEFAULT_SOLVER       # QP backend: "daqp", "proxqp", "quadprog" or any qpsolvers name
 
     def validated(self) -> "Settings":
         """Self, or ValueError naming the parameter that is out of range."""
@@ -78,13 +78,13 @@ class Node:
 class Search:
     """Algorithm 1 over one problem; `run` may be called again to grow the same tree."""
 
-    def __init__(self, problem, settings: Settings, start=None, start_fingers: tuple[Finger, ...] = ()):
+    def __init__(self, problem, settings: Settings, start=None):
         self.problem = problem
         self.settings = settings.validated()
         self.world = World(problem.obj, problem.environment, Physics.from_problem(problem), problem)
         self.rng = np.random.default_rng(settings.seed)
         q0 = np.array(problem.start if start is None else start, dtype=float)
-        self.nodes: list[Node] = [Node(q0, tuple(start_fingers), self.world.contacts(q0))]
+        self.nodes: list[Node] = [Node(q0, initial_fingers(problem), self.world.contacts(q0))]
         self._poses = [q0]
         self.extensions = 0
         self.goal_index: int | None = 0 if problem.in_goal(q0) else None

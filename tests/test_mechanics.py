@@ -8,6 +8,7 @@ model, since the original's was the linear diag(1, 1, 5) model (facts §1.0).
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from types import SimpleNamespace
 
 import daqp
@@ -21,6 +22,7 @@ from scipy.integrate import dblquad
 from cmg_ompl import mechanics as m
 from cmg_ompl.mechanics import EPS, Physics, closest_feasible_velocity, mean_distance, static_equilibrium
 from cmg_ompl.modes import enumerate_modes
+from cmg_ompl.problem import load_problem
 
 BACKENDS = ("proxqp", "daqp", "quadprog")
 FLOOR, LEFT_WALL, FROM_RIGHT, FROM_LEFT, FROM_ABOVE = (0, 1), (1, 0), (-1, 0), (1, 0), (0, -1)
@@ -114,6 +116,14 @@ def test_physics_from_problem_reads_every_constant():
     )
     physics = Physics.from_problem(problem)
     assert physics == Physics("tabletop", 10.0, 0.3, 0.8, math.inf, 5.0, pytest.approx(5.0 * UNIT_SQUARE_MEAN))
+
+
+def test_physics_from_the_tabletop_task_file():
+    problem = load_problem(Path(__file__).parent.parent / "problems" / "p7_planar_passage.toml")
+    physics = Physics.from_problem(problem)
+    assert physics.plane == "tabletop" and physics.weight == problem.gravity
+    assert physics.ls_force == pytest.approx(problem.support_mu * problem.gravity)
+    assert physics.ls_moment == pytest.approx(physics.ls_force * mean_distance(problem.obj.vertices))
 
 
 # ---------------------------------------------------------------- facts §3.3, closest feasible velocity
@@ -343,18 +353,45 @@ def test_tabletop_push_off_centre_rotates(solver):
     assert result.feasible
     v = result.v
     assert v[0] < -0.15 and v[1] < 0.0 and v[2] > 0.0
-    supplied = wrench(*fingers[0], result.finger_forces[0])
-    a_inv_v = np.array([physics.ls_force ** 2 * v[0], physics.ls_force ** 2 * v[1], physics.ls_moment ** 2 * v[2]])
-    np.testing.assert_allclose(supplied, a_inv_v / math.sqrt(v @ a_inv_v), atol=1e-6)
+    np.testing.assert_allclose(wrench(*fingers[0], result.finger_forces[0]), limit_surface_wrench(physics, v),
+                               atol=1e-6)
     assert abs(result.finger_forces[0, 1]) <= 0.8 * result.finger_forces[0, 0] + 1e-9
+
+
+def limit_surface_wrench(physics, v) -> np.ndarray:
+    """A^-1 v / |v|_A^-1: the wrench the contacts supply while the object slides on the table at twist v."""
+    a_inv_v = np.array([physics.ls_force ** 2 * v[0], physics.ls_force ** 2 * v[1], physics.ls_moment ** 2 * v[2]])
+    return a_inv_v / math.sqrt(v @ a_inv_v)
 
 
 @pytest.mark.parametrize("solver", BACKENDS)
 def test_tabletop_finger_limit_applies(solver):
-    """Pushing needs f_n = f_max = 3 whatever the speed: a finger limited to 2.9 cannot push, 3.1 can."""
-    assert not solve(tabletop(f_max=2.9), PUSHER_RIGHT, [], [], (-0.2, 0, 0), solver).feasible
-    assert not solve(tabletop(f_max=2.9), PUSHER_RIGHT, [], [], (-0.01, 0, 0), solver).feasible
-    assert solve(tabletop(f_max=3.1), PUSHER_RIGHT, [], [], (-0.01, 0, 0), solver).feasible
+    """A push through the centre needs f_n = f_max = 3 at any speed: a finger limited to 3.1 pushes; one limited to
+    2.9 leaves the block at rest (static table friction holds it), with no contact force."""
+    moving = solve(tabletop(f_max=3.1), PUSHER_RIGHT, [], [], (-0.01, 0, 0), solver)
+    np.testing.assert_allclose(moving.v, (-0.01 / (1 + EPS), 0, 0), atol=1e-7)
+    for speed in (0.2, 0.01):
+        held = solve(tabletop(f_max=2.9), PUSHER_RIGHT, [], [], (-speed, 0, 0), solver)
+        assert held.feasible
+        np.testing.assert_allclose(held.v, 0.0, atol=1e-6)
+        # proxqp's ~1e-8 in beta becomes ~1e-8 f_max^2 / |v_d|_A^-1 in newtons
+        np.testing.assert_allclose(held.finger_forces, 0.0, atol=1e-4)
+
+
+@pytest.mark.parametrize("solver", BACKENDS)
+def test_tabletop_weak_off_centre_push_turns_within_the_limit(solver):
+    """Off centre, the unlimited push needs f_n = 2.95; limited to 2.9 the finger leans on its friction and turns the
+    block the other way. The answer is exactly feasible: f_n <= 2.9 and the wrench on the limit surface."""
+    physics, fingers = tabletop(f_max=2.9), [((0.5, 0.1), FROM_RIGHT)]
+    free = solve(tabletop(), fingers, [], [], (-0.2, 0, 0), solver)
+    assert free.finger_forces[0, 0] == pytest.approx(2.9498, abs=1e-4)
+    result = solve(physics, fingers, [], [], (-0.2, 0, 0), solver)
+    assert result.feasible
+    assert result.v[0] < -0.1 and result.v[2] < 0.0 < free.v[2]
+    assert result.finger_forces[0, 0] <= 2.9 * (1 + 1e-6)
+    assert abs(result.finger_forces[0, 1]) <= 0.8 * result.finger_forces[0, 0] + 1e-9
+    np.testing.assert_allclose(wrench(*fingers[0], result.finger_forces[0]), limit_surface_wrench(physics, result.v),
+                               atol=1e-6)
 
 
 @pytest.mark.parametrize("solver", BACKENDS)
