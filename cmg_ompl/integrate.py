@@ -89,8 +89,9 @@ class Segment:
 
 
 def steered_twist(q, q_target, h: float) -> np.ndarray:
-    """The body twist from q toward q_target, shortened to Euclidean length h in (vx, vy, omega)."""
-    xi = se2.body_twist(q, q_target)
+    """The body twist from q toward q_target, turning by theta_target - theta (unwrapped: the caller picks the
+    direction of rotation), shortened to Euclidean length h in (vx, vy, omega)."""
+    xi = se2.body_twist(q, q_target, wrap=False)
     norm = float(np.linalg.norm(xi))
     return xi if norm <= h else xi * (h / norm)
 

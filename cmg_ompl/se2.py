@@ -68,17 +68,19 @@ def exp(xi) -> np.ndarray:
     return np.array([xy[0], xy[1], xi[2]])
 
 
-def log(q) -> np.ndarray:
-    """The twist xi, omega in [-pi, pi), with exp(xi) = q (the inverse of exp)."""
+def log(q, wrap: bool = True) -> np.ndarray:
+    """The twist xi with exp(xi) = q (the inverse of exp); omega = wrap(theta) in [-pi, pi), or theta itself
+    when wrap is False (then |theta| must not be a nonzero multiple of 2 pi)."""
     q = np.asarray(q, dtype=float)
-    w = float(wrap_angle(q[2]))
+    w = float(wrap_angle(q[2])) if wrap else float(q[2])
     v = np.linalg.solve(_v_matrix(w), q[:2])
     return np.array([v[0], v[1], w])
 
 
-def body_twist(q_from, q_to) -> np.ndarray:
-    """The body twist xi with q_from * exp(xi) = q_to, rotating the short way."""
-    return log(compose(inverse(q_from), q_to))
+def body_twist(q_from, q_to, wrap: bool = True) -> np.ndarray:
+    """The body twist xi with q_from * exp(xi) = q_to, rotating the short way (or by theta_to - theta_from
+    exactly when wrap is False)."""
+    return log(compose(inverse(q_from), q_to), wrap)
 
 
 def step(q, xi) -> np.ndarray:

@@ -17,7 +17,7 @@ import numpy as np
 from . import se2
 from .fingers import Finger, fingers_ok, initial_fingers, sample_fingers
 from .geometry import Contacts
-from .integrate import Segment, Stop, World, forward_integrate
+from .integrate import Segment, Stop, World, forward_integrate, steered_twist
 from .mechanics import DEFAULT_SOLVER, Physics, Solution
 from .modes import enumerate_modes
 from .tolerances import ZERO_VELOCITY
@@ -73,6 +73,15 @@ class Node:
     waypoint: bool = False
     expanded: bool = False
     modes: list[tuple[str, ...]] | None = field(default=None, repr=False)
+
+
+def turn_targets(q_near, q_rand) -> tuple[np.ndarray, ...]:
+    """q_rand with its angle unwrapped to turn the short way from q_near, then the long way round."""
+    turn = float(se2.wrap_angle(q_rand[2] - q_near[2]))
+    short = np.array([q_rand[0], q_rand[1], q_near[2] + turn])
+    if abs(turn) < 1e-6:
+        return (short,)
+    return short, short - np.array([0.0, 0.0, math.copysign(2.0 * math.pi, turn)])
 
 
 class Search:
@@ -163,17 +172,19 @@ class Search:
     def extend(self, index: int, q_rand, mode: tuple[str, ...], should_stop=lambda: False) -> int | None:
         """EXTEND(m, q_near, q_rand): the index of the new node, or None when the object did not move."""
         node = self.nodes[index]
-        v_desired = se2.body_twist(node.q, q_rand)
-        fingers, relocation = node.fingers, None
+        targets = turn_targets(node.q, q_rand)
+        fingers, relocation, target = node.fingers, None, None
         collided = node.segment is not None and node.segment.stop is Stop.FINGER_COLLISION
-        if not fingers or collided or not self._moves(node, fingers, mode, v_desired):
-            change = self.change_fingers(node, mode, v_desired)
+        if fingers and not collided:
+            target = next((t for t in targets if self._moves(node, fingers, mode, t)), None)
+        if target is None:
+            change = self.change_fingers(node, mode, targets)
             if change is None:
                 return None
-            fingers, relocation = change
-        distance = float(np.linalg.norm(v_desired))
+            fingers, relocation, target = change
+        distance = float(np.linalg.norm(se2.body_twist(node.q, target, wrap=False)))
         max_steps = self.settings.max_steps_factor * max(1, math.ceil(distance / self.settings.h))
-        segment = forward_integrate(self.world, node.q, q_rand, fingers, node.contacts, mode, h=self.settings.h,
+        segment = forward_integrate(self.world, node.q, target, fingers, node.contacts, mode, h=self.settings.h,
                                     max_steps=max_steps, solver=self.settings.solver, should_stop=should_stop)
         segment = self._cut_at_goal(segment)
         if not segment.moved or self._near_node(segment.poses[-1]):
@@ -181,13 +192,15 @@ class Search:
         self.extensions += 1
         return self._add_edge(index, fingers, relocation, segment)
 
-    def _moves(self, node: Node, fingers, mode, v_desired) -> bool:
+    def _moves(self, node: Node, fingers, mode, target) -> bool:
+        """True when CLOSEST-FEASIBLE-VEL toward target is a nonzero feasible twist."""
+        v_desired = steered_twist(node.q, target, self.settings.h)
         solution = self.world.solve(node.q, fingers, node.contacts, mode, v_desired, self.settings.solver)
         return solution.feasible and float(np.linalg.norm(solution.v)) >= ZERO_VELOCITY
 
-    def change_fingers(self, node: Node, mode, v_desired) -> tuple[tuple[Finger, ...], Solution] | None:
+    def change_fingers(self, node: Node, mode, targets) -> tuple[tuple[Finger, ...], Solution, np.ndarray] | None:
         """CHANGE-MANIP-CONTACT: keep a random subset of the fingers (held in static equilibrium), resample the
-        rest collision-free, and accept the first set that lets the object move under the mode."""
+        rest collision-free, and accept the first set that lets the object move under the mode toward a target."""
         count = self.problem.fingers.count
         for _ in range(self.settings.relocation_attempts):
             keep = int(self.rng.integers(0, len(node.fingers))) if node.fingers else 0
@@ -202,8 +215,9 @@ class Search:
             if not fingers_ok(self.problem, self.world.env, fresh, node.q):
                 continue
             fingers = tuple(sorted(kept_fingers + tuple(fresh), key=lambda f: f.index))
-            if self._moves(node, fingers, mode, v_desired):
-                return fingers, self._relocation_forces(node, kept_fingers, hold)
+            target = next((t for t in targets if self._moves(node, fingers, mode, t)), None)
+            if target is not None:
+                return fingers, self._relocation_forces(node, kept_fingers, hold), target
         return None
 
     def _relocation_forces(self, node: Node, kept: tuple[Finger, ...], hold: Solution) -> Solution:

@@ -37,8 +37,8 @@ Checks, each failure named by a stable code:
 The motion k -> k + 1 with twist xi. The contacts detected at q_k (Environment.contacts, object frame: point p,
 inward normal n, signed distance d) behave as the motion says. The object's material point at p moves with
 u = (vx - omega p_y, vy + omega p_x), normal velocity vn = u . n, tangential vt = u . t, t = (n_y, -n_x). With the
-velocity tolerance tol = VELOCITY_ABSOLUTE + VELOCITY_RELATIVE |xi| (the planner's QP meets its mode equalities to
-about 1e-6; 1e-3 of the step is far above that and far below a real slide):
+velocity tolerance tol = VELOCITY_ABSOLUTE + VELOCITY_RELATIVE |xi| (1e-5 covers the planner QP's residual on its
+mode equalities; 1e-3 of the step is far below a real slide):
 
 - separating if vn > max(0, -d) + tol: it moves away faster than correcting a penetration of depth -d needs, and so
   carries no force;
@@ -89,14 +89,18 @@ INTERPOLATION_SPACING = 0.01
 MIN_INTERPOLATION_SAMPLES = 4
 """Fewest interior samples of a motion's interpolation."""
 
-VELOCITY_ABSOLUTE = 1e-6
-"""Absolute part of the contact-velocity tolerance (per step)."""
+VELOCITY_ABSOLUTE = 1e-5
+"""Absolute part of the contact-velocity tolerance (per step): above the planner QP's constraint residual
+(QP_RESIDUAL = 1e-6 relative to 1 + its largest bound)."""
 
 VELOCITY_RELATIVE = 1e-3
 """Part of the contact-velocity tolerance proportional to the step's twist length |xi|."""
 
-EQUILIBRIUM_SLACK = 1e-6
-"""Largest wrench residual of a balance, relative to 1 + weight."""
+EQUILIBRIUM_SLACK = 1e-4
+"""Largest wrench residual of a balance, relative to 1 + weight: 1e-3 for a weight of 10. The planner accepts QP
+residuals of 1e-6 relative to 1 + its largest bound (up to 1e-4 with a finger limit of 100), and its tabletop forces
+are rescaled after the solve, which scales the residual too; a real violation (a finger pulling, a force limit or
+friction cone exceeded by 1 %) leaves a residual of 1e-2 of the load or more."""
 
 SUMMARY_LINES = 20
 """Failures listed by Report.summary before the rest are only counted."""
@@ -432,7 +436,7 @@ def _check_relocation(problem: Problem, physics: Physics, k: int, a: Step, b: St
                                 ("fixed",) * len(contacts), load_wrench(physics, a.q[2], None))
     if residual > _slack(physics):
         indices = ", ".join(str(a.fingers[i].finger) for i in kept) or "none"
-        return [Failure(k, "relocation-equilibrium", f"while fingers relocate, the fingers that stay ({indices}) "
+        return [Failure(k, "relocation-equilibrium", f"while fingers relocate, the fingers that stay (index {indices}) "
                                                      f"and {len(contacts)} sticking environment contact(s) cannot "
                                                      f"hold the object: best wrench residual {residual:.4g} "
                                                      f"(> {_slack(physics):.3g})")]
@@ -446,12 +450,12 @@ def _check_motion(problem: Problem, physics: Physics, k: int, step: Step, xi: np
     vn, vt = contact_velocities(contacts.points, contacts.normals, xi)
     tol = velocity_tolerance(xi)
     failures = []
-    for i in np.flatnonzero(vn < -np.maximum(contacts.distances, 0.0) - tol).tolist():
+    bounds = -np.maximum(contacts.distances, 0.0) - tol
+    for i in np.flatnonzero(vn < bounds).tolist():
         failures.append(Failure(k, "penetrating-motion",
                                 f"the contact at object point {_fmt(contacts.points[i])} (normal "
                                 f"{_fmt(contacts.normals[i])}, distance {contacts.distances[i]:.3g}) moves into the "
-                                f"environment at vn = {vn[i]:.3g} (< -{max(contacts.distances[i], 0.0):.3g} - "
-                                f"{tol:.2g})"))
+                                f"environment at vn = {vn[i]:.3g}, below -max(d, 0) - tol = {bounds[i]:.3g}"))
     modes = infer_modes(vn, vt, contacts.distances, tol)
     points, normals = _finger_arrays(step)
     wrench = load_wrench(physics, float(q[2]), xi)

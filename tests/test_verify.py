@@ -197,14 +197,21 @@ def test_box_rising_without_support():
 
 
 def test_lift_beyond_the_finger_force_limit():
-    # pinching at (+-0.5, 0) holds at most 2 * 0.8 * f_max: 9.6 < 10 with f_max = 6, 11.2 >= 10 with f_max = 7
+    # pinching at (+-0.5, 0) holds at most 2 * 0.8 * f_max: 9.6 < 10 with P1's f_max = 6
     poses = [(3.0, 0.5 + 0.1 * k, 0.0) for k in range(3)]
     pinch = (finger(0, RIGHT_SIDE), finger(1, LEFT_SIDE))
     report = verify(P1, plan(P1, poses, pinch))
     assert codes(report) == {"quasistatic"}
     assert at(report, "quasistatic") == [0, 1]
-    stronger = replace(P1, fingers=replace(P1.fingers, max_normal_force=7.0))
-    assert verify(stronger, plan(stronger, poses, pinch)).valid
+
+
+@pytest.mark.parametrize("f_max, lifts", [(6.24, False), (6.26, True)])
+def test_lift_is_judged_at_the_exact_force_limit(f_max, lifts):
+    # 2 * 0.8 * 6.25 = 10: the weight
+    problem = replace(P1, fingers=replace(P1.fingers, max_normal_force=f_max))
+    poses = [(3.0, 0.5 + 0.1 * k, 0.0) for k in range(3)]
+    report = verify(problem, plan(problem, poses, (finger(0, RIGHT_SIDE), finger(1, LEFT_SIDE))))
+    assert report.valid is lifts
 
 
 def test_finger_dragged_across_the_object_while_it_moves():
@@ -222,11 +229,12 @@ def test_tabletop_push_that_needs_pulling():
 
 
 def test_tabletop_push_needs_the_limit_surface_force():
-    # pushing through the centre at any speed takes f_max = support_mu * weight = 5 from the finger
+    # pushing through the centre at any speed takes f_max = support_mu * weight = 5 from the finger: a limit 0.1 %
+    # short of it fails
     poses = [(-2.0, -1.25 + 0.01 * k, 0.0) for k in range(3)]
     push = (finger(0, ((0.0, -1.0), (0.0, 1.0))),)
-    weak = replace(P7, fingers=replace(P7.fingers, max_normal_force=4.9))
-    strong = replace(P7, fingers=replace(P7.fingers, max_normal_force=5.1))
+    weak = replace(P7, fingers=replace(P7.fingers, max_normal_force=4.995))
+    strong = replace(P7, fingers=replace(P7.fingers, max_normal_force=5.005))
     assert at(verify(weak, plan(weak, poses, push)), "quasistatic") == [0, 1]
     assert verify(strong, plan(strong, poses, push)).valid
 

@@ -1,0 +1,366 @@
+"""CMGPlanner under OMPL's SimpleSetup, the goal region, OMPL's own planners on the same setup, and Search.
+
+OMPL objects are created inside the test functions only (module globals make nanobind report leaks at exit).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from ompl import base as ob
+from ompl import geometric as og
+
+from cmg_ompl.planner import CMGPlanner
+from cmg_ompl.problem import Problem, load_problem
+from cmg_ompl.search import Search, Settings
+from cmg_ompl.setup import EllipseGoal, PoseProjection, make_setup, pose_of
+
+PROBLEMS_DIR = Path(__file__).resolve().parent.parent / "problems"
+SOLVE_TIME = 20.0          # P1 and P2 solve in well under a second; this is only a safety net
+
+
+@pytest.fixture(scope="module")
+def p1() -> Problem:
+    return load_problem(PROBLEMS_DIR / "p1_move_pivot.toml")
+
+
+@pytest.fixture(scope="module")
+def p2() -> Problem:
+    return load_problem(PROBLEMS_DIR / "p2_pick_blade.toml")
+
+
+@pytest.fixture(scope="module")
+def p3() -> Problem:
+    return load_problem(PROBLEMS_DIR / "p3_unpacking.toml")
+
+
+@pytest.fixture(scope="module")
+def p5() -> Problem:
+    return load_problem(PROBLEMS_DIR / "p5_obstacle_course.toml")
+
+
+def setup_with_planner(problem: Problem, **params):
+    """A fresh SimpleSetup with a CMGPlanner set on it."""
+    ss = make_setup(problem)
+    planner = CMGPlanner(ss.getSpaceInformation(), problem, **params)
+    ss.setPlanner(planner)
+    return ss, planner
+
+
+def path_poses(ss) -> list[np.ndarray]:
+    """The solution path's poses, copied out while the path is alive."""
+    path = ss.getSolutionPath()
+    return [pose_of(path.getState(i)) for i in range(path.getStateCount())]
+
+
+def json_without_time(planner: CMGPlanner) -> dict:
+    data = json.loads(planner.trajectory().to_json())
+    data.pop("planning_time_s")
+    return data
+
+
+def tree_poses(planner: CMGPlanner) -> list[tuple[float, ...]]:
+    return [tuple(node.q) for node in planner.tree]
+
+
+# -- solving through SimpleSetup -------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_solves_p1_through_simple_setup(p1, seed):
+    ss, planner = setup_with_planner(p1, seed=seed)
+    status = ss.solve(SOLVE_TIME)
+
+    assert status == ob.PlannerStatus.EXACT_SOLUTION
+    assert str(status) == "Exact solution"
+    assert ss.haveSolutionPath() and ss.haveExactSolutionPath()
+    assert ss.getSolutionPlannerName() == "CMG"
+    poses = path_poses(ss)
+    np.testing.assert_allclose(poses[0], p1.start)
+    assert p1.in_goal(poses[-1])
+    assert ss.getGoal().isSatisfied(ss.getSolutionPath().getState(len(poses) - 1))
+    si = ss.getSpaceInformation()
+    path = ss.getSolutionPath()
+    assert all(si.isValid(path.getState(i)) for i in range(path.getStateCount()))
+
+    trajectory = planner.trajectory()
+    assert trajectory.solved
+    assert trajectory.seed == seed
+    np.testing.assert_allclose(trajectory.steps[0].q, p1.start)
+    assert p1.in_goal(trajectory.steps[-1].q)
+    assert len(trajectory.steps) == len(poses)
+    assert planner.last_error is None
+
+
+def test_trajectory_before_solve_raises(p1):
+    _, planner = setup_with_planner(p1)
+    assert planner.tree == []
+    with pytest.raises(RuntimeError):
+        planner.trajectory()
+
+
+# -- determinism -----------------------------------------------------------------------------------------------
+
+
+def test_same_seed_gives_identical_trajectory(p1):
+    first = setup_with_planner(p1, seed=3)
+    first[0].solve(SOLVE_TIME)
+    second = setup_with_planner(p1, seed=3)
+    second[0].solve(SOLVE_TIME)
+
+    assert json_without_time(first[1]) == json_without_time(second[1])
+    assert tree_poses(first[1]) == tree_poses(second[1])
+
+
+def test_different_seeds_give_different_trees(p1):
+    trees = []
+    for seed in (0, 1):
+        ss, planner = setup_with_planner(p1, seed=seed)
+        ss.solve(SOLVE_TIME)
+        trees.append(tree_poses(planner))
+    assert trees[0] != trees[1]
+
+
+# -- termination -----------------------------------------------------------------------------------------------
+
+
+def test_tiny_time_limit_times_out_quickly(p5):
+    ss, planner = setup_with_planner(p5, seed=0)
+    started = time.perf_counter()
+    status = ss.solve(1e-4)
+    elapsed = time.perf_counter() - started
+
+    assert status in (ob.PlannerStatus.TIMEOUT, ob.PlannerStatus.APPROXIMATE_SOLUTION)
+    assert status != ob.PlannerStatus.EXACT_SOLUTION
+    assert elapsed < 2.0
+    assert not planner.trajectory().solved
+
+
+def test_time_limit_is_honoured(p5):
+    ss, planner = setup_with_planner(p5, seed=0)
+    started = time.perf_counter()
+    status = ss.solve(0.3)
+    elapsed = time.perf_counter() - started
+
+    assert status != ob.PlannerStatus.EXACT_SOLUTION
+    assert elapsed < 3.0
+    assert len(planner.tree) >= 1
+
+
+def test_node_cap_gives_an_unsolved_trajectory(p3):
+    ss, planner = setup_with_planner(p3, seed=0, max_nodes=1)
+    status = ss.solve(SOLVE_TIME)
+
+    assert status in (ob.PlannerStatus.APPROXIMATE_SOLUTION, ob.PlannerStatus.TIMEOUT)
+    assert planner.search.extensions == 1
+    trajectory = planner.trajectory()
+    assert not trajectory.solved
+    np.testing.assert_allclose(trajectory.steps[0].q, p3.start)
+
+
+# -- OMPL's planners on the same setup ------------------------------------------------------------------------
+
+
+def test_ompl_planners_run_on_the_same_setup(p1):
+    ss, planner = setup_with_planner(p1, seed=0)
+    assert ss.solve(SOLVE_TIME) == ob.PlannerStatus.EXACT_SOLUTION
+    si = ss.getSpaceInformation()
+    for make in (og.RRT, og.RRTConnect, og.KPIECE1):
+        ss.clear()
+        ss.setPlanner(make(si))
+        status = ss.solve(0.2)
+        assert isinstance(status, ob.PlannerStatus)
+        assert str(status)
+
+
+def test_pose_projection_is_the_default_projection(p1):
+    ss = make_setup(p1)
+    ss.setPlanner(og.KPIECE1(ss.getSpaceInformation()))
+    ss.setup()
+    projection = ss.getStateSpace().getDefaultProjection()
+    assert isinstance(projection, PoseProjection)
+    assert projection.getDimension() == 3
+    state = ss.getSpaceInformation().allocState()
+    state.setX(1.0)
+    state.setY(2.0)
+    state.setYaw(0.5)
+    out = np.zeros(3)
+    projection.project(state, out)
+    np.testing.assert_allclose(out, [1.0, 2.0, 0.5 * projection.w_r])
+
+
+# -- errors, resuming, clearing ------------------------------------------------------------------------------
+
+
+def test_planner_error_becomes_crash(p1, monkeypatch):
+    def broken_run(self, should_stop=lambda: False):
+        raise RuntimeError("boom")
+
+    monkeypatch.setattr(Search, "run", broken_run)
+    ss, planner = setup_with_planner(p1, seed=0)
+    status = ss.solve(SOLVE_TIME)
+
+    assert status == ob.PlannerStatus.CRASH
+    assert planner.last_error is not None and "boom" in planner.last_error
+
+
+def test_bad_parameter_set_after_construction_becomes_crash(p1):
+    ss, planner = setup_with_planner(p1, seed=0)
+    planner.goal_bias = 2.0
+    assert ss.solve(SOLVE_TIME) == ob.PlannerStatus.CRASH
+    assert "goal_bias" in planner.last_error
+
+
+def test_second_solve_continues_the_tree(p3):
+    ss, planner = setup_with_planner(p3, seed=0, max_nodes=1)
+    ss.solve(SOLVE_TIME)
+    first = tree_poses(planner)
+    ss.solve(SOLVE_TIME)               # the node cap is reached: nothing to add
+    assert tree_poses(planner) == first
+
+    planner.max_nodes = 4
+    ss.solve(SOLVE_TIME)
+    grown = tree_poses(planner)
+    assert len(grown) > len(first)
+    assert grown[:len(first)] == first
+    assert planner.search.extensions == 4
+
+
+def test_solved_tree_stays_on_second_solve(p1):
+    ss, planner = setup_with_planner(p1, seed=0)
+    ss.solve(SOLVE_TIME)
+    before = tree_poses(planner)
+    assert ss.solve(SOLVE_TIME) == ob.PlannerStatus.EXACT_SOLUTION
+    assert tree_poses(planner) == before
+
+
+def test_clear_starts_over(p1):
+    ss, planner = setup_with_planner(p1, seed=0)
+    ss.solve(SOLVE_TIME)
+    first = json_without_time(planner)
+    ss.clear()
+    assert planner.tree == []
+    assert planner.search is None
+    assert not ss.haveSolutionPath()
+
+    assert ss.solve(SOLVE_TIME) == ob.PlannerStatus.EXACT_SOLUTION
+    assert json_without_time(planner) == first
+
+
+# -- parameters ----------------------------------------------------------------------------------------------
+
+
+def test_settings_lists_the_parameters(p1):
+    _, planner = setup_with_planner(p1, seed=5, goal_bias=0.5, h=0.1)
+    settings = planner.settings()
+    expected = {"seed", "goal_bias", "goal_expansion", "w_r", "h", "max_nodes", "max_steps_factor",
+                "relocation_attempts", "waypoints", "solver"}
+    assert expected <= set(settings)
+    assert settings["seed"] == 5
+    assert settings["goal_bias"] == 0.5
+    assert settings["h"] == 0.1
+    assert settings["max_nodes"] == p1.max_nodes
+
+
+def test_unknown_parameter_raises(p1):
+    ss = make_setup(p1)
+    with pytest.raises(ValueError, match="frobnicate"):
+        CMGPlanner(ss.getSpaceInformation(), p1, frobnicate=1)
+
+
+@pytest.mark.parametrize("params", [{"goal_bias": 2.0}, {"goal_bias": -0.1}, {"h": 0.0}, {"max_nodes": 0},
+                                    {"w_r": math.nan}, {"goal_expansion": "random"}])
+def test_out_of_range_parameter_raises(p1, params):
+    ss = make_setup(p1)
+    with pytest.raises(ValueError, match=next(iter(params))):
+        CMGPlanner(ss.getSpaceInformation(), p1, **params)
+
+
+# -- planner data ------------------------------------------------------------------------------------------
+
+
+def test_planner_data_mirrors_the_tree(p1):
+    ss, planner = setup_with_planner(p1, seed=0)
+    ss.solve(SOLVE_TIME)
+    data = planner.planner_data()
+
+    assert isinstance(data, ob.PlannerData)
+    assert data.numVertices() == len(planner.tree)
+    assert data.numEdges() == len(planner.tree) - 1
+    assert data.numStartVertices() == 1
+    assert data.numGoalVertices() == 1
+    for i, node in enumerate(planner.tree):
+        np.testing.assert_allclose(pose_of(data.getVertex(i).getState()), node.q)
+        if node.parent is not None:
+            assert data.edgeExists(node.parent, i)
+    assert "printGraphML" in dir(data)
+    graphml = data.printGraphML()
+    assert isinstance(graphml, str) and "graphml" in graphml
+
+
+# -- the goal region ---------------------------------------------------------------------------------------
+
+
+def test_goal_distance_is_zero_inside_positive_outside(p1):
+    ss = make_setup(p1)
+    goal = ss.getGoal()
+    assert isinstance(goal, EllipseGoal)
+    state = ss.getSpaceInformation().allocState()
+
+    for q in (p1.goal, np.asarray(p1.goal) + 0.5 * np.asarray(p1.goal_tolerance) * [1, 0, 0]):
+        state.setX(float(q[0]))
+        state.setY(float(q[1]))
+        state.setYaw(float(q[2]))
+        assert goal.distanceGoal(state) == 0.0
+        assert goal.isSatisfied(state)
+
+    state.setX(3.0)
+    state.setY(0.5)
+    state.setYaw(0.0)
+    assert goal.distanceGoal(state) > 0.0
+    assert not goal.isSatisfied(state)
+    assert goal.distanceGoal(state) == pytest.approx(p1.goal_distance([3.0, 0.5, 0.0]) - 1.0)
+
+
+def test_sampled_goals_are_in_the_goal_and_the_bounds(p1):
+    ss = make_setup(p1)
+    goal = ss.getGoal()
+    si = ss.getSpaceInformation()
+    state = si.allocState()
+    assert goal.maxSampleCount() > 0
+    for _ in range(200):
+        goal.sampleGoal(state)
+        q = pose_of(state)
+        assert p1.in_goal(q)
+        assert goal.distanceGoal(state) == 0.0
+        assert si.satisfiesBounds(state)
+        assert np.all(q >= p1.bounds[:, 0]) and np.all(q <= p1.bounds[:, 1])
+
+
+# -- the search without OMPL -------------------------------------------------------------------------------
+
+
+def test_search_solves_p2_with_finger_relocations(p2):
+    search = Search(p2, Settings(seed=0))
+    assert search.run()
+    assert search.solved
+    trajectory = search.trajectory()
+    assert trajectory.solved
+    np.testing.assert_allclose(trajectory.steps[0].q, p2.start)
+    assert p2.in_goal(trajectory.steps[-1].q)
+    relocations = [k for k, (a, b) in enumerate(zip(trajectory.steps, trajectory.steps[1:]))
+                   if a.q == b.q and a.finger_key() != b.finger_key()]
+    assert relocations
+    assert trajectory.finger_relocations == len(relocations)
+    assert trajectory.path_nodes == len(search.path_indices())
+
+
+def test_search_stops_when_asked(p5):
+    search = Search(p5, Settings(seed=0))
+    assert not search.run(should_stop=lambda: True)
+    assert len(search.nodes) == 1
