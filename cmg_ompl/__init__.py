@@ -6,12 +6,13 @@ The physics (geometry, modes, mechanics, integrate) imports no OMPL; the OMPL pi
 from .errors import ProblemError
 from .problem import Problem, load_problem
 from .trajectory import Trajectory, TrajectoryError
+from .verify import Report, verify
 
 __version__ = "0.1.0"
 
 _LAZY = {"CMGPlanner": "planner", "make_setup": "setup", "plan": "api", "PlanResult": "api"}
 
-__all__ = ["ProblemError", "Problem", "load_problem", "Trajectory", "TrajectoryError", *_LAZY]
+__all__ = ["ProblemError", "Problem", "load_problem", "Trajectory", "TrajectoryError", "Report", "verify", *_LAZY]
 
 
 def __getattr__(name: str):

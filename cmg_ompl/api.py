@@ -11,6 +11,9 @@ from .problem import Problem
 from .setup import make_setup
 from .trajectory import Trajectory
 
+MAX_TIME_LIMIT = 1e6
+"""Seconds; OMPL's timed termination condition overflows near 9.2e9 s and then stops the planner at once."""
+
 
 @dataclass(frozen=True, eq=False)
 class PlanResult:
@@ -31,8 +34,8 @@ class PlanResult:
 def plan(problem: Problem, *, seed: int = 0, time_limit: float = 60.0, max_nodes: int | None = None,
          **params) -> PlanResult:
     """Plan with CMGPlanner under SimpleSetup; max_nodes defaults to the task file's (else 200)."""
-    if not time_limit > 0:
-        raise ValueError(f"time_limit must be > 0, got {time_limit}")
+    if not 0 < time_limit <= MAX_TIME_LIMIT:
+        raise ValueError(f"time_limit must be > 0 and <= {MAX_TIME_LIMIT:g} s, got {time_limit}")
     ss = make_setup(problem, w_r=params.get("w_r", 1.0))
     if max_nodes is not None:
         params["max_nodes"] = max_nodes

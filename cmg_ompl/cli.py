@@ -1,4 +1,4 @@
-"""The `cmg-ompl` command: show a task, plan it, verify or draw a plan.
+"""The `cmg-ompl` command: show a task, plan it, verify, draw or animate a plan.
 
 Exit status: 0 success (a plan found / a plan valid), 1 not solved or invalid, 2 bad input (one line on stderr).
 """
@@ -11,6 +11,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+from .api import MAX_TIME_LIMIT
 from .errors import ProblemError
 from .trajectory import Trajectory, TrajectoryError
 
@@ -24,13 +25,13 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(f"{self.prog}: {message}")
 
 
-def _positive(text: str) -> float:
+def _seconds(text: str) -> float:
     try:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
+    if not 0 < value <= MAX_TIME_LIMIT:
+        raise argparse.ArgumentTypeError(f"must be > 0 and <= {MAX_TIME_LIMIT:g} seconds, got {text}")
     return value
 
 
@@ -71,7 +72,7 @@ def build_parser() -> argparse.ArgumentParser:
                                "1 not solved within the limits, 2 bad input.")
     plan.add_argument("problem", metavar="PROBLEM.toml", help="the task file")
     plan.add_argument("--seed", type=_seed, default=0, help="random seed (default 0)")
-    plan.add_argument("--time-limit", type=_positive, metavar="SECONDS",
+    plan.add_argument("--time-limit", type=_seconds, metavar="SECONDS",
                       help="planning time limit (default: the task file's, else 60)")
     plan.add_argument("--max-nodes", type=_positive_int, metavar="N",
                       help="tree-size cap (default: the task file's, else 200)")
@@ -79,6 +80,13 @@ def build_parser() -> argparse.ArgumentParser:
     plan.add_argument("--plot", metavar="PLAN.png", help="draw the plan here")
     plan.add_argument("--gif", metavar="PLAN.gif", help="animate the plan here")
     plan.add_argument("--tree", metavar="TREE.png", help="draw the explored tree here")
+
+    verify = commands.add_parser("verify", help="check a plan file's physics independently of the planner",
+                                 description="Recompute contacts from geometry and check every step: start and "
+                                 "goal, penetration, jumps, finger placements, fixed fingers, relocation "
+                                 "equilibrium and quasistatic feasibility. Exit 0 valid, 1 invalid, 2 bad input.")
+    verify.add_argument("problem", metavar="PROBLEM.toml")
+    verify.add_argument("trajectory", metavar="PLAN.json")
 
     plot = commands.add_parser("plot", help="draw a plan file", description="Draw a trajectory file like the "
                                "paper's Fig. 4.")
@@ -100,18 +108,32 @@ def write_atomic(path: str, text: str) -> None:
     """Write text to path through a temporary file and a rename: never a truncated file."""
     target = Path(path)
     fd, tmp = tempfile.mkstemp(dir=target.parent if str(target.parent) else ".", prefix=f".{target.name}.")
+    umask = os.umask(0)
+    os.umask(umask)
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as handle:
             handle.write(text)
+        os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, target)
     except BaseException:
         os.unlink(tmp)
         raise
 
 
-def _output_dir_ok(path: str | None, option: str) -> None:
-    if path is not None and not Path(path).resolve().parent.is_dir():
+PICTURE_SUFFIXES = (".png", ".pdf", ".svg", ".jpg", ".jpeg")
+
+
+def _output_ok(path: str | None, option: str, suffixes: tuple[str, ...] = ()) -> None:
+    """A UsageError unless path can be written: its folder exists, it is no folder, its suffix fits."""
+    if path is None:
+        return
+    target = Path(path)
+    if not target.resolve().parent.is_dir():
         raise UsageError(f"{option} {path}: the folder does not exist")
+    if target.is_dir():
+        raise UsageError(f"{option} {path}: is a folder, expected a file name")
+    if suffixes and target.suffix.lower() not in suffixes:
+        raise UsageError(f"{option} {path}: expected a file name ending in {' or '.join(suffixes)}")
 
 
 def _load_trajectory(path: str) -> Trajectory:
@@ -126,7 +148,7 @@ def _show(args) -> int:
     from .plot import draw_problem
     from .problem import load_problem
 
-    _output_dir_ok(args.plot, "--plot")
+    _output_ok(args.plot, "--plot", PICTURE_SUFFIXES)
     problem = load_problem(args.problem)
     draw_problem(problem, args.plot)
     print(f"wrote {args.plot}")
@@ -136,9 +158,12 @@ def _show(args) -> int:
 def _plan(args) -> int:
     from .api import plan
     from .problem import load_problem
+    from .verify import verify
 
-    for option in ("out", "plot", "gif", "tree"):
-        _output_dir_ok(getattr(args, option), f"--{option}")
+    _output_ok(args.out, "--out")
+    _output_ok(args.plot, "--plot", PICTURE_SUFFIXES)
+    _output_ok(args.gif, "--gif", (".gif",))
+    _output_ok(args.tree, "--tree", PICTURE_SUFFIXES)
     problem = load_problem(args.problem)
     time_limit = args.time_limit or problem.time_limit or 60.0
     result = plan(problem, seed=args.seed, time_limit=time_limit, max_nodes=args.max_nodes)
@@ -148,11 +173,15 @@ def _plan(args) -> int:
           f" | tree nodes {stats['tree_nodes']} | path nodes {stats['path_nodes']}"
           f" | contact modes {stats['contact_modes_in_path']} | relocations {stats['finger_relocations']}"
           f" | status {result.status}")
+    report = verify(problem, trajectory)
+    print(f"verifier: {'valid' if report.valid else 'INVALID'} ({report.steps_checked} steps checked)")
+    if not report.valid:
+        print(report.summary())
     if args.out:
         write_atomic(args.out, trajectory.to_json())
         print(f"wrote {args.out}")
     _draw(problem, trajectory, args, result)
-    return 0 if trajectory.solved else 1
+    return 0 if trajectory.solved and report.valid else 1
 
 
 def _draw(problem, trajectory, args, result) -> None:
@@ -170,13 +199,34 @@ def _draw(problem, trajectory, args, result) -> None:
         print(f"wrote {args.tree}")
 
 
+def _verify(args) -> int:
+    from .problem import load_problem
+    from .verify import verify
+
+    problem = load_problem(args.problem)
+    trajectory = _load_trajectory(args.trajectory)
+    check_matches(problem, trajectory, args.trajectory)
+    report = verify(problem, trajectory)
+    print(report.summary())
+    return 0 if report.valid else 1
+
+
+def check_matches(problem, trajectory: Trajectory, source: str) -> None:
+    """A TrajectoryError when the plan file was made for another problem."""
+    if trajectory.problem != problem.name:
+        raise TrajectoryError(f"{source}: problem: the plan is for {trajectory.problem!r}, "
+                              f"the task file is {problem.name!r}")
+
+
 def _plot(args) -> int:
     from .plot import draw_plan
     from .problem import load_problem
 
-    _output_dir_ok(args.out, "--out")
+    _output_ok(args.out, "--out", PICTURE_SUFFIXES)
     problem = load_problem(args.problem)
-    draw_plan(problem, _load_trajectory(args.trajectory), args.out)
+    trajectory = _load_trajectory(args.trajectory)
+    check_matches(problem, trajectory, args.trajectory)
+    draw_plan(problem, trajectory, args.out)
     print(f"wrote {args.out}")
     return 0
 
@@ -185,14 +235,16 @@ def _animate(args) -> int:
     from .plot import animate
     from .problem import load_problem
 
-    _output_dir_ok(args.out, "--out")
+    _output_ok(args.out, "--out", (".gif",))
     problem = load_problem(args.problem)
-    animate(problem, _load_trajectory(args.trajectory), args.out, fps=args.fps)
+    trajectory = _load_trajectory(args.trajectory)
+    check_matches(problem, trajectory, args.trajectory)
+    animate(problem, trajectory, args.out, fps=args.fps)
     print(f"wrote {args.out}")
     return 0
 
 
-_COMMANDS = {"show": _show, "plan": _plan, "plot": _plot, "animate": _animate}
+_COMMANDS = {"show": _show, "plan": _plan, "verify": _verify, "plot": _plot, "animate": _animate}
 
 
 def main(argv: list[str] | None = None) -> int:

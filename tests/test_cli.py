@@ -1,0 +1,259 @@
+"""The cmg-ompl command line: cmg_ompl.cli.main in-process, plus two runs of `python -m cmg_ompl`."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from cmg_ompl.cli import main
+from cmg_ompl.trajectory import FORMAT, Trajectory
+
+REPO = Path(__file__).resolve().parent.parent
+PROBLEMS_DIR = REPO / "problems"
+PROBLEMS = sorted(PROBLEMS_DIR.glob("p*.toml"))
+P1 = str(PROBLEMS_DIR / "p1_move_pivot.toml")
+P2 = str(PROBLEMS_DIR / "p2_pick_blade.toml")
+P3 = str(PROBLEMS_DIR / "p3_unpacking.toml")
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+def error_line(capsys) -> str:
+    """The single line main() wrote to stderr (asserts there is exactly one, starting 'error: ')."""
+    err = capsys.readouterr().err
+    lines = err.splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("error: "), err
+    assert "Traceback" not in err
+    return lines[0]
+
+
+def run_module(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    return subprocess.run([sys.executable, "-m", "cmg_ompl", *args], cwd=cwd, env=env, capture_output=True,
+                          text=True, timeout=60)
+
+
+@pytest.fixture(scope="module")
+def p2_plan(tmp_path_factory) -> Path:
+    """A solved P2 plan file."""
+    folder = tmp_path_factory.mktemp("p2_plan")
+    out = folder / "p2.json"
+    assert main(["plan", P2, "--seed", "0", "--time-limit", "20", "--out", str(out)]) == 0
+    return out
+
+
+def write_bad_trajectory(p2_plan: Path, folder: Path, fault: str) -> Path:
+    data = json.loads(p2_plan.read_text())
+    if fault == "format":
+        data["format"] = "cmg-ompl-trajectory/0"
+    elif fault == "steps":
+        del data["steps"]
+    elif fault == "nan":
+        data["steps"][0]["q"][0] = float("nan")
+    path = folder / f"bad_{fault}.json"
+    path.write_text(json.dumps(data))        # json.dumps writes NaN as the bare token NaN
+    return path
+
+
+# -- help ----------------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--help"], ["usage", "show", "plan", "plot", "animate"]),
+    (["show", "--help"], ["usage", "PROBLEM.toml", "--plot"]),
+    (["plan", "--help"], ["usage", "--seed", "--time-limit", "--max-nodes", "--out", "--plot", "Exit 0"]),
+])
+def test_help_exits_zero_and_explains(capsys, argv, words):
+    with pytest.raises(SystemExit) as exit_info:
+        main(argv)
+    assert exit_info.value.code == 0
+    out = capsys.readouterr().out
+    for word in words:
+        assert word in out
+
+
+def test_module_help_in_a_subprocess(tmp_path):
+    result = run_module("--help", cwd=tmp_path)
+    assert result.returncode == 0
+    assert "usage: cmg-ompl" in result.stdout
+    assert "plan" in result.stdout
+
+
+def test_no_command_exits_two(capsys):
+    assert main([]) == 2
+    error_line(capsys)
+
+
+# -- show ----------------------------------------------------------------------------------------------------
+
+
+def test_the_seven_problems_exist():
+    assert len(PROBLEMS) == 7
+
+
+@pytest.mark.parametrize("problem", PROBLEMS, ids=lambda p: p.stem)
+def test_show_writes_a_png(tmp_path, capsys, problem):
+    out = tmp_path / f"{problem.stem}.png"
+    assert main(["show", str(problem), "--plot", str(out)]) == 0
+    assert out.read_bytes().startswith(PNG_MAGIC)
+    assert str(out) in capsys.readouterr().out
+
+
+def bad_problem(tmp_path: Path, kind: str) -> tuple[Path, str]:
+    """A faulty task file and the key its error message must name."""
+    text = Path(P1).read_text()
+    path = tmp_path / f"{kind}.toml"
+    if kind == "missing_key":
+        path.write_text("\n".join(line for line in text.splitlines() if not line.startswith("plane")))
+        return path, "plane"
+    if kind == "syntax":
+        path.write_text(text.replace("gravity = 10.0", "gravity = = 10.0"))
+        return path, "(toml)"
+    return path, "(file)"              # missing: never written
+
+
+@pytest.mark.parametrize("kind", ["missing_key", "syntax", "missing_file"])
+def test_show_bad_file_exits_two_with_one_line(tmp_path, capsys, kind):
+    path, key = bad_problem(tmp_path, kind)
+    out = tmp_path / "out.png"
+    assert main(["show", str(path), "--plot", str(out)]) == 2
+    line = error_line(capsys)
+    assert re.fullmatch(rf"error: {re.escape(str(path))}: {re.escape(key)}: .+", line), line
+    assert not out.exists()
+
+
+def test_show_bad_file_in_a_subprocess(tmp_path):
+    path, _ = bad_problem(tmp_path, "missing_key")
+    result = run_module("show", str(path), "--plot", str(tmp_path / "out.png"), cwd=tmp_path)
+    assert result.returncode == 2
+    assert "Traceback" not in result.stderr
+    lines = result.stderr.splitlines()
+    assert len(lines) == 1, result.stderr
+    assert lines[0] == f"error: {path}: plane: missing required key"
+
+
+def test_show_unsupported_picture_format_exits_two(tmp_path, capsys):
+    assert main(["show", P1, "--plot", str(tmp_path / "out.xyz")]) == 2
+    assert ".png" in error_line(capsys)
+
+
+def test_animate_needs_a_gif_name(tmp_path, capsys):
+    assert main(["animate", P2, str(tmp_path / "plan.json"), "-o", str(tmp_path / "x.png")]) == 2
+    assert ".gif" in error_line(capsys)
+
+
+# -- plan ----------------------------------------------------------------------------------------------------
+
+
+def test_plan_p1_writes_trajectory_and_picture(tmp_path, capsys):
+    out, picture = tmp_path / "x.json", tmp_path / "x.png"
+    assert main(["plan", P1, "--seed", "0", "--time-limit", "20", "--out", str(out), "--plot", str(picture)]) == 0
+    stdout = capsys.readouterr().out
+    assert "p1_move_pivot: solved" in stdout
+    assert picture.read_bytes().startswith(PNG_MAGIC)
+    text = out.read_text()
+    assert json.loads(text)["format"] == FORMAT == "cmg-ompl-trajectory/1"
+    trajectory = Trajectory.from_json(text, source=str(out))
+    assert trajectory.solved
+    assert trajectory.seed == 0
+    assert trajectory.problem == "p1_move_pivot"
+    assert trajectory.steps[0].q == pytest.approx((3.0, 0.5, 0.0))
+
+
+def test_plan_node_cap_exits_one_and_still_writes(tmp_path, capsys):
+    out = tmp_path / "p3.json"
+    assert main(["plan", P3, "--max-nodes", "1", "--out", str(out)]) == 1
+    assert "NOT solved" in capsys.readouterr().out
+    data = json.loads(out.read_text())
+    assert data["solved"] is False
+    assert data["format"] == FORMAT
+    assert not Trajectory.from_json(out.read_text()).solved
+
+
+@pytest.mark.parametrize("extra, words", [
+    (["--time-limit", "-1"], ["--time-limit", "> 0"]),
+    (["--time-limit", "abc"], ["--time-limit", "abc"]),
+    (["--time-limit", "nan"], ["--time-limit"]),
+    (["--max-nodes", "0"], ["--max-nodes", ">= 1"]),
+    (["--max-nodes", "2.5"], ["--max-nodes"]),
+    (["--seed", "-3"], ["--seed"]),
+    (["--frobnicate"], ["--frobnicate"]),
+])
+def test_plan_bad_arguments_exit_two(capsys, extra, words):
+    assert main(["plan", P1, *extra]) == 2
+    line = error_line(capsys)
+    for word in words:
+        assert word in line
+
+
+@pytest.mark.parametrize("option", ["--out", "--plot", "--gif", "--tree"])
+def test_plan_output_into_missing_folder_exits_two(tmp_path, capsys, option):
+    target = tmp_path / "no_such_folder" / "x.out"
+    assert main(["plan", P1, option, str(target)]) == 2
+    line = error_line(capsys)
+    assert option in line and "folder" in line
+    assert not target.parent.exists()
+
+
+def test_plan_output_onto_a_folder_exits_two(tmp_path, capsys):
+    assert main(["plan", P1, "--out", str(tmp_path)]) == 2
+    error_line(capsys)
+
+
+def test_plan_infinite_time_limit_is_rejected(tmp_path, capsys):
+    assert main(["plan", P1, "--time-limit", "inf", "--max-nodes", "200"]) == 2
+    assert "time-limit" in error_line(capsys)
+
+
+def test_plan_json_has_the_usual_file_mode(tmp_path):
+    """write_atomic goes through mkstemp (mode 0600); the file must still get the umask's mode like the PNG."""
+    out, picture = tmp_path / "x.json", tmp_path / "x.png"
+    assert main(["plan", P3, "--max-nodes", "1", "--out", str(out), "--plot", str(picture)]) == 1
+    assert out.stat().st_mode & 0o777 == picture.stat().st_mode & 0o777
+
+
+# -- plot and animate ---------------------------------------------------------------------------------------
+
+
+def test_plot_writes_a_png(p2_plan, tmp_path, capsys):
+    out = tmp_path / "plot.png"
+    assert main(["plot", P2, str(p2_plan), "-o", str(out)]) == 0
+    assert out.read_bytes().startswith(PNG_MAGIC)
+    assert str(out) in capsys.readouterr().out
+
+
+def test_animate_writes_a_gif(p2_plan, tmp_path, capsys):
+    out = tmp_path / "plan.gif"
+    assert main(["animate", P2, str(p2_plan), "-o", str(out), "--fps", "20"]) == 0
+    assert out.read_bytes()[:6] in (b"GIF89a", b"GIF87a")
+    assert str(out) in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("command, suffix", [("plot", "png"), ("animate", "gif")])
+@pytest.mark.parametrize("fault, key", [("format", "format"), ("steps", "steps"), ("nan", "steps[0].q")])
+def test_bad_trajectory_file_exits_two(p2_plan, tmp_path, capsys, command, suffix, fault, key):
+    bad = write_bad_trajectory(p2_plan, tmp_path, fault)
+    out = tmp_path / f"out.{suffix}"
+    assert main([command, P2, str(bad), "-o", str(out)]) == 2
+    line = error_line(capsys)
+    assert line.startswith(f"error: {bad}: {key}: ")
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("command, suffix", [("plot", ".png"), ("animate", ".gif")])
+def test_missing_trajectory_file_exits_two(tmp_path, capsys, command, suffix):
+    missing = tmp_path / "missing.json"
+    assert main([command, P2, str(missing), "-o", str(tmp_path / f"out{suffix}")]) == 2
+    assert error_line(capsys).startswith(f"error: {missing}: (file): ")
+
+
+def test_plot_bad_problem_exits_two(p2_plan, tmp_path, capsys):
+    path, key = bad_problem(tmp_path, "syntax")
+    assert main(["plot", str(path), str(p2_plan), "-o", str(tmp_path / "out.png")]) == 2
+    assert error_line(capsys).startswith(f"error: {path}: {key}: ")
