@@ -9,6 +9,7 @@ a finger colliding or leaving its workspace, or a contact appearing or being los
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from enum import Enum
 from typing import Callable, Sequence
@@ -88,10 +89,20 @@ class Segment:
         return len(self.solutions) > 0
 
 
+def desired_twist(q, q_target) -> np.ndarray:
+    """The body twist from q toward q_target turning by theta_target - theta, unwrapped (the caller picks the
+    direction of rotation): the twist coordinates log(q^-1 q_target) up to a half turn; beyond it, where the screw
+    motion's translation grows without bound (V(w)^-1 near w = 2 pi), the original code's (R(theta)^T dp, dtheta)."""
+    turn = float(q_target[2] - q[2])
+    if abs(turn) <= math.pi:
+        return se2.body_twist(q, q_target, wrap=False)
+    dp = se2.rotate(-float(q[2]), np.asarray(q_target[:2], dtype=float) - np.asarray(q[:2], dtype=float))
+    return np.array([dp[0], dp[1], turn])
+
+
 def steered_twist(q, q_target, h: float) -> np.ndarray:
-    """The body twist from q toward q_target, turning by theta_target - theta (unwrapped: the caller picks the
-    direction of rotation), shortened to Euclidean length h in (vx, vy, omega)."""
-    xi = se2.body_twist(q, q_target, wrap=False)
+    """desired_twist(q, q_target) shortened to Euclidean length h in (vx, vy, omega)."""
+    xi = desired_twist(q, q_target)
     norm = float(np.linalg.norm(xi))
     return xi if norm <= h else xi * (h / norm)
 

@@ -6,6 +6,8 @@ time from q reaches q * exp(xi) (paper eq. 7).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 _SMALL_ANGLE = 1e-9
@@ -41,40 +43,38 @@ def rotate(theta: float, vectors) -> np.ndarray:
 
 def compose(q1, q2) -> np.ndarray:
     """The pose q1 * q2: first q1, then q2 expressed in q1's frame."""
-    q1, q2 = np.asarray(q1, dtype=float), np.asarray(q2, dtype=float)
-    xy = q1[:2] + rotation(q1[2]) @ q2[:2]
-    return np.array([xy[0], xy[1], q1[2] + q2[2]])
+    x1, y1, t1 = (float(v) for v in q1)
+    x2, y2, t2 = (float(v) for v in q2)
+    c, s = math.cos(t1), math.sin(t1)
+    return np.array([x1 + c * x2 - s * y2, y1 + s * x2 + c * y2, t1 + t2])
 
 
 def inverse(q) -> np.ndarray:
     """The pose q^-1 with q * q^-1 = identity."""
-    q = np.asarray(q, dtype=float)
-    xy = -(rotation(q[2]).T @ q[:2])
-    return np.array([xy[0], xy[1], -q[2]])
-
-
-def _v_matrix(w: float) -> np.ndarray:
-    """V(w) with exp(vx, vy, w) translating by V(w) (vx, vy): [[sin w, cos w - 1], [1 - cos w, sin w]] / w."""
-    if abs(w) < _SMALL_ANGLE:
-        return np.array([[1.0 - w * w / 6.0, -w / 2.0], [w / 2.0, 1.0 - w * w / 6.0]])
-    s, c = np.sin(w), np.cos(w)
-    return np.array([[s, c - 1.0], [1.0 - c, s]]) / w
+    x, y, t = (float(v) for v in q)
+    c, s = math.cos(t), math.sin(t)
+    return np.array([-c * x - s * y, s * x - c * y, -t])
 
 
 def exp(xi) -> np.ndarray:
-    """The pose reached from the identity by the body twist xi in unit time."""
-    xi = np.asarray(xi, dtype=float)
-    xy = _v_matrix(xi[2]) @ xi[:2]
-    return np.array([xy[0], xy[1], xi[2]])
+    """The pose reached from the identity by the body twist xi in unit time: translation V(w) (vx, vy) with
+    V(w) = [[sin w, cos w - 1], [1 - cos w, sin w]] / w."""
+    vx, vy, w = (float(v) for v in xi)
+    if abs(w) < _SMALL_ANGLE:
+        a, b = 1.0 - w * w / 6.0, w / 2.0
+    else:
+        a, b = math.sin(w) / w, (1.0 - math.cos(w)) / w
+    return np.array([a * vx - b * vy, b * vx + a * vy, w])
 
 
 def log(q, wrap: bool = True) -> np.ndarray:
-    """The twist xi with exp(xi) = q (the inverse of exp); omega = wrap(theta) in [-pi, pi), or theta itself
-    when wrap is False (then |theta| must not be a nonzero multiple of 2 pi)."""
-    q = np.asarray(q, dtype=float)
-    w = float(wrap_angle(q[2])) if wrap else float(q[2])
-    v = np.linalg.solve(_v_matrix(w), q[:2])
-    return np.array([v[0], v[1], w])
+    """The twist xi with exp(xi) = q (the inverse of exp): V(w)^-1 = [[a, w/2], [-w/2, a]], a = (w/2) cot(w/2);
+    omega = wrap(theta) in [-pi, pi), or theta itself when wrap is False (then not a nonzero multiple of 2 pi)."""
+    x, y, t = (float(v) for v in q)
+    w = float(wrap_angle(t)) if wrap else t
+    half = 0.5 * w
+    a = 1.0 - half * half / 3.0 if abs(w) < _SMALL_ANGLE else half / math.tan(half)
+    return np.array([a * x + half * y, -half * x + a * y, w])
 
 
 def body_twist(q_from, q_to, wrap: bool = True) -> np.ndarray:

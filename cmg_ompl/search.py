@@ -17,7 +17,7 @@ import numpy as np
 from . import se2
 from .fingers import Finger, fingers_ok, initial_fingers, sample_fingers
 from .geometry import Contacts
-from .integrate import Segment, Stop, World, forward_integrate, steered_twist
+from .integrate import Segment, Stop, World, desired_twist, forward_integrate, steered_twist
 from .mechanics import DEFAULT_SOLVER, Physics, Solution
 from .modes import enumerate_modes
 from .tolerances import ZERO_VELOCITY
@@ -95,6 +95,7 @@ class Search:
         q0 = np.array(problem.start if start is None else start, dtype=float)
         self.nodes: list[Node] = [Node(q0, initial_fingers(problem), self.world.contacts(q0))]
         self._poses = [q0]
+        self._goal_distances = [problem.goal_distance(q0)]
         self.extensions = 0
         self.goal_index: int | None = 0 if problem.in_goal(q0) else None
 
@@ -108,7 +109,7 @@ class Search:
 
     def goal_distances(self) -> np.ndarray:
         """Goal-ellipse distance of every node (<= 1 inside the goal)."""
-        return np.array([self.problem.goal_distance(q) for q in self._poses])
+        return np.array(self._goal_distances)
 
     def best_index(self) -> int:
         """The goal node if one was reached, else the node closest to the goal."""
@@ -182,7 +183,7 @@ class Search:
             if change is None:
                 return None
             fingers, relocation, target = change
-        distance = float(np.linalg.norm(se2.body_twist(node.q, target, wrap=False)))
+        distance = float(np.linalg.norm(desired_twist(node.q, target)))
         max_steps = self.settings.max_steps_factor * max(1, math.ceil(distance / self.settings.h))
         segment = forward_integrate(self.world, node.q, target, fingers, node.contacts, mode, h=self.settings.h,
                                     max_steps=max_steps, solver=self.settings.solver, should_stop=should_stop)
@@ -258,8 +259,9 @@ class Search:
     def _add_node(self, node: Node) -> int:
         self.nodes.append(node)
         self._poses.append(node.q)
+        self._goal_distances.append(self.problem.goal_distance(node.q))
         index = len(self.nodes) - 1
-        if self.goal_index is None and self.problem.in_goal(node.q):
+        if self.goal_index is None and self._goal_distances[-1] <= 1.0:
             self.goal_index = index
         return index
 
