@@ -4,7 +4,9 @@ From pose q toward a desired pose q_d under an environment contact mode, with th
 each step steers the body twist toward q_d to length h, projects it on the mode's feasible motions with the
 closest-feasible-velocity QP (eq. 5), moves by q <- q * exp(v) (eq. 7), re-detects contacts, and stops at the
 first event: q_d reached, zero velocity (q is the closest point of the mode's manifold), no feasible velocity,
-a finger colliding or leaving its workspace, or a contact appearing or being lost.
+a finger colliding or leaving its workspace, or a contact appearing or being lost. A QP twist longer than the
+steered one plus two contact distances of depth correction counts as no feasible velocity: it arises only when the
+mode's gap-closing equalities a.v = -d nearly contradict each other (contacts almost in line), and would be a jump.
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from . import se2
 from .fingers import Finger, fingers_ok
 from .geometry import Contacts, Environment, Polygon
 from .mechanics import DEFAULT_SOLVER, Physics, Solution, closest_feasible_velocity
-from .tolerances import PENETRATION, ZERO_VELOCITY
+from .tolerances import CONTACT_DISTANCE, PENETRATION, ZERO_VELOCITY
 
 REACHED_DISTANCE = 1e-2
 """The target counts as reached when the remaining twist is shorter than this (the original's 1e-2)."""
@@ -166,8 +168,11 @@ def forward_integrate(world: World, q_start, q_target, fingers: Sequence[Finger]
         solution = world.solve(q, fingers, contacts, modes, v_desired, solver)
         if not solution.feasible:
             return finish(Stop.INFEASIBLE, contacts)
-        if np.linalg.norm(solution.v) < ZERO_VELOCITY:
+        speed = float(np.linalg.norm(solution.v))
+        if speed < ZERO_VELOCITY:
             return finish(Stop.ZERO_VELOCITY, contacts)
+        if speed > h + 2.0 * CONTACT_DISTANCE:
+            return finish(Stop.INFEASIBLE, contacts)
         q_next = se2.step(q, solution.v)
         stop = None
         if world.env.penetration(world.obj, q_next) > PENETRATION:

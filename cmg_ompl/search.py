@@ -38,7 +38,7 @@ class Settings:
     h: float = 0.2                     # (0, 1]: forward-integration step length
     max_nodes: int = 200               # >= 1: cap on extension nodes (waypoints not counted)
     max_steps_factor: int = 10         # >= 1: integration steps allowed per h of distance to the sample
-    relocation_attempts: int = 4       # >= 1: tries of CHANGE-MANIP-CONTACT per extension
+    relocation_attempts: int = 10      # >= 1: tries of CHANGE-MANIP-CONTACT per extension
     waypoints: int = 2                 # >= 0: intermediate poses of each new edge added as nodes too
     solver: str = DEFAULT_SOLVER       # QP backend: "daqp", "proxqp", "quadprog" or any qpsolvers name
 
