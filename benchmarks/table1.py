@@ -70,7 +70,7 @@ def run_one(path: str, seed: int, time_limit: float) -> dict:
 
     from cmg_ompl.api import plan
     from cmg_ompl.problem import load_problem
-    from cmg_ompl.verify import verify
+    from cmg_ompl.verifier import verify
 
     ou.setLogLevel(ou.LogLevel.LOG_WARN)  # OMPL's info lines would go to stdout, between the table's lines
     problem = load_problem(path)

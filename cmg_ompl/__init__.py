@@ -1,18 +1,19 @@
 """cmg_ompl: contact-mode guided sampling-based planning for quasistatic dexterous manipulation in 2D.
 
-The physics (geometry, modes, mechanics, integrate) imports no OMPL; the OMPL pieces load on first use.
+The physics (geometry, modes, mechanics, integrate, search) imports no OMPL; the OMPL pieces and the verifier
+(scipy) load on first use.
 """
 
 from .errors import ProblemError
 from .problem import Problem, load_problem
 from .trajectory import Trajectory, TrajectoryError
-from .verify import Report, verify
 
 __version__ = "0.1.0"
 
-_LAZY = {"CMGPlanner": "planner", "make_setup": "setup", "plan": "api", "PlanResult": "api"}
+_LAZY = {"CMGPlanner": "planner", "make_setup": "setup", "plan": "api", "PlanResult": "api", "verify": "verifier",
+         "Report": "verifier"}
 
-__all__ = ["ProblemError", "Problem", "load_problem", "Trajectory", "TrajectoryError", "Report", "verify", *_LAZY]
+__all__ = ["ProblemError", "Problem", "load_problem", "Trajectory", "TrajectoryError", *_LAZY]
 
 
 def __getattr__(name: str):

@@ -158,7 +158,7 @@ def _show(args) -> int:
 def _plan(args) -> int:
     from .api import plan
     from .problem import load_problem
-    from .verify import verify
+    from .verifier import verify
 
     _output_ok(args.out, "--out")
     _output_ok(args.plot, "--plot", PICTURE_SUFFIXES)
@@ -201,7 +201,7 @@ def _draw(problem, trajectory, args, result) -> None:
 
 def _verify(args) -> int:
     from .problem import load_problem
-    from .verify import verify
+    from .verifier import verify
 
     problem = load_problem(args.problem)
     trajectory = _load_trajectory(args.trajectory)

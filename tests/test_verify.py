@@ -15,7 +15,7 @@ from cmg_ompl import se2
 from cmg_ompl.mechanics import Physics
 from cmg_ompl.problem import load_problem
 from cmg_ompl.trajectory import EnvContact, FingerContact, Step, Trajectory
-from cmg_ompl.verify import (
+from cmg_ompl.verifier import (
     MIN_INTERPOLATION_SAMPLES,
     SUMMARY_LINES,
     balance_residual,

@@ -1,0 +1,316 @@
+"""Projected forward integration (cmg_ompl.integrate): the paper's Fig. 2 example and small floor-block cases.
+
+The Fig. 2 reference (facts §3.4) was made by the original's Euler integrator with the steered v* = R^T (q_rand - q)
+(facts §2.4); ours steers with the SE(2) logarithm and moves by the exponential map, so the points differ. Where
+they do, the tests compare what the contact mode fixes regardless of the integrator (the pivot stays on the table,
+the height y as a function of theta, where the motion ends) and each tolerance says why it is what it is.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cmg_ompl import se2
+from cmg_ompl.fingers import Finger, fingers_ok
+from cmg_ompl.integrate import Stop, World, forward_integrate
+from cmg_ompl.mechanics import Physics
+from cmg_ompl.problem import load_problem
+from cmg_ompl.tolerances import CONTACT_DISTANCE, PENETRATION, ZERO_VELOCITY
+
+PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
+
+# Facts §3.4, goal 1 (the two points appended by hand are left out) and goal 2: (x, y, theta).
+FIG2_GOAL1 = np.array([
+    (-2.3, 2.2, 0), (-2.3127, 2.2998, -0.0998), (-2.3153, 2.3942, -0.1978), (-2.3087, 2.4825, -0.2933),
+    (-2.2941, 2.564, -0.3861), (-2.2725, 2.6382, -0.4758), (-2.245, 2.7047, -0.5622), (-2.2129, 2.7636, -0.6452),
+    (-2.1771, 2.815, -0.7245), (-2.1386, 2.8591, -0.8001), (-2.0982, 2.8964, -0.8718), (-2.0565, 2.9275, -0.9397),
+    (-2.0143, 2.9528, -1.0037), (-1.9719, 2.973, -1.0638), (-1.93, 2.9888, -1.1201), (-1.8887, 3.0007, -1.1729),
+    (-1.8483, 3.0094, -1.2221), (-1.8091, 3.0152, -1.268), (-1.7713, 3.0187, -1.3108), (-1.7348, 3.0203, -1.3507),
+    (-1.6999, 3.0204, -1.3878), (-1.6666, 3.0192, -1.4223), (-1.6348, 3.017, -1.4545), (-1.6046, 3.014, -1.4845),
+    (-1.5761, 3.0103, -1.5127), (-1.5494, 3.0062, -1.5391)])
+FIG2_GOAL2 = np.array([
+    (-2.3, 2.2, 0), (-2.3773, 2.3297, -0.1297), (-2.4371, 2.4599, -0.2667), (-2.4768, 2.5862, -0.4089),
+    (-2.4951, 2.7015, -0.5526), (-2.4931, 2.7984, -0.6909), (-2.4758, 2.8705, -0.814), (-2.4514, 2.9175, -0.9122),
+    (-2.4277, 2.9453, -0.9827), (-2.4085, 2.9615, -1.0303), (-2.3841, 2.9773, -1.083), (-2.3719, 2.9838, -1.1067)])
+
+BLADE_PIVOT = (1.0, -0.2)       # the blade's bottom-right corner (object frame)
+BLADE_TOP_RIGHT = (1.0, 0.2)
+BLADE_SHORT_EDGE = 0.4
+TABLE_TOP = 2.0
+RIGHT_FACE, LEFT_FACE = (-1.0, 0.0), (1.0, 0.0)  # inward normals of a box's right (edge 1) and left (edge 3) faces
+
+
+def world_of(problem, physics=None) -> World:
+    return World(problem.obj, problem.environment, physics or Physics.from_problem(problem), problem)
+
+
+def modes_by_x(contacts, *modes_left_to_right) -> tuple[str, ...]:
+    """One mode per contact, in the contacts' own order, given left to right by the contacts' world x."""
+    order = np.argsort(contacts.points[:, 0])
+    assert len(order) == len(modes_left_to_right)
+    modes = [""] * len(order)
+    for rank, index in enumerate(order):
+        modes[index] = modes_left_to_right[rank]
+    return tuple(modes)
+
+
+def world_point(q, point) -> np.ndarray:
+    return se2.to_world(q, [point])[0]
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Fig. 2 (facts §3.4): the blade overhanging the table edge, pinched by two fingers, pivots about its bottom-right
+# corner while that corner slides left, and the table-edge contact separates.
+# ---------------------------------------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def fig2():
+    problem = load_problem(PROBLEMS / "p2_pick_blade.toml")
+    # The Fig. 2 run had no finger force limit (facts §3.4: f_max None). P2's forbidden edges do not matter: the
+    # fingers are given.
+    world = world_of(problem, dataclasses.replace(Physics.from_problem(problem), finger_fn_max=math.inf))
+    q = np.array([-2.3, 2.2, 0.0])
+    fingers = (Finger(0, 2, (-0.8, 0.2), (0.0, -1.0)), Finger(1, 0, (-0.8, -0.2), (0.0, 1.0)))
+    return world, q, fingers
+
+
+def fig2_run(fig2, q_target):
+    world, q, fingers = fig2
+    contacts = world.contacts(q)
+    # The table's corner (-3, 2) under the blade's bottom face and the blade's bottom-right corner on the table top.
+    order = np.argsort(contacts.points[:, 0])
+    np.testing.assert_allclose(contacts.points[order], [(-3.0, 2.0), (-1.3, 2.0)], atol=1e-9)
+    np.testing.assert_allclose(contacts.normals, [(0.0, 1.0), (0.0, 1.0)], atol=1e-9)
+    return forward_integrate(world, q, q_target, fingers, contacts, modes_by_x(contacts, "separate", "left"))
+
+
+def check_pivot_on_table(world, segment):
+    """The pivot corner stays on the table top and slides left (never right) along the whole path.
+
+    The exponential map moves a constant twist along a circle, so a sliding point rises by about
+    (slide per step) * (turn per step) / 2 per step before the next step's depth correction (a.v = -d) pulls it
+    back: here at most ~0.013 (< CONTACT_DISTANCE, else the contact would be lost); it never sinks deeper than
+    PENETRATION.
+    """
+    pivot = np.array([world_point(q, BLADE_PIVOT) for q in segment.poses])
+    assert np.all(pivot[:, 1] >= TABLE_TOP - PENETRATION)
+    assert np.all(pivot[:, 1] <= TABLE_TOP + CONTACT_DISTANCE)
+    assert np.all(np.diff(pivot[:, 0]) <= 1e-9)  # 'left': the corner's tangential velocity is <= 0
+    assert pivot[-1, 0] < -1.3 - 0.1  # and it really slid
+    assert np.all(np.diff(segment.poses[:, 2]) < 0.0)  # turning the negative way, toward the target angle
+
+
+def check_height_matches_reference(segment, reference):
+    """With the pivot on the table top, y = 2 - sin(theta) + 0.2 cos(theta) whatever the sliding, so the
+    reference's (theta, y) must lie on ours: interpolating our y at each reference theta, the gap is at most our
+    pivot's rise (~0.013, above) + the reference's (<= 0.0025, facts §3.4 points) + the chord error of linear
+    interpolation, |y''| dtheta^2 / 8 <= 1.02 * 0.2^2 / 8 = 0.005: 0.02."""
+    poses = segment.poses
+    covered = reference[reference[:, 2] >= poses[-1, 2]]
+    assert len(covered) >= len(reference) - 1
+    ours = np.interp(-covered[:, 2], -poses[:, 2], poses[:, 1])  # theta decreases: interpolate over -theta
+    np.testing.assert_allclose(ours, covered[:, 1], atol=0.02)
+
+
+def test_fig2_goal1_turns_nearly_upright_and_stops_at_a_new_contact(fig2):
+    world = fig2[0]
+    segment = fig2_run(fig2, (-2.5, 2.2, -math.pi))
+    assert segment.stop is Stop.NEW_CONTACT
+    assert segment.moved
+    end = segment.poses[-1]
+    assert world.env.penetration(world.obj, end) <= PENETRATION
+    check_pivot_on_table(world, segment)
+    check_height_matches_reference(segment, FIG2_GOAL1)
+    # The new contact is the short edge's other corner reaching the table: the blade is upright there. It is
+    # reported within CONTACT_DISTANCE above the table (the original) or after a back-off to PENETRATION / 2 below
+    # it (ours), with the pivot itself up to CONTACT_DISTANCE off the table (above): the 0.4 short edge is then
+    # within (CONTACT_DISTANCE + PENETRATION) / 0.4 = 0.0625 rad of flat, i.e. theta of -pi / 2.
+    upright = (CONTACT_DISTANCE + PENETRATION) / BLADE_SHORT_EDGE
+    assert abs(end[2] + math.pi / 2) <= upright
+    assert abs(end[2] - FIG2_GOAL1[-1, 2]) <= upright + CONTACT_DISTANCE / BLADE_SHORT_EDGE  # the recorded -1.5391
+    corner = world_point(end, BLADE_TOP_RIGHT)
+    assert np.min(np.linalg.norm(segment.end_contacts.points - corner, axis=1)) <= CONTACT_DISTANCE
+
+
+def test_fig2_goal2_stops_at_zero_velocity_at_the_top_of_the_pivot_manifold(fig2):
+    world, _, fingers = fig2
+    q_target = np.array([-3.0, 3.5, -math.pi / 3])
+    segment = fig2_run(fig2, q_target)
+    assert segment.stop is Stop.ZERO_VELOCITY
+    end = segment.poses[-1]
+    assert world.env.penetration(world.obj, end) <= PENETRATION
+    check_pivot_on_table(world, segment)
+    check_height_matches_reference(segment, FIG2_GOAL2)
+    # y = 3.5 is out of reach (the pivot held on the table keeps y <= 2 + sqrt(1.04) = 3.02), so the motion ends at
+    # the mode manifold's point closest to q_rand. Its theta and y: the reference ended at theta -1.1067; ours
+    # converges to -1.158, where (y - 3.5) dy/dtheta + (theta + pi/3) = 0 (the Euclidean closest point). 0.1 rad
+    # covers that gap (the reference stopped before converging, see below); y then follows from theta (above).
+    assert abs(end[2] - FIG2_GOAL2[-1, 2]) <= 0.1
+    assert abs(end[1] - FIG2_GOAL2[-1, 1]) <= 0.02
+    # x is free on this manifold (the pivot slides left freely), so the closest point matches q_rand's x = -3.
+    # Our log-map steering leaves 0.024 to go when the twist falls below ZERO_VELOCITY (its translation is
+    # turned by ~dtheta / 2 = 0.055 rad against the remaining |dy| = 0.5): 0.03.
+    assert abs(end[0] - q_target[0]) <= 0.03
+    # The recorded end's x (-2.3719) is NOT a stationary point of eq. 5 for this mode: there the QP still moves
+    # the blade at |v| ~ 0.15 of h = 0.2 (with the original's own v* = R^T (q_rand - q) too), so the recorded run
+    # ended early for a reason not in the facts, and its x is not compared.
+    recorded = FIG2_GOAL2[-1]
+    contacts = world.contacts(recorded)
+    delta = q_target - recorded
+    v_star = np.r_[se2.rotation(recorded[2]).T @ delta[:2], delta[2]]
+    v_star *= 0.2 / np.linalg.norm(v_star)
+    still = world.solve(recorded, fingers, contacts, ("left",) * len(contacts), v_star, "daqp")
+    assert still.feasible and np.linalg.norm(still.v) > 0.1
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# A 1 x 1 block on P1's floor (top y = 0, wall face x = 0), friction 0.3, one finger.
+# ---------------------------------------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def p1():
+    return load_problem(PROBLEMS / "p1_move_pivot.toml")
+
+
+def test_block_pushed_left_slides_to_the_target(p1):
+    world = world_of(p1)
+    q = np.array([3.0, 0.5, 0.0])
+    finger = (Finger(0, 1, (0.5, 0.0), RIGHT_FACE),)
+    contacts = world.contacts(q)
+    # Sliding toward -x is 'left' for a floor contact: its tangent (n_y, -n_x) = (1, 0) is +x.
+    segment = forward_integrate(world, q, (2.0, 0.5, 0.0), finger, contacts, modes_by_x(contacts, "left", "left"))
+    assert segment.stop is Stop.REACHED
+    # Reached: the remaining twist is shorter than REACHED_DISTANCE (1e-2).
+    np.testing.assert_allclose(segment.poses[-1], (2.0, 0.5, 0.0), atol=1e-2)
+    # Both floor contacts have zero gap, so a.v = 0 at both forbids any vertical motion or turn: exactly, up to
+    # the QP's accuracy (QP_RESIDUAL 1e-6).
+    np.testing.assert_allclose(segment.poses[:, 1:], np.tile([0.5, 0.0], (len(segment.poses), 1)), atol=1e-6)
+    assert np.all(np.diff(segment.poses[:, 0]) < 0.0)
+    mu = world.physics.mu_env
+    for q_k, contacts_k, solution in zip(segment.poses, segment.contacts, segment.solutions):
+        assert len(contacts_k) == 2
+        velocity = se2.world_velocity(q_k, solution.v)[:2]  # a pure translation: every point moves like this
+        normal, tangential = solution.env_forces[:, 0], solution.env_forces[:, 1]
+        assert np.all(normal > 0.0)
+        assert normal.sum() == pytest.approx(world.physics.weight, rel=1e-6)  # the floor carries the weight
+        tangents = np.column_stack([contacts_k.normals[:, 1], -contacts_k.normals[:, 0]])
+        friction = tangential[:, None] * tangents
+        assert np.all(friction @ velocity < 0.0)  # friction opposes the sliding
+        np.testing.assert_allclose(np.abs(tangential), mu * normal, rtol=1e-6)  # sliding: on the cone's edge
+        # and the finger pushes (never pulls) with the friction it overcomes
+        assert solution.finger_forces[0, 0] == pytest.approx(mu * world.physics.weight, rel=1e-6)
+
+
+@pytest.mark.parametrize("left_to_right", [("right", "right"), ("fixed", "fixed"), ("fixed", "right"),
+                                           ("right", "fixed"), ("separate", "right"), ("right", "separate")])
+def test_a_finger_cannot_pull_the_block(p1, left_to_right):
+    """The finger on the right face can only push toward -x: every mode of a move toward +x leaves the block still."""
+    world = world_of(p1)
+    q = np.array([3.0, 0.5, 0.0])
+    finger = (Finger(0, 1, (0.5, 0.0), RIGHT_FACE),)
+    contacts = world.contacts(q)
+    segment = forward_integrate(world, q, (4.0, 0.5, 0.0), finger, contacts, modes_by_x(contacts, *left_to_right))
+    assert segment.stop in (Stop.INFEASIBLE, Stop.ZERO_VELOCITY)
+    assert not segment.moved
+    np.testing.assert_array_equal(segment.poses, [q])
+
+
+def test_block_pushed_at_the_top_pivots_about_its_bottom_right_corner(p1):
+    # P1's friction 0.3 cannot tip a 1 x 1 block by a horizontal push (tipping needs 5 / 0.95 = 5.3 at the top, the
+    # floor holds only 0.3 * 10 = 3 before sliding), so the floor friction is raised to 1 here.
+    world = world_of(p1, dataclasses.replace(Physics.from_problem(p1), mu_env=1.0))
+    q = np.array([3.0, 0.5, 0.0])
+    finger = (Finger(0, 3, (-0.5, 0.45), LEFT_FACE),)
+    pivot = np.array([3.5, 0.0])
+    turn = -0.3
+    q_target = np.r_[pivot + se2.rotation(turn) @ (q[:2] - pivot), turn]
+    contacts = world.contacts(q)
+    segment = forward_integrate(world, q, q_target, finger, contacts, modes_by_x(contacts, "separate", "fixed"))
+    assert segment.stop is Stop.REACHED
+    np.testing.assert_allclose(segment.poses[-1], q_target, atol=1e-2)  # REACHED_DISTANCE
+    assert np.all(np.diff(segment.poses[:, 2]) < 0.0)
+    # 'fixed' makes the corner's velocity zero, and the exponential map of a pure rotation keeps its centre fixed
+    # exactly: the corner stays put to the QP's accuracy (1e-6).
+    corners = np.array([world_point(q_k, (0.5, -0.5)) for q_k in segment.poses])
+    np.testing.assert_allclose(corners, np.tile(pivot, (len(corners), 1)), atol=1e-6)
+    # the other bottom corner lifts off the floor
+    assert world_point(segment.poses[-1], (-0.5, -0.5))[1] > 0.25
+
+
+def test_should_stop_interrupts_before_any_step(p1):
+    world = world_of(p1)
+    q = np.array([3.0, 0.5, 0.0])
+    finger = (Finger(0, 1, (0.5, 0.0), RIGHT_FACE),)
+    contacts = world.contacts(q)
+    segment = forward_integrate(world, q, (2.0, 0.5, 0.0), finger, contacts, modes_by_x(contacts, "left", "left"),
+                                should_stop=lambda: True)
+    assert segment.stop is Stop.INTERRUPTED
+    assert not segment.moved
+    np.testing.assert_array_equal(segment.poses, [q])
+
+
+def test_should_stop_is_asked_before_every_step(p1):
+    world = world_of(p1)
+    q = np.array([3.0, 0.5, 0.0])
+    finger = (Finger(0, 1, (0.5, 0.0), RIGHT_FACE),)
+    contacts = world.contacts(q)
+    calls = []
+
+    def third_call():
+        calls.append(None)
+        return len(calls) >= 3
+
+    segment = forward_integrate(world, q, (2.0, 0.5, 0.0), finger, contacts, modes_by_x(contacts, "left", "left"),
+                                should_stop=third_call)
+    assert segment.stop is Stop.INTERRUPTED
+    assert len(segment.solutions) == 2 and len(segment.poses) == 3
+    np.testing.assert_allclose(segment.poses[-1], (2.6, 0.5, 0.0), atol=1e-6)  # two steps of h = 0.2
+
+
+def test_running_into_the_wall_backs_off_to_the_contact(p1):
+    world = world_of(p1)
+    q = np.array([0.8, 0.5, 0.0])  # left face at x = 0.3, the wall's face at x = 0
+    finger = (Finger(0, 1, (0.5, 0.0), RIGHT_FACE),)
+    contacts = world.contacts(q)
+    segment = forward_integrate(world, q, (0.2, 0.5, 0.0), finger, contacts, modes_by_x(contacts, "left", "left"))
+    assert segment.stop is Stop.NEW_CONTACT
+    assert segment.moved
+    end = segment.poses[-1]
+    assert world.env.penetration(world.obj, end) <= PENETRATION
+    # The back-off lands within PENETRATION / 2 of the wall (a 12-step bisection of a 0.2 step is 5e-5 fine);
+    # 0.015 is the contact distance: the wall must be a contact of the final pose.
+    left_face = world.obj.posed(end)[:, 0].min()
+    assert abs(left_face) <= CONTACT_DISTANCE
+    wall = np.isclose(segment.end_contacts.normals[:, 0], 1.0)
+    assert np.any(wall) and np.all(np.abs(segment.end_contacts.points[wall, 0]) <= CONTACT_DISTANCE)
+    np.testing.assert_allclose(end[1:], (0.5, 0.0), atol=1e-6)
+
+
+def test_finger_square_hitting_a_neighbour_stops_before_the_collision():
+    """P3: the tall box between two neighbours, its finger on the top face 0.075 from the right neighbour's side
+    (its 0.25 square reaches x = -0.075). Sliding the box right, the square hits the neighbour before the box does
+    (the box's gap is 0.11)."""
+    problem = load_problem(PROBLEMS / "p3_unpacking.toml")
+    world = world_of(problem)
+    q = np.asarray(problem.start, dtype=float)  # (-0.5, 0, 0): the box spans x in [-0.89, -0.11]
+    finger = (Finger(0, 2, (0.3, 1.0), (0.0, -1.0)),)  # pressing down: its friction drags the box right
+    assert fingers_ok(problem, world.env, finger, q)
+    contacts = world.contacts(q)
+    h = 0.02
+    segment = forward_integrate(world, q, (-0.3, 0.0, 0.0), finger, contacts, modes_by_x(contacts, "right", "right"),
+                                h=h)
+    assert segment.stop is Stop.FINGER_COLLISION
+    assert segment.moved
+    end = segment.poses[-1]
+    assert fingers_ok(problem, world.env, finger, end)
+    assert world.env.penetration(world.obj, end) <= PENETRATION
+    # It stopped because of the finger, not too early: one more step of h would put the square past the
+    # clearance, and the box itself is still clear of the neighbour.
+    assert not fingers_ok(problem, world.env, finger, end + (h, 0.0, 0.0))
+    assert world.obj.posed(end)[:, 0].max() < -CONTACT_DISTANCE
+    np.testing.assert_allclose(segment.poses[:, 1:], np.tile([0.0, 0.0], (len(segment.poses), 1)), atol=1e-6)
