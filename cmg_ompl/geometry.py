@@ -249,8 +249,27 @@ class _Scene:
     normal_signs: np.ndarray
 
 
-def _compile(obj: Polygon, obstacles: Sequence[Polygon]) -> _Scene:
-    """The scene of obj among the obstacles (index layout in `_Scene`)."""
+def covered_edges(obstacles: Sequence[Polygon]) -> list[np.ndarray]:
+    """Per obstacle, a mask of the edges buried in the other obstacles: points just outside along the whole edge
+    lie inside another obstacle (a wall's foot standing on a floor). Nothing can touch such an edge."""
+    masks = []
+    fractions = np.linspace(0.0, 1.0, 9)[1:-1]
+    for i, obstacle in enumerate(obstacles):
+        others = [shapely.Polygon(o.vertices) for j, o in enumerate(obstacles) if j != i]
+        if not others:
+            masks.append(np.zeros(len(obstacle.vertices), dtype=bool))
+            continue
+        union = shapely.union_all(others)
+        starts, directions = obstacle.edge_starts, obstacle.edge_directions
+        lengths = obstacle.edge_lengths
+        points = (starts[:, None, :] + fractions[None, :, None] * (lengths[:, None, None] * directions[:, None, :])
+                  + 1e-7 * obstacle.outward_normals[:, None, :])
+        masks.append(shapely.contains_xy(union, points[..., 0], points[..., 1]).all(axis=1))
+    return masks
+
+
+def _compile(obj: Polygon, obstacles: Sequence[Polygon], covered: Sequence[np.ndarray]) -> _Scene:
+    """The scene of obj among the obstacles (index layout in `_Scene`); covered obstacle edges take no part."""
     polygons = (obj, *obstacles)
     counts = np.array([len(p.vertices) for p in polygons])
     n, total = int(counts[0]), int(counts.sum())
@@ -266,11 +285,13 @@ def _compile(obj: Polygon, obstacles: Sequence[Polygon]) -> _Scene:
     basis = np.zeros((5, 2 * total))
     basis[0:2, object_columns], basis[4, object_columns] = _edge_basis([obj])
     basis[2:4, obstacle_columns], basis[4, obstacle_columns] = _edge_basis(obstacles)
+    apart = np.where(on_object[:, None] == on_object[None, :], np.inf, 0.0)
+    apart[:, n + np.flatnonzero(np.concatenate(covered))] = np.inf
     return _Scene(
         size=n,
         obstacle_points=_homogeneous(np.concatenate([o.vertices for o in obstacles])),
         basis=basis,
-        apart=np.where(on_object[:, None] == on_object[None, :], np.inf, 0.0),
+        apart=apart,
         lengths=lengths,
         half_lengths=lengths / 2.0,
         interior_half_lengths=lengths / 2.0 - GEOMETRY_EPS,
@@ -396,6 +417,7 @@ class Environment:
         self._boxes = np.array([[*o.vertices.min(axis=0), *-o.vertices.max(axis=0)] for o in self.obstacles])
         self._compiled: weakref.WeakKeyDictionary[Polygon, _Compiled] = weakref.WeakKeyDictionary()
         self._last: tuple[Polygon, bytes, tuple[_Scene, _Pass] | None] | None = None
+        self._covered = covered_edges(self.obstacles)
         eroded = shapely.union_all([shapely.Polygon(o.vertices).buffer(-FINGER_CLEARANCE) for o in self.obstacles])
         shapely.prepare(eroded)
         self._eroded = eroded
@@ -431,7 +453,9 @@ class Environment:
         subset = near.tobytes()
         scene = compiled.scenes.get(subset)
         if scene is None:
-            scene = compiled.scenes[subset] = _compile(obj, [o for o, kept in zip(self.obstacles, near) if kept])
+            kept = np.flatnonzero(near)
+            scene = compiled.scenes[subset] = _compile(obj, [self.obstacles[i] for i in kept],
+                                                       [self._covered[i] for i in kept])
         return scene, _pass(scene, world, cos, sin, x, y)
 
     def contacts(self, obj: Polygon, q, threshold: float = CONTACT_DISTANCE) -> Contacts:

@@ -102,11 +102,15 @@ def desired_twist(q, q_target) -> np.ndarray:
     return np.array([dp[0], dp[1], turn])
 
 
-def steered_twist(q, q_target, h: float) -> np.ndarray:
-    """desired_twist(q, q_target) shortened to Euclidean length h in (vx, vy, omega)."""
-    xi = desired_twist(q, q_target)
+def shortened(xi: np.ndarray, h: float) -> np.ndarray:
+    """xi, scaled down to Euclidean length h in (vx, vy, omega) if longer."""
     norm = float(np.linalg.norm(xi))
     return xi if norm <= h else xi * (h / norm)
+
+
+def steered_twist(q, q_target, h: float) -> np.ndarray:
+    """desired_twist(q, q_target) shortened to length h."""
+    return shortened(desired_twist(q, q_target), h)
 
 
 def match_contacts(old: Contacts, q_old, new: Contacts, q_new) -> np.ndarray:
@@ -162,9 +166,10 @@ def forward_integrate(world: World, q_start, q_target, fingers: Sequence[Finger]
     for _ in range(max_steps):
         if should_stop():
             return finish(Stop.INTERRUPTED, contacts)
-        v_desired = steered_twist(q, q_target, h)
-        if np.linalg.norm(v_desired) < REACHED_DISTANCE:
+        remaining = desired_twist(q, q_target)
+        if np.linalg.norm(remaining) < REACHED_DISTANCE:
             return finish(Stop.REACHED, contacts)
+        v_desired = shortened(remaining, h)
         solution = world.solve(q, fingers, contacts, modes, v_desired, solver)
         if not solution.feasible:
             return finish(Stop.INFEASIBLE, contacts)

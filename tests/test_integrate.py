@@ -20,7 +20,7 @@ from cmg_ompl.fingers import Finger, fingers_ok
 from cmg_ompl.integrate import Stop, World, forward_integrate
 from cmg_ompl.mechanics import Physics
 from cmg_ompl.problem import load_problem
-from cmg_ompl.tolerances import CONTACT_DISTANCE, PENETRATION, ZERO_VELOCITY
+from cmg_ompl.tolerances import CONTACT_DISTANCE, PENETRATION
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
 
@@ -111,10 +111,9 @@ def check_height_matches_reference(segment, reference):
     pivot's rise (~0.013, above) + the reference's (<= 0.0025, facts §3.4 points) + the chord error of linear
     interpolation, |y''| dtheta^2 / 8 <= 1.02 * 0.2^2 / 8 = 0.005: 0.02."""
     poses = segment.poses
-    covered = reference[reference[:, 2] >= poses[-1, 2]]
-    assert len(covered) >= len(reference) - 1
-    ours = np.interp(-covered[:, 2], -poses[:, 2], poses[:, 1])  # theta decreases: interpolate over -theta
-    np.testing.assert_allclose(ours, covered[:, 1], atol=0.02)
+    assert poses[-1, 2] <= reference[-1, 2]  # ours turns at least as far: every reference theta is covered
+    ours = np.interp(-reference[:, 2], -poses[:, 2], poses[:, 1])  # theta decreases: interpolate over -theta
+    np.testing.assert_allclose(ours, reference[:, 1], atol=0.02)
 
 
 def test_fig2_goal1_turns_nearly_upright_and_stops_at_a_new_contact(fig2):
@@ -126,6 +125,9 @@ def test_fig2_goal1_turns_nearly_upright_and_stops_at_a_new_contact(fig2):
     assert world.env.penetration(world.obj, end) <= PENETRATION
     check_pivot_on_table(world, segment)
     check_height_matches_reference(segment, FIG2_GOAL1)
+    # x is not compared point by point: how far the pivot slides is steered by v*, and ours (the log map) slides it
+    # to x = -2.09 where the reference's stopped at -1.72, so the recorded points lie up to 0.30 from our path in
+    # (x, y, theta) (within 0.08 while theta > -1.1); only its direction (left) is the mode's.
     # The new contact is the short edge's other corner reaching the table: the blade is upright there. It is
     # reported within CONTACT_DISTANCE above the table (the original) or after a back-off to PENETRATION / 2 below
     # it (ours), with the pivot itself up to CONTACT_DISTANCE off the table (above): the 0.4 short edge is then
@@ -197,13 +199,15 @@ def test_block_pushed_left_slides_to_the_target(p1):
         velocity = se2.world_velocity(q_k, solution.v)[:2]  # a pure translation: every point moves like this
         normal, tangential = solution.env_forces[:, 0], solution.env_forces[:, 1]
         assert np.all(normal > 0.0)
-        assert normal.sum() == pytest.approx(world.physics.weight, rel=1e-6)  # the floor carries the weight
         tangents = np.column_stack([contacts_k.normals[:, 1], -contacts_k.normals[:, 0]])
         friction = tangential[:, None] * tangents
         assert np.all(friction @ velocity < 0.0)  # friction opposes the sliding
         np.testing.assert_allclose(np.abs(tangential), mu * normal, rtol=1e-6)  # sliding: on the cone's edge
-        # and the finger pushes (never pulls) with the friction it overcomes
-        assert solution.finger_forces[0, 0] == pytest.approx(mu * world.physics.weight, rel=1e-6)
+        # The finger pushes (never pulls) and balances the floor's friction along x (its own friction may carry
+        # part of the weight, so the floor's normal forces need not sum to 10). Equilibrium holds to QP_RESIDUAL.
+        finger_normal = solution.finger_forces[0, 0]
+        assert finger_normal > 0.0
+        assert finger_normal == pytest.approx(friction[:, 0].sum(), rel=1e-6)
 
 
 @pytest.mark.parametrize("left_to_right", [("right", "right"), ("fixed", "fixed"), ("fixed", "right"),
@@ -292,25 +296,59 @@ def test_running_into_the_wall_backs_off_to_the_contact(p1):
 
 
 def test_finger_square_hitting_a_neighbour_stops_before_the_collision():
-    """P3: the tall box between two neighbours, its finger on the top face 0.075 from the right neighbour's side
-    (its 0.25 square reaches x = -0.075). Sliding the box right, the square hits the neighbour before the box does
-    (the box's gap is 0.11)."""
+    """P3: the tall 0.78 x 2 box stands between two neighbours 0.11 away, its finger on the top face at (0.3, 1),
+    whose 0.25 square reaches x = -0.075, 0.075 short of the right neighbour (x = 0, top y = 1). Pressing down and
+    dragging right at the top tips the box about its bottom-right corner (it cannot slide: the push at height 2 would
+    tip it first): the square, 0.09 left of the box's right face, reaches the neighbour after about 0.075 / 2 rad
+    of turn, the box's own top corner only after 0.11 / 2 rad."""
     problem = load_problem(PROBLEMS / "p3_unpacking.toml")
     world = world_of(problem)
-    q = np.asarray(problem.start, dtype=float)  # (-0.5, 0, 0): the box spans x in [-0.89, -0.11]
-    finger = (Finger(0, 2, (0.3, 1.0), (0.0, -1.0)),)  # pressing down: its friction drags the box right
+    q = np.asarray(problem.start, dtype=float)  # (-0.5, 0, 0): the box spans x in [-0.89, -0.11], y in [-1, 1]
+    finger = (Finger(0, 2, (0.3, 1.0), (0.0, -1.0)),)
     assert fingers_ok(problem, world.env, finger, q)
+    pivot = np.array([-0.11, -1.0])
+    turn = -0.2
+    q_target = np.r_[pivot + se2.rotation(turn) @ (q[:2] - pivot), turn]
     contacts = world.contacts(q)
-    h = 0.02
-    segment = forward_integrate(world, q, (-0.3, 0.0, 0.0), finger, contacts, modes_by_x(contacts, "right", "right"),
-                                h=h)
+    # a small h so that steps fit before the collision (h = 0.2 would turn ~0.14 rad at once); h must stay above
+    # REACHED_DISTANCE (see test_a_step_shorter_than_the_reached_distance_is_not_reached)
+    segment = forward_integrate(world, q, q_target, finger, contacts, modes_by_x(contacts, "separate", "fixed"),
+                                h=0.02)
     assert segment.stop is Stop.FINGER_COLLISION
     assert segment.moved
     end = segment.poses[-1]
     assert fingers_ok(problem, world.env, finger, end)
     assert world.env.penetration(world.obj, end) <= PENETRATION
-    # It stopped because of the finger, not too early: one more step of h would put the square past the
-    # clearance, and the box itself is still clear of the neighbour.
-    assert not fingers_ok(problem, world.env, finger, end + (h, 0.0, 0.0))
+    # It stopped because of the finger, and not early: repeating the last step (a constant rotation about the
+    # pivot) would put the square past the clearance, while the box itself is still clear of the neighbour.
+    last_step = se2.body_twist(segment.poses[-2], end)
+    assert not fingers_ok(problem, world.env, finger, se2.step(end, last_step))
     assert world.obj.posed(end)[:, 0].max() < -CONTACT_DISTANCE
-    np.testing.assert_allclose(segment.poses[:, 1:], np.tile([0.0, 0.0], (len(segment.poses), 1)), atol=1e-6)
+    corners = np.array([world_point(q_k, (0.39, -1.0)) for q_k in segment.poses])
+    np.testing.assert_allclose(corners, np.tile(pivot, (len(corners), 1)), atol=1e-6)  # 'fixed', as in the P1 case
+
+
+def test_a_step_shorter_than_the_reached_distance_is_not_reached(p1):
+    world = world_of(p1)
+    q = np.array([3.0, 0.5, 0.0])
+    finger = (Finger(0, 1, (0.5, 0.0), RIGHT_FACE),)
+    contacts = world.contacts(q)
+    segment = forward_integrate(world, q, (2.0, 0.5, 0.0), finger, contacts, modes_by_x(contacts, "left", "left"),
+                                h=0.005, max_steps=400)  # 1.0 to go in steps of 0.005: 200 steps
+    assert segment.stop is Stop.REACHED and segment.moved
+    np.testing.assert_allclose(segment.poses[-1], (2.0, 0.5, 0.0), atol=1e-2)  # REACHED_DISTANCE
+
+
+def test_the_back_off_pose_has_no_contact_pushing_the_box_into_the_floor(p1):
+    world = world_of(p1)
+    q = np.array([0.8, 0.5, 0.0])
+    finger = (Finger(0, 1, (0.5, 0.0), RIGHT_FACE),)
+    contacts = world.contacts(q)
+    segment = forward_integrate(world, q, (0.2, 0.5, 0.0), finger, contacts, modes_by_x(contacts, "left", "left"))
+    assert segment.stop is Stop.NEW_CONTACT
+    # The box sits on the floor against the wall: every contact pushes it up (floor) or right (wall), none down.
+    normals = segment.end_contacts.normals
+    assert np.all(normals[:, 1] >= -1e-9)
+    bottom_left = world_point(segment.poses[-1], (-0.5, -0.5))
+    at_corner = np.linalg.norm(segment.end_contacts.points - bottom_left, axis=1) <= 1e-9
+    assert any(np.allclose(n, (1.0, 0.0)) for n in normals[at_corner])  # the wall's face holds the corner
