@@ -35,24 +35,17 @@ def _seconds(text: str) -> float:
     return value
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {text}")
-    return value
-
-
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {text}")
-    return value
+def _at_least(minimum: int):
+    """An argparse type: an integer >= minimum."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"must be >= {minimum}, got {text}")
+        return value
+    return parse
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -71,10 +64,10 @@ def build_parser() -> argparse.ArgumentParser:
                                description="Plan with CMGPlanner through OMPL's SimpleSetup. Exit 0 solved, "
                                "1 not solved within the limits, 2 bad input.")
     plan.add_argument("problem", metavar="PROBLEM.toml", help="the task file")
-    plan.add_argument("--seed", type=_seed, default=0, help="random seed (default 0)")
+    plan.add_argument("--seed", type=_at_least(0), default=0, help="random seed (default 0)")
     plan.add_argument("--time-limit", type=_seconds, metavar="SECONDS",
                       help="planning time limit (default: the task file's, else 60)")
-    plan.add_argument("--max-nodes", type=_positive_int, metavar="N",
+    plan.add_argument("--max-nodes", type=_at_least(1), metavar="N",
                       help="tree-size cap (default: the task file's, else 200)")
     plan.add_argument("--out", metavar="PLAN.json", help="write the trajectory here (also when unsolved)")
     plan.add_argument("--plot", metavar="PLAN.png", help="draw the plan here")
@@ -100,7 +93,7 @@ def build_parser() -> argparse.ArgumentParser:
     animate.add_argument("problem", metavar="PROBLEM.toml")
     animate.add_argument("trajectory", metavar="PLAN.json")
     animate.add_argument("-o", "--out", metavar="OUT.gif", required=True)
-    animate.add_argument("--fps", type=_positive_int, default=10, help="frames per second (default 10)")
+    animate.add_argument("--fps", type=_at_least(1), default=10, help="frames per second (default 10)")
     return parser
 
 
