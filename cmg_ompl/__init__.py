@@ -10,8 +10,8 @@ from .trajectory import Trajectory, TrajectoryError
 
 __version__ = "0.1.0"
 
-_LAZY = {"CMGPlanner": "planner", "make_setup": "setup", "plan": "api", "PlanResult": "api", "verify": "verifier",
-         "Report": "verifier"}
+_LAZY = {"CMGPlanner": "planner", "CMGRandomTree": "planner", "make_setup": "setup", "plan": "api", "PlanResult": "api",
+         "verify": "verifier", "Report": "verifier"}
 
 __all__ = ["ProblemError", "Problem", "load_problem", "Trajectory", "TrajectoryError", *_LAZY]
 

@@ -6,13 +6,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .planner import CMGPlanner
+from .planner import CMGPlanner, CMGRandomTree
 from .problem import Problem
 from .setup import make_setup
 from .trajectory import Trajectory
 
 MAX_TIME_LIMIT = 1e6
 """Seconds; OMPL's timed termination condition overflows near 9.2e9 s and then stops the planner at once."""
+
+PLANNERS = {"rrt": CMGPlanner, "random-tree": CMGRandomTree}
+"""The planners by name: Algorithm 1 (the contact-mode guided RRT) and Algorithm 2 (the random tree)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -32,20 +35,22 @@ class PlanResult:
 
 
 def plan(problem: Problem, *, seed: int = 0, time_limit: float = 60.0, max_nodes: int | None = None,
-         **params) -> PlanResult:
-    """Plan with CMGPlanner under SimpleSetup; max_nodes defaults to the task file's (else 200)."""
+         planner: str = "rrt", **params) -> PlanResult:
+    """Plan with PLANNERS[planner] under SimpleSetup; max_nodes defaults to the task file's (else 200)."""
     if not 0 < time_limit <= MAX_TIME_LIMIT:
         raise ValueError(f"time_limit must be > 0 and <= {MAX_TIME_LIMIT:g} s, got {time_limit}")
+    if planner not in PLANNERS:
+        raise ValueError(f"unknown planner {planner!r}; known: {', '.join(PLANNERS)}")
     ss = make_setup(problem, w_r=params.get("w_r", 1.0))
     if max_nodes is not None:
         params["max_nodes"] = max_nodes
-    planner = CMGPlanner(ss.getSpaceInformation(), problem, seed=seed, **params)
-    ss.setPlanner(planner)
+    cmg = PLANNERS[planner](ss.getSpaceInformation(), problem, seed=seed, **params)
+    ss.setPlanner(cmg)
     status = ss.solve(float(time_limit))
-    if planner.search is None:
-        raise RuntimeError(f"CMGPlanner failed: {planner.last_error or status}")
-    nodes = planner.search.nodes
+    if cmg.search is None:
+        raise RuntimeError(f"{type(cmg).__name__} failed: {cmg.last_error or status}")
+    nodes = cmg.search.nodes
     poses = np.array([n.q for n in nodes])
     parents = np.array([-1 if n.parent is None else n.parent for n in nodes])
-    return PlanResult(planner.trajectory(), str(status), poses, parents,
-                      tuple(planner.search.path_indices()), planner.settings())
+    return PlanResult(cmg.trajectory(), str(status), poses, parents, tuple(cmg.search.path_indices()),
+                      cmg.settings())

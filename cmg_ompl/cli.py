@@ -6,12 +6,13 @@ Exit status: 0 success (a plan found / a plan valid), 1 not solved or invalid, 2
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 import tempfile
 from pathlib import Path
 
-from .api import MAX_TIME_LIMIT
+from .api import MAX_TIME_LIMIT, PLANNERS
 from .errors import ProblemError
 from .trajectory import Trajectory, TrajectoryError
 
@@ -32,6 +33,17 @@ def _seconds(text: str) -> float:
         raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
     if not 0 < value <= MAX_TIME_LIMIT:
         raise argparse.ArgumentTypeError(f"must be > 0 and <= {MAX_TIME_LIMIT:g} seconds, got {text}")
+    return value
+
+
+def _margin(text: str) -> float:
+    """An argparse type: a finite number >= 0 (a stability margin, in units of the object's weight)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not 0.0 <= value < math.inf:
+        raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text}")
     return value
 
 
@@ -61,14 +73,21 @@ def build_parser() -> argparse.ArgumentParser:
     show.add_argument("--plot", metavar="OUT.png", required=True, help="the picture to write")
 
     plan = commands.add_parser("plan", help="plan a task and write the trajectory and a picture",
-                               description="Plan with CMGPlanner through OMPL's SimpleSetup. Exit 0 solved, "
-                               "1 not solved within the limits, 2 bad input.")
+                               description="Plan with CMGPlanner (or CMGRandomTree) through OMPL's SimpleSetup. "
+                               "Exit 0 solved, 1 not solved within the limits, 2 bad input.")
     plan.add_argument("problem", metavar="PROBLEM.toml", help="the task file")
     plan.add_argument("--seed", type=_at_least(0), default=0, help="random seed (default 0)")
     plan.add_argument("--time-limit", type=_seconds, metavar="SECONDS",
                       help="planning time limit (default: the task file's, else 60)")
     plan.add_argument("--max-nodes", type=_at_least(1), metavar="N",
                       help="tree-size cap (default: the task file's, else 200)")
+    plan.add_argument("--planner", choices=tuple(PLANNERS), default="rrt",
+                      help="rrt: Algorithm 1 (default); random-tree: Algorithm 2, every node extended per sample")
+    plan.add_argument("--stability-margin-min", type=_margin, metavar="X",
+                      help="add only motions whose stability margin (in object weights) reaches X, and report "
+                      "the margins (0: report only; default: no margins)")
+    plan.add_argument("--relocation-candidates", type=_at_least(1), default=1, metavar="N",
+                      help="compare up to N finger relocations by stability margin and keep the best (default 1)")
     plan.add_argument("--out", metavar="PLAN.json", help="write the trajectory here (also when unsolved)")
     plan.add_argument("--plot", metavar="PLAN.png", help="draw the plan here")
     plan.add_argument("--gif", metavar="PLAN.gif", help="animate the plan here")
@@ -159,13 +178,16 @@ def _plan(args) -> int:
     _output_ok(args.tree, "--tree", PICTURE_SUFFIXES)
     problem = load_problem(args.problem)
     time_limit = args.time_limit or problem.time_limit or 60.0
-    result = plan(problem, seed=args.seed, time_limit=time_limit, max_nodes=args.max_nodes)
+    result = plan(problem, seed=args.seed, time_limit=time_limit, max_nodes=args.max_nodes, planner=args.planner,
+                  stability_margin_min=args.stability_margin_min, relocation_candidates=args.relocation_candidates)
     trajectory = result.trajectory
     stats = trajectory.stats()
+    margin = trajectory.min_stability_margin
+    margin_text = "" if margin is None else f" | min stability margin {margin:.3f}"
     print(f"{problem.name}: {'solved' if trajectory.solved else 'NOT solved'} in {trajectory.planning_time_s:.2f} s"
           f" | tree nodes {stats['tree_nodes']} | path nodes {stats['path_nodes']}"
           f" | contact modes {stats['contact_modes_in_path']} | relocations {stats['finger_relocations']}"
-          f" | status {result.status}")
+          f"{margin_text} | status {result.status}")
     report = verify(problem, trajectory)
     print(f"verifier: {'valid' if report.valid else 'INVALID'} ({report.steps_checked} steps checked)")
     if not report.valid:

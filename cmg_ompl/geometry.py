@@ -90,9 +90,22 @@ def polygon_problems(vertices) -> str | None:
         return f"repeated vertex {second[0]} (same as vertex {first[0]})"
     if np.linalg.svd(array - array.mean(axis=0), compute_uv=False)[-1] <= GEOMETRY_EPS:
         return "polygon has zero area"  # all vertices on one line
+    if abs(_signed_area(array)) <= GEOMETRY_EPS:
+        return "polygon has zero area" if _is_simple(array) else "polygon is self-intersecting"
     if not _is_simple(array):
         return "polygon is self-intersecting"
     return None
+
+
+def box_vertices(width: float, height: float) -> np.ndarray:
+    """The box centred on the origin: (-w/2,-h/2), (w/2,-h/2), (w/2,h/2), (-w/2,h/2); edge 0 is the bottom."""
+    w, h = width / 2.0, height / 2.0
+    return np.array([[-w, -h], [w, -h], [w, h], [-w, h]])
+
+
+def aabb_vertices(xmin: float, ymin: float, xmax: float, ymax: float) -> np.ndarray:
+    """The axis-aligned box [xmin, xmax] x [ymin, ymax], counter-clockwise from (xmin, ymin)."""
+    return np.array([[xmin, ymin], [xmax, ymin], [xmax, ymax], [xmin, ymax]])
 
 
 @dataclass(frozen=True, eq=False)
@@ -151,14 +164,13 @@ class Polygon:
 
     @staticmethod
     def box(width: float, height: float) -> Polygon:
-        """The box centred on the origin: (-w/2,-h/2), (w/2,-h/2), (w/2,h/2), (-w/2,h/2); edge 0 is the bottom."""
-        w, h = width / 2.0, height / 2.0
-        return Polygon(np.array([[-w, -h], [w, -h], [w, h], [-w, h]]))
+        """The box centred on the origin (box_vertices)."""
+        return Polygon(box_vertices(width, height))
 
     @staticmethod
     def aabb(xmin: float, ymin: float, xmax: float, ymax: float) -> Polygon:
-        """The axis-aligned box [xmin, xmax] x [ymin, ymax], counter-clockwise from (xmin, ymin)."""
-        return Polygon(np.array([[xmin, ymin], [xmax, ymin], [xmax, ymax], [xmin, ymax]]))
+        """The axis-aligned box [xmin, xmax] x [ymin, ymax] (aabb_vertices)."""
+        return Polygon(aabb_vertices(xmin, ymin, xmax, ymax))
 
     def posed(self, q) -> np.ndarray:
         """The world vertices R(theta) v + (x, y) at pose q."""

@@ -48,6 +48,7 @@ more than tolerances.QP_RESIDUAL (scaled by 1 + the largest constraint bound) yi
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass
 
@@ -56,8 +57,11 @@ import numpy as np
 import proxsuite
 import qpsolvers
 import quadprog
+from scipy.optimize import linprog
 
 from cmg_ompl.tolerances import QP_RESIDUAL
+
+log = logging.getLogger(__name__)
 
 DEFAULT_SOLVER = "daqp"
 """The default QP backend: daqp was the fastest here and agreed with quadprog on 2000 random cases, where proxqp
@@ -225,12 +229,30 @@ _BACKENDS = {"proxqp": _proxqp, "daqp": _daqp, "quadprog": _quadprog}
 
 
 def _solve(qp: _QP, solver: str) -> np.ndarray | None:
-    """The minimiser of qp, or None if the solver fails or its answer violates a constraint by > QP_RESIDUAL."""
+    """The minimiser of qp, or None if the solver fails or its answer violates a constraint by > QP_RESIDUAL.
+
+    A backend that raises is a failed solve too: the error is logged (once per solver and error type) and the
+    problem counts as infeasible, so a faulty solver makes the planner report failure instead of crashing."""
     backend = _BACKENDS.get(solver)
-    x = backend(qp) if backend is not None else _qpsolvers(qp, solver)
+    try:
+        x = backend(qp) if backend is not None else _qpsolvers(qp, solver)
+    except Exception as error:  # any fault of a third-party solver is an infeasible answer, logged
+        _log_solver_error(solver, error)
+        return None
     if x is None or not qp.violation(x) <= QP_RESIDUAL:  # "not <=" also rejects NaN
         return None
     return x
+
+
+_LOGGED_ERRORS: set[tuple[str, type]] = set()
+
+
+def _log_solver_error(solver: str, error: Exception) -> None:
+    """Warn about a solver's exception the first time that solver raises that type of error."""
+    if (solver, type(error)) not in _LOGGED_ERRORS:
+        _LOGGED_ERRORS.add((solver, type(error)))
+        log.warning("QP backend %r raised %s: %s; treating its problems as infeasible", solver,
+                    type(error).__name__, error)
 
 
 @dataclass(frozen=True, eq=False)
@@ -451,3 +473,65 @@ def static_equilibrium(physics: Physics, theta: float, finger_points, finger_nor
     env = _contacts(env_points, env_normals)
     forces = _force_model(physics, _contacts(finger_points, finger_normals), env, ("fixed",) * len(env))
     return _least_forces(forces, _gravity_wrench(physics, theta), solver) is not None
+
+
+_CUBE = np.array([[sx, sy, sm] for sx in (-1.0, 1.0) for sy in (-1.0, 1.0) for sm in (-1.0, 1.0)])
+"""The 8 vertices of the unit cube |f_x|, |f_y|, |m| <= 1: the L-infinity ball of disturbances."""
+
+
+def _disturbances(physics: Physics, theta: float, length: float) -> np.ndarray:
+    """The cube's vertices as object-frame wrenches (8, 3): weight (R(theta)^T (s_x, s_y), length s_m), so the
+    force components are along the WORLD axes in units of the weight and the moment is in units of weight * length."""
+    c, s = math.cos(theta), math.sin(theta)
+    sx, sy, sm = _CUBE.T
+    return physics.weight * np.column_stack([c * sx + s * sy, c * sy - s * sx, length * sm])
+
+
+def _supplied_wrench(physics: Physics, theta: float, v) -> np.ndarray:
+    """The wrench the contacts supply in the undisturbed motion: (R^T (0, weight), 0) against gravity in the vertical
+    plane; A^-1 v / |v|_A^-1 against the table's friction at twist v in the tabletop plane (zero at rest)."""
+    if physics.plane == "tabletop":
+        return _limit_surface_gradient(physics, np.asarray(v, dtype=float))
+    return _gravity_wrench(physics, theta)
+
+
+def _margin_problem(physics: Physics, theta: float, finger_points, finger_normals, env_points, env_normals, modes,
+                    v, length: float) -> tuple[_Forces, np.ndarray, np.ndarray]:
+    """The force columns of the mode, the supplied wrench w and the 8 disturbance vertices d_k."""
+    env = _contacts(env_points, env_normals)
+    _check_modes(env, modes)
+    forces = _force_model(physics, _contacts(finger_points, finger_normals), env, tuple(modes))
+    return forces, _supplied_wrench(physics, theta, v), _disturbances(physics, theta, length)
+
+
+def stability_margin(physics: Physics, theta: float, finger_points, finger_normals, env_points, env_normals, modes,
+                     v, *, length: float) -> float | None:
+    """The motion's stability margin: the largest rho >= 0 such that the contacts, in their modes with the same
+    friction cones and finger limits, balance w + d for every disturbance d of the cube rho * _disturbances.
+
+    A convex set holds the cube iff it holds its vertices d_k, so this is one LP over 8 copies of the force columns:
+    max rho  s.t.  W alpha_k = w + rho d_k,  G alpha_k <= h,  alpha_k >= 0  (k = 1..8). Returns inf when rho is
+    unbounded (the contacts resist every disturbance), None when even w alone cannot be balanced or the LP fails.
+    """
+    forces, w, d = _margin_problem(physics, theta, finger_points, finger_normals, env_points, env_normals, modes, v,
+                                   length)
+    n, k = len(d), len(forces.weight)
+    cost = np.zeros(n * k + 1)
+    cost[-1] = -1.0
+    A = np.hstack([np.kron(np.eye(n), forces.wrench), -d.reshape(-1, 1)])
+    G = np.hstack([np.kron(np.eye(n), forces.G), np.zeros((n * len(forces.G), 1))])
+    result = linprog(cost, A_ub=G if len(G) else None, b_ub=np.tile(forces.h, n) if len(G) else None,
+                     A_eq=A, b_eq=np.tile(w, n), bounds=(0.0, None), method="highs",
+                     options={"presolve": False})  # HiGHS's presolve may leave "unbounded or infeasible" open
+    if result.status == 3:
+        return math.inf
+    return max(0.0, float(result.x[-1])) if result.status == 0 else None
+
+
+def margin_reaches(physics: Physics, theta: float, finger_points, finger_normals, env_points, env_normals, modes,
+                   v, radius: float, *, length: float, solver: str = DEFAULT_SOLVER) -> bool:
+    """Whether stability_margin(...) >= radius, by balancing the 8 loads w + radius d_k one least-force QP each
+    (cheaper than the LP; stops at the first load the contacts cannot balance)."""
+    forces, w, d = _margin_problem(physics, theta, finger_points, finger_normals, env_points, env_normals, modes, v,
+                                   length)
+    return all(_least_forces(forces, w + radius * dk, solver) is not None for dk in d)

@@ -1,4 +1,5 @@
-"""CMGPlanner: Algorithm 1 as an `ompl.base.Planner` over the SE(2) space of `make_setup`.
+"""CMGPlanner (Algorithm 1) and CMGRandomTree (Algorithm 2) as `ompl.base.Planner`s over the SE(2) space of
+`make_setup`; they share the search, its physics and its parameters, and differ only in the Search loop.
 
 OMPL's Python bindings cannot declare planner parameters, so the parameters are Python attributes (the fields of
 `Settings`), listed by `settings()`. Rules from the OMPL notes: no getPlannerData/printProperties/printSettings
@@ -14,7 +15,7 @@ from dataclasses import fields, replace
 from ompl import base as ob
 from ompl import geometric as og
 
-from .search import Search, Settings
+from .search import RandomTreeSearch, Search, Settings
 from .setup import pose_of, set_pose
 from .trajectory import Trajectory
 
@@ -25,6 +26,8 @@ _SETTING_NAMES = tuple(f.name for f in fields(Settings))
 
 class CMGPlanner(ob.Planner):
     """The contact-mode guided RRT; `CMGPlanner(si, problem, seed=1, goal_bias=0.75, ...)`."""
+
+    search_type: type[Search] = Search
 
     def __init__(self, si, problem, name: str = "CMG", **params):
         super().__init__(si, name)
@@ -65,7 +68,7 @@ class CMGPlanner(ob.Planner):
             return self._solve(ptc)
         except Exception as error:
             self.last_error = f"{type(error).__name__}: {error}"
-            log.exception("CMGPlanner.solve failed")
+            log.exception("%s.solve failed", type(self).__name__)
             return ob.PlannerStatus(ob.PlannerStatus.CRASH)
 
     def _solve(self, ptc) -> ob.PlannerStatus:
@@ -74,7 +77,7 @@ class CMGPlanner(ob.Planner):
             start = self.getPlannerInputStates().nextStart()
             if start is None:
                 return ob.PlannerStatus(ob.PlannerStatus.INVALID_START)
-            self.search = Search(self.problem, self._settings(), start=pose_of(start))
+            self.search = self.search_type(self.problem, self._settings(), start=pose_of(start))
         else:
             self.search.settings = self._settings()
         solved = self.search.run(should_stop=lambda: bool(ptc()))
@@ -100,7 +103,7 @@ class CMGPlanner(ob.Planner):
     def trajectory(self) -> Trajectory:
         """Every step of the solution path (or of the path to the closest node when unsolved)."""
         if self.search is None:
-            raise RuntimeError("CMGPlanner.trajectory() needs a solve() first")
+            raise RuntimeError(f"{type(self).__name__}.trajectory() needs a solve() first")
         return self.search.trajectory(self.planning_time_s)
 
     def planner_data(self) -> ob.PlannerData:
@@ -122,3 +125,13 @@ class CMGPlanner(ob.Planner):
             if node.parent is not None:
                 data.addEdge(node.parent, i)
         return data
+
+
+class CMGRandomTree(CMGPlanner):
+    """The contact-mode guided random tree of the paper's Algorithm 2: every sample is extended from every node;
+    `CMGRandomTree(si, problem, seed=1, ...)` takes CMGPlanner's parameters."""
+
+    search_type = RandomTreeSearch
+
+    def __init__(self, si, problem, name: str = "CMGRandomTree", **params):
+        super().__init__(si, problem, name, **params)

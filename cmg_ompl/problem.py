@@ -1,7 +1,8 @@
 """Task files: the TOML schema, loading and validation into a `Problem`.
 
 A task file is TOML. Every key is listed here; any other key is an error. Numbers may be integers or floats
-(booleans are not numbers); ``nan`` is rejected everywhere and ``inf`` only where noted.
+(booleans are not numbers); ``nan`` is rejected everywhere, ``inf`` only where noted, and every finite number must
+lie within ±1e6.
 
 Top level
   ``name``            string, required.
@@ -17,13 +18,13 @@ Top level
                       2 the top and 3 the left side.
   ``vertices``        ``[[x, y], ...]``: a simple polygon in the object frame, either orientation, convex or not.
                       Exactly one of ``box`` and ``vertices``. Edge k joins vertex k and vertex k+1 (mod N).
-  ``mu``              number >= 0, required: the object-environment friction coefficient.
-  ``support_mu``      number >= 0, tabletop only, optional (default 0.5): the object-table friction coefficient.
+  ``mu``              number in [0, 100], required: the object-environment friction coefficient.
+  ``support_mu``      number in [0, 100], tabletop only, optional (default 0.5): the object-table friction coefficient.
                       An error in a vertical problem, whose Problem.support_mu is 0 (there is no table).
 
 ``[fingers]``         the point fingers.
-  ``count``           integer >= 1, required.
-  ``mu``              number >= 0, required: the finger-object friction coefficient.
+  ``count``           integer in [1, 32], required.
+  ``mu``              number in [0, 100], required: the finger-object friction coefficient.
   ``max_normal_force`` number > 0 (``inf`` allowed), optional (default inf): the bound on each finger's normal force.
   ``size``            number >= 0, optional (default 0): the side of the world-axis-aligned square, centred on the
                       contact point, that must stay clear of the environment.
@@ -69,10 +70,15 @@ import numpy as np
 
 from cmg_ompl import se2
 from cmg_ompl.errors import ProblemError
-from cmg_ompl.geometry import Environment, Polygon, polygon_problems
+from cmg_ompl.geometry import Environment, Polygon, aabb_vertices, box_vertices, polygon_problems
 from cmg_ompl.tolerances import PENETRATION
 
 PLANES = ("vertical", "tabletop")
+MAX_MAGNITUDE = 1e6
+"""Every finite number in a task file lies within ±MAX_MAGNITUDE: beyond it the mechanics overflow."""
+MAX_FRICTION = 100.0
+"""Friction coefficients above this are rejected: no material has them, and LPs lose precision on them."""
+MAX_FINGERS = 32
 DEFAULT_GRAVITY = 10.0
 DEFAULT_SUPPORT_MU = 0.5
 DEFAULT_THETA_BOUNDS = (-math.pi, math.pi)
@@ -259,11 +265,7 @@ def _parse_shape(table: dict, prefix: str, box_reader) -> Polygon:
     if has_box:
         return box_reader(table["box"], f"{prefix}.box")
     key = f"{prefix}.vertices"
-    vertices = _as_points(table["vertices"], key)
-    fault = polygon_problems(vertices)
-    if fault is not None:
-        raise _Fault(key, fault)
-    return Polygon(_readonly(vertices))
+    return _checked_polygon(_as_points(table["vertices"], key), key)
 
 
 def _object_box(value: Any, key: str) -> Polygon:
@@ -271,21 +273,29 @@ def _object_box(value: Any, key: str) -> Polygon:
     width, height = _as_vector(value, key, 2)
     if width <= 0.0 or height <= 0.0:
         raise _Fault(key, f"width and height must be > 0, got [{width:g}, {height:g}]")
-    return Polygon.box(width, height)
+    return _checked_polygon(box_vertices(width, height), key)
 
 
 def _world_box(value: Any, key: str) -> Polygon:
     """The world axis-aligned box of ``[xmin, ymin, xmax, ymax]``."""
     xmin, ymin, xmax, ymax = _as_box(value, key)
-    return Polygon.aabb(xmin, ymin, xmax, ymax)
+    return _checked_polygon(aabb_vertices(xmin, ymin, xmax, ymax), key)
+
+
+def _checked_polygon(vertices: np.ndarray, key: str) -> Polygon:
+    """The Polygon of vertices, or the fault polygon_problems finds at key."""
+    fault = polygon_problems(vertices)
+    if fault is not None:
+        raise _Fault(key, fault)
+    return Polygon(_readonly(vertices))
 
 
 def _parse_fingers(table: dict, edge_count: int) -> FingerSpec:
     """The finger specification; edge_count is the object's number of edges."""
     _check_keys(table, "fingers", _FINGER_KEYS)
     count = _as_int(_require(table, "fingers", "count"), "fingers.count")
-    if count < 1:
-        raise _Fault("fingers.count", f"must be >= 1, got {count}")
+    if not 1 <= count <= MAX_FINGERS:
+        raise _Fault("fingers.count", f"must be between 1 and {MAX_FINGERS}, got {count}")
     mu = _friction(_require(table, "fingers", "mu"), "fingers.mu")
     max_force = _as_number(table.get("max_normal_force", math.inf), "fingers.max_normal_force", allow_inf=True)
     if max_force <= 0.0:
@@ -417,10 +427,10 @@ def _parse_planner(table: dict) -> tuple[int | None, float | None]:
 
 
 def _friction(value: Any, key: str) -> float:
-    """A friction coefficient: a finite number >= 0."""
+    """A friction coefficient: a number in [0, MAX_FRICTION]."""
     mu = _as_number(value, key)
-    if mu < 0.0:
-        raise _Fault(key, f"friction must be >= 0, got {mu:g}")
+    if not 0.0 <= mu <= MAX_FRICTION:
+        raise _Fault(key, f"friction must be in [0, {MAX_FRICTION:g}], got {mu:g}")
     return mu
 
 
@@ -492,11 +502,16 @@ def _as_number(value: Any, key: str, allow_inf: bool = False) -> float:
     """value as a float: an integer or float, never a boolean or NaN; inf only when allowed."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise _Fault(key, f"expected a number, got {_type_name(value)}")
-    number = float(value)
+    try:
+        number = float(value)
+    except OverflowError:
+        raise _Fault(key, f"must be within ±{MAX_MAGNITUDE:g}, got an integer of {len(str(abs(value)))} digits") from None
     if math.isnan(number):
         raise _Fault(key, "NaN is not allowed")
     if math.isinf(number) and not allow_inf:
         raise _Fault(key, "must be finite")
+    if math.isfinite(number) and abs(number) > MAX_MAGNITUDE:
+        raise _Fault(key, f"must be within ±{MAX_MAGNITUDE:g}, got {number:g}")
     return number
 
 

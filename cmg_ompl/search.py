@@ -1,9 +1,12 @@
-"""The contact-mode guided tree search (paper Algorithm 1), free of OMPL.
+"""The contact-mode guided tree search (paper Algorithms 1 and 2), free of OMPL.
 
-Each iteration samples an object pose (the goal with probability `goal_bias`), picks a tree node, enumerates the
-node's environment contact modes and EXTENDs under each: CLOSEST-FEASIBLE-VEL with the node's fingers; when that
-is zero (or there are no fingers, or they collided) CHANGE-MANIP-CONTACT relocates fingers; FORWARD-INTEGRATE
-projects the sample on the mode's manifold and the end pose becomes a new node.
+Each iteration samples an object pose (the goal with probability `goal_bias`), picks tree nodes (Algorithm 1: one,
+the nearest; Algorithm 2: all of them), enumerates each node's environment contact modes and EXTENDs under each:
+CLOSEST-FEASIBLE-VEL with the node's fingers; when that is zero (or there are no fingers, or they collided)
+CHANGE-MANIP-CONTACT relocates fingers; FORWARD-INTEGRATE projects the sample on the mode's manifold and the end
+pose becomes a new node. With `stability_margin_min` set (paper Section V-A), a motion step whose stability margin
+(mechanics.stability_margin) is below it counts as infeasible, and a new edge keeps only its leading waypoint pieces
+whose every step reaches it.
 """
 
 from __future__ import annotations
@@ -15,10 +18,10 @@ from typing import Callable
 import numpy as np
 
 from . import se2
-from .fingers import Finger, fingers_ok, initial_fingers, sample_fingers
+from .fingers import Finger, finger_arrays, fingers_ok, initial_fingers, sample_fingers
 from .geometry import Contacts
 from .integrate import Segment, Stop, World, desired_twist, forward_integrate, steered_twist
-from .mechanics import DEFAULT_SOLVER, Physics, Solution
+from .mechanics import DEFAULT_SOLVER, Physics, Solution, margin_reaches, mean_distance, stability_margin
 from .modes import enumerate_modes
 from .tolerances import ZERO_VELOCITY
 from .trajectory import Step, Trajectory, contacts_at, fingers_at
@@ -41,6 +44,8 @@ class Settings:
     relocation_attempts: int = 10      # >= 1: tries of CHANGE-MANIP-CONTACT per extension
     waypoints: int = 2                 # >= 0: intermediate poses of each new edge added as nodes too
     solver: str = DEFAULT_SOLVER       # QP backend: "daqp", "proxqp", "quadprog" or any qpsolvers name
+    stability_margin_min: float | None = None  # >= 0: margin every motion step must reach (0: report only)
+    relocation_candidates: int = 1     # >= 1: finger relocations compared by their first step's margin
 
     def validated(self) -> "Settings":
         """Self, or ValueError naming the parameter that is out of range."""
@@ -53,6 +58,8 @@ class Settings:
             "max_steps_factor": self.max_steps_factor >= 1,
             "relocation_attempts": self.relocation_attempts >= 1,
             "waypoints": self.waypoints >= 0,
+            "stability_margin_min": self.stability_margin_min is None or 0.0 <= self.stability_margin_min < math.inf,
+            "relocation_candidates": self.relocation_candidates >= 1,
         }
         bad = [name for name, ok in checks.items() if not ok]
         if bad:
@@ -73,6 +80,7 @@ class Node:
     waypoint: bool = False
     expanded: bool = False
     modes: list[tuple[str, ...]] | None = field(default=None, repr=False)
+    margins: tuple[float, ...] | None = field(default=None, repr=False)  # of the segment's steps, when computed
 
 
 def turn_targets(q_near, q_rand) -> tuple[np.ndarray, ...]:
@@ -82,6 +90,12 @@ def turn_targets(q_near, q_rand) -> tuple[np.ndarray, ...]:
     if abs(turn) < 1e-6:
         return (short,)
     return short, short - np.array([0.0, 0.0, math.copysign(2.0 * math.pi, turn)])
+
+
+def _object_frame(q, fingers: tuple[Finger, ...], contacts: Contacts) -> tuple:
+    """(theta, finger points, finger normals, contact points, contact normals), all in the object frame at q."""
+    local = contacts.in_object_frame(q)
+    return (float(q[2]), *finger_arrays(fingers), local.points, local.normals)
 
 
 class Search:
@@ -98,6 +112,7 @@ class Search:
         self._goal_distances = [problem.goal_distance(q0)]
         self.extensions = 0
         self.goal_index: int | None = 0 if problem.in_goal(q0) else None
+        self.margin_length = mean_distance(problem.obj.vertices)
 
     # -- tree queries ------------------------------------------------------------------------------------------
 
@@ -136,26 +151,38 @@ class Search:
 
     def run(self, should_stop: Callable[[], bool] = lambda: False) -> bool:
         """Grow the tree until the goal is reached, the node cap is hit, or should_stop(); True when solved."""
-        while not self.solved and not self.exhausted and not should_stop():
-            q_rand, index = self._sample()
-            self._expand(index, q_rand, should_stop)
+        while not self._done(should_stop):
+            self._iterate(should_stop)
         return self.solved
 
-    def _sample(self) -> tuple[np.ndarray, int]:
-        """SAMPLE-OBJECT-CONFIG and NEAREST-NEIGHBOR."""
-        goal = np.asarray(self.problem.goal, dtype=float)
+    def _done(self, should_stop) -> bool:
+        return self.solved or self.exhausted or should_stop()
+
+    def _iterate(self, should_stop) -> None:
+        """Algorithm 1: EXTEND toward the sample from its nearest node (for the goal under greedy expansion: from the
+        goal-closest node not yet extended toward it) under every mode of that node."""
+        q_rand, to_goal = self._sample_pose()
+        open_nodes = self._open_nodes(to_goal)
+        if open_nodes:
+            index = open_nodes[int(np.argmin(self.goal_distances()[open_nodes]))]
+            self.nodes[index].expanded = True
+        else:
+            index = int(np.argmin(self.distances(q_rand)))
+        self._expand(index, q_rand, should_stop)
+
+    def _sample_pose(self) -> tuple[np.ndarray, bool]:
+        """SAMPLE-OBJECT-CONFIG: (the goal, True) with probability goal_bias, else (a uniform pose in the bounds,
+        False)."""
         if self.rng.random() < self.settings.goal_bias:
-            if self.settings.goal_expansion == "greedy":
-                open_nodes = [i for i, n in enumerate(self.nodes) if not n.expanded]
-                if open_nodes:
-                    distances = self.goal_distances()[open_nodes]
-                    index = open_nodes[int(np.argmin(distances))]
-                    self.nodes[index].expanded = True
-                    return goal, index
-            return goal, int(np.argmin(self.distances(goal)))
+            return np.asarray(self.problem.goal, dtype=float), True
         bounds = np.asarray(self.problem.bounds, dtype=float)
-        q_rand = self.rng.uniform(bounds[:, 0], bounds[:, 1])
-        return q_rand, int(np.argmin(self.distances(q_rand)))
+        return self.rng.uniform(bounds[:, 0], bounds[:, 1]), False
+
+    def _open_nodes(self, to_goal: bool) -> list[int]:
+        """For a goal sample under greedy goal expansion, the nodes not yet extended toward the goal; else []."""
+        if not to_goal or self.settings.goal_expansion != "greedy":
+            return []
+        return [i for i, n in enumerate(self.nodes) if not n.expanded]
 
     def modes_of(self, index: int) -> list[tuple[str, ...]]:
         """CONTACT-MODE-ENUMERATION at a node, cached."""
@@ -166,43 +193,56 @@ class Search:
 
     def _expand(self, index: int, q_rand, should_stop) -> None:
         for mode in self.modes_of(index):
-            if should_stop() or self.solved or self.exhausted:
+            if self._done(should_stop):
                 return
             self.extend(index, q_rand, mode, should_stop)
 
     def extend(self, index: int, q_rand, mode: tuple[str, ...], should_stop=lambda: False) -> int | None:
-        """EXTEND(m, q_near, q_rand): the index of the new node, or None when the object did not move."""
+        """EXTEND(m, q_near, q_rand): the index of the new node, or None when the object did not move (or, with
+        stability_margin_min, its first piece of motion was not stable enough)."""
         node = self.nodes[index]
         targets = turn_targets(node.q, q_rand)
-        fingers, relocation, target = node.fingers, None, None
+        fingers, relocation = node.fingers, None
         collided = node.segment is not None and node.segment.stop is Stop.FINGER_COLLISION
-        if fingers and not collided:
-            target = next((t for t in targets if self._moves(node, fingers, mode, t)), None)
-        if target is None:
+        motion = self._first_motion(node, fingers, mode, targets) if fingers and not collided else None
+        if motion is None:
             change = self.change_fingers(node, mode, targets)
             if change is None:
                 return None
             fingers, relocation, target = change
+        else:
+            target = motion[0]
         distance = float(np.linalg.norm(desired_twist(node.q, target)))
         max_steps = self.settings.max_steps_factor * max(1, math.ceil(distance / self.settings.h))
         segment = forward_integrate(self.world, node.q, target, fingers, node.contacts, mode, h=self.settings.h,
                                     max_steps=max_steps, solver=self.settings.solver, should_stop=should_stop)
         segment = self._cut_at_goal(segment)
-        if not segment.moved or self._near_node(segment.poses[-1]):
+        if not segment.moved:
+            return None
+        pieces = self._stable_prefix(fingers, self._pieces(segment))
+        if not pieces or self._near_node(pieces[-1].poses[-1]):
             return None
         self.extensions += 1
-        return self._add_edge(index, fingers, relocation, segment)
+        return self._add_pieces(index, fingers, relocation, pieces)
 
-    def _moves(self, node: Node, fingers, mode, target) -> bool:
-        """True when CLOSEST-FEASIBLE-VEL toward target is a nonzero feasible twist."""
-        v_desired = steered_twist(node.q, target, self.settings.h)
-        solution = self.world.solve(node.q, fingers, node.contacts, mode, v_desired, self.settings.solver)
-        return solution.feasible and float(np.linalg.norm(solution.v)) >= ZERO_VELOCITY
+    def _first_motion(self, node: Node, fingers, mode, targets) -> tuple[np.ndarray, Solution] | None:
+        """The first target toward which CLOSEST-FEASIBLE-VEL is a nonzero feasible twist whose step is stable
+        enough (see _stable), with that solution; None if there is none."""
+        for target in targets:
+            v_desired = steered_twist(node.q, target, self.settings.h)
+            solution = self.world.solve(node.q, fingers, node.contacts, mode, v_desired, self.settings.solver)
+            if (solution.feasible and float(np.linalg.norm(solution.v)) >= ZERO_VELOCITY
+                    and self._stable(node.q, fingers, node.contacts, mode, solution.v)):
+                return target, solution
+        return None
 
     def change_fingers(self, node: Node, mode, targets) -> tuple[tuple[Finger, ...], Solution, np.ndarray] | None:
         """CHANGE-MANIP-CONTACT: keep a random subset of the fingers (held in static equilibrium), resample the
-        rest collision-free, and accept the first set that lets the object move under the mode toward a target."""
+        rest collision-free; a set that lets the object move under the mode toward a target is a candidate.
+        Within relocation_attempts tries, the first candidate, or of the first relocation_candidates candidates the
+        one whose first motion step has the largest stability margin (the earliest among equals)."""
         count = self.problem.fingers.count
+        candidates = []
         for _ in range(self.settings.relocation_attempts):
             keep = int(self.rng.integers(0, len(node.fingers))) if node.fingers else 0
             kept = tuple(sorted(self.rng.choice(len(node.fingers), size=keep, replace=False).tolist())
@@ -216,10 +256,18 @@ class Search:
             if not fingers_ok(self.problem, self.world.env, fresh, node.q):
                 continue
             fingers = tuple(sorted(kept_fingers + tuple(fresh), key=lambda f: f.index))
-            target = next((t for t in targets if self._moves(node, fingers, mode, t)), None)
-            if target is not None:
-                return fingers, self._relocation_forces(node, kept_fingers, hold), target
-        return None
+            motion = self._first_motion(node, fingers, mode, targets)
+            if motion is None:
+                continue
+            candidates.append((fingers, self._relocation_forces(node, kept_fingers, hold), *motion))
+            if len(candidates) == self.settings.relocation_candidates:
+                break
+        if not candidates:
+            return None
+        if len(candidates) == 1:
+            return candidates[0][:3]
+        best = max(candidates, key=lambda c: self.step_margin(node.q, c[0], node.contacts, mode, c[3].v))
+        return best[:3]
 
     def _relocation_forces(self, node: Node, kept: tuple[Finger, ...], hold: Solution) -> Solution:
         """The equilibrium forces during a relocation, listed for the node's old fingers (released ones: zero)."""
@@ -240,20 +288,29 @@ class Search:
     def _near_node(self, q) -> bool:
         return float(self.distances(q).min()) < TRAPPED_DISTANCE
 
-    def _add_edge(self, parent: int, fingers, relocation: Solution | None, segment: Segment) -> int:
-        """Add the segment's end as a node, after `waypoints` intermediate nodes that split it."""
+    def _pieces(self, segment: Segment) -> list[Segment]:
+        """The segment cut at `waypoints` evenly spaced steps into consecutive pieces."""
         n = len(segment.solutions)
         cuts = sorted({round(n * (i + 1) / (self.settings.waypoints + 1)) for i in range(self.settings.waypoints)}
                       - {0, n})
-        start = 0
-        for end in cuts + [n]:
-            piece = Segment(segment.poses[start:end + 1], segment.contacts[start:end], segment.modes[start:end],
-                            segment.solutions[start:end],
-                            segment.end_contacts if end == n else segment.contacts[end],
-                            segment.stop if end == n else Stop.REACHED)
+        ends = [0, *cuts, n]
+        return [Segment(segment.poses[a:b + 1], segment.contacts[a:b], segment.modes[a:b], segment.solutions[a:b],
+                        segment.end_contacts if b == n else segment.contacts[b],
+                        segment.stop if b == n else Stop.REACHED) for a, b in zip(ends, ends[1:])]
+
+    def _stable_prefix(self, fingers, pieces: list[Segment]) -> list[Segment]:
+        """The leading pieces whose every motion step is stable enough (see _stable)."""
+        for count, piece in enumerate(pieces):
+            if not all(self._stable(piece.poses[k], fingers, piece.contacts[k], piece.modes[k], solution.v)
+                       for k, solution in enumerate(piece.solutions)):
+                return pieces[:count]
+        return pieces
+
+    def _add_pieces(self, parent: int, fingers, relocation: Solution | None, pieces: list[Segment]) -> int:
+        """Add the pieces' ends as a chain of nodes: waypoint nodes, then the extension's end node."""
+        for k, piece in enumerate(pieces):
             parent = self._add_node(Node(piece.poses[-1], fingers, piece.end_contacts, parent, piece,
-                                         relocation if start == 0 else None, waypoint=end != n))
-            start = end
+                                         relocation if k == 0 else None, waypoint=k < len(pieces) - 1))
         return parent
 
     def _add_node(self, node: Node) -> int:
@@ -265,13 +322,41 @@ class Search:
             self.goal_index = index
         return index
 
+    # -- stability margins (paper Section V-A) ------------------------------------------------------------------
+
+    def step_margin(self, q, fingers, contacts: Contacts, modes, v) -> float:
+        """The stability margin of the motion step at q with twist v (mechanics.stability_margin, in weights).
+        The step's forces passed the QP within QP_RESIDUAL: an LP that, at its tighter tolerance, finds them
+        infeasible means a margin of zero to that accuracy."""
+        margin = stability_margin(self.world.physics, *_object_frame(q, fingers, contacts), modes, v,
+                                  length=self.margin_length)
+        return 0.0 if margin is None else margin
+
+    def _stable(self, q, fingers, contacts: Contacts, modes, v) -> bool:
+        """True when the step's margin reaches stability_margin_min; always when that is None or 0 (the step's
+        forces are feasible, so its margin is >= 0)."""
+        required = self.settings.stability_margin_min
+        return not required or margin_reaches(self.world.physics, *_object_frame(q, fingers, contacts), modes, v,
+                                              required, length=self.margin_length, solver=self.settings.solver)
+
+    def motion_margins(self, index: int) -> tuple[float, ...]:
+        """The stability margin of every motion step of the node's segment (computed once)."""
+        node = self.nodes[index]
+        if node.margins is None:
+            s = node.segment
+            node.margins = tuple(self.step_margin(s.poses[k], node.fingers, s.contacts[k], s.modes[k], solution.v)
+                                 for k, solution in enumerate(s.solutions))
+        return node.margins
+
     def settings_dict(self) -> dict:
         """The parameters as a plain dict."""
         return asdict(self.settings)
 
     def trajectory(self, planning_time_s: float = 0.0) -> Trajectory:
-        """Every step of the path to the best node, start to end (see cmg_ompl.trajectory)."""
+        """Every step of the path to the best node, start to end (see cmg_ompl.trajectory); the motion steps carry
+        their stability margins when stability_margin_min is set."""
         path = self.path_indices()
+        with_margins = self.settings.stability_margin_min is not None
         steps: list[Step] = []
         for parent, child in zip(path, path[1:]):
             before, node = self.nodes[parent], self.nodes[child]
@@ -280,9 +365,10 @@ class Search:
                 steps.append(Step(tuple(before.q), fingers_at(before.fingers, node.relocation.finger_forces),
                                   contacts_at(before.contacts, rest, node.relocation.env_forces)))
             segment = node.segment
-            for k, solution in enumerate(segment.solutions):
+            margins = self.motion_margins(child) if with_margins else (None,) * len(segment.solutions)
+            for k, (solution, margin) in enumerate(zip(segment.solutions, margins)):
                 steps.append(Step(tuple(segment.poses[k]), fingers_at(node.fingers, solution.finger_forces),
-                                  contacts_at(segment.contacts[k], segment.modes[k], solution.env_forces)))
+                                  contacts_at(segment.contacts[k], segment.modes[k], solution.env_forces), margin))
         last = self.nodes[path[-1]]
         hold = self.world.hold(last.q, last.fingers, last.contacts, self.settings.solver)
         steps.append(Step(tuple(last.q), fingers_at(last.fingers, hold.finger_forces if hold.feasible else None),
@@ -291,3 +377,19 @@ class Search:
         return Trajectory(problem=self.problem.name, solved=self.solved, seed=self.settings.seed,
                           planning_time_s=planning_time_s, steps=tuple(steps),
                           tree_nodes=sum(1 for n in self.nodes if not n.waypoint), path_nodes=len(path))
+
+
+class RandomTreeSearch(Search):
+    """Algorithm 2, the random tree of the paper's completeness proof: each sample is extended from every node of
+    the tree under every mode of that node (nodes added meanwhile wait for the next sample), with the same EXTEND.
+    Under greedy goal expansion a goal sample sweeps only the nodes not yet extended toward the goal (all of them
+    once none is left), as Algorithm 1 extends each node toward the goal once."""
+
+    def _iterate(self, should_stop) -> None:
+        q_rand, to_goal = self._sample_pose()
+        for index in self._open_nodes(to_goal) or range(len(self.nodes)):
+            if self._done(should_stop):
+                return
+            if to_goal:
+                self.nodes[index].expanded = True
+            self._expand(index, q_rand, should_stop)

@@ -9,7 +9,9 @@ File format "cmg-ompl-trajectory/1" (JSON): {"format", "problem", "solved", "see
 "stats": {"tree_nodes", "path_nodes", "contact_modes_in_path", "finger_relocations"}, "steps": [{"q",
 "fingers": [{"finger", "p", "n", "force"}], "env_contacts": [{"p", "n", "mode", "force"}]}]}. Finger p and n are
 in the object frame, contact p and n in the world frame; a force is (normal, tangential) with the tangent
-t = (n_y, -n_x).
+t = (n_y, -n_x). Optional, when the planner computed stability margins: each motion step's "margin" (in units of
+the object's weight, see mechanics.stability_margin; null: unbounded) and stats "min_stability_margin", their
+minimum.
 """
 
 from __future__ import annotations
@@ -52,6 +54,7 @@ class Step:
     q: tuple[float, float, float]
     fingers: tuple[FingerContact, ...]
     env_contacts: tuple[EnvContact, ...]
+    margin: float | None = None  # stability margin of the motion to the next step, in weights; None: not computed
 
     def finger_key(self) -> tuple:
         """The finger placements, without forces."""
@@ -87,11 +90,19 @@ class Trajectory:
         keys = [s.mode_key() for s in self.steps]
         return sum(1 for k, key in enumerate(keys) if k == 0 or key != keys[k - 1])
 
+    @property
+    def min_stability_margin(self) -> float | None:
+        """The smallest stability margin over the steps that have one; None when no margins were computed."""
+        margins = [s.margin for s in self.steps if s.margin is not None]
+        return min(margins) if margins else None
+
     def stats(self) -> dict:
-        """The statistics block of the file."""
+        """The statistics block of the file ("min_stability_margin" only when margins were computed)."""
+        margin = self.min_stability_margin
         return {"tree_nodes": self.tree_nodes, "path_nodes": self.path_nodes,
                 "contact_modes_in_path": self.contact_modes_in_path,
-                "finger_relocations": self.finger_relocations, **self.extra}
+                "finger_relocations": self.finger_relocations,
+                **({} if margin is None else {"min_stability_margin": _margin_value(margin)}), **self.extra}
 
     def to_dict(self) -> dict:
         """The JSON-ready dict of the file format."""
@@ -125,12 +136,18 @@ def _pair(v) -> list[float]:
     return [_num(v[0]), _num(v[1])]
 
 
+def _margin_value(margin: float) -> float | None:
+    """A margin as written to the file: null for an unbounded one (JSON has no infinity)."""
+    return None if math.isinf(margin) else _num(margin)
+
+
 def _step_dict(step: Step) -> dict:
     return {"q": [_num(x) for x in step.q],
             "fingers": [{"finger": f.finger, "p": _pair(f.p), "n": _pair(f.n), "force": _pair(f.force)}
                         for f in step.fingers],
             "env_contacts": [{"p": _pair(c.p), "n": _pair(c.n), "mode": c.mode, "force": _pair(c.force)}
-                             for c in step.env_contacts]}
+                             for c in step.env_contacts],
+            **({} if step.margin is None else {"margin": _margin_value(step.margin)})}
 
 
 def _require(data: dict, key: str, kind, where: str, source: str):
@@ -154,6 +171,18 @@ def _vector(data: dict, key: str, length: int, where: str, source: str) -> tuple
                                        and math.isfinite(x) for x in value):
         raise TrajectoryError(f"{source}: {where}{key}: expected {length} finite numbers, got {value!r}")
     return tuple(float(x) for x in value)
+
+
+def _margin(step: dict, where: str, source: str) -> float | None:
+    """A step's optional "margin": a number >= 0, or null for an unbounded margin (read as inf)."""
+    if "margin" not in step:
+        return None
+    if step["margin"] is None:
+        return math.inf
+    margin = _require(step, "margin", float, where, source)
+    if margin < 0.0:
+        raise TrajectoryError(f"{source}: {where}margin: expected a number >= 0 or null, got {margin!r}")
+    return float(margin)
 
 
 def _parse(data, source: str) -> Trajectory:
@@ -181,8 +210,9 @@ def _parse(data, source: str) -> Trajectory:
                 raise TrajectoryError(f"{source}: {cw}mode: expected one of {', '.join(MODES)}, got {mode!r}")
             contacts.append(EnvContact(_vector(c, "p", 2, cw, source), _vector(c, "n", 2, cw, source), mode,
                                        _vector(c, "force", 2, cw, source)))
-        steps.append(Step(_vector(s, "q", 3, where, source), tuple(fingers), tuple(contacts)))
-    known = {"tree_nodes", "path_nodes", "contact_modes_in_path", "finger_relocations"}
+        steps.append(Step(_vector(s, "q", 3, where, source), tuple(fingers), tuple(contacts),
+                          _margin(s, where, source)))
+    known = {"tree_nodes", "path_nodes", "contact_modes_in_path", "finger_relocations", "min_stability_margin"}
     for key in ("tree_nodes", "path_nodes"):
         _require(stats, key, int, "stats.", source)
     return Trajectory(problem=_require(data, "problem", str, "", source),

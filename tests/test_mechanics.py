@@ -495,7 +495,7 @@ def test_proxqp_unsolved_status_is_infeasible(monkeypatch):
     assert not solve(*PUSH_LEFT, solver="proxqp").feasible
 
 
-def test_quadprog_inconsistent_error_is_infeasible_other_errors_raise(monkeypatch):
+def test_quadprog_inconsistent_error_is_infeasible_other_errors_are_logged(monkeypatch, caplog):
     def inconsistent(*args):
         raise ValueError("constraints are inconsistent, no solution")
 
@@ -506,8 +506,9 @@ def test_quadprog_inconsistent_error_is_infeasible_other_errors_raise(monkeypatc
         raise ValueError("matrix G is not positive definite")
 
     monkeypatch.setattr(quadprog, "solve_qp", broken)
-    with pytest.raises(ValueError, match="positive definite"):
-        solve(*PUSH_LEFT, solver="quadprog")
+    monkeypatch.setattr(m, "_LOGGED_ERRORS", set())
+    assert not solve(*PUSH_LEFT, solver="quadprog").feasible
+    assert "positive definite" in caplog.text
 
 
 @pytest.mark.parametrize("outcome", ["none", "raise"])

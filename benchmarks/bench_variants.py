@@ -1,0 +1,117 @@
+"""Planner variants side by side: the stability-margin filter (P4, P5) and Algorithm 1 vs Algorithm 2 (P1-P3).
+
+Each run is cmg_ompl.api.plan(problem, seed=s, time_limit=S, **variant) in a pool of spawned worker processes,
+then verify(problem, trajectory); a run succeeds when it is solved and its plan verifies. Every stability run
+computes the margins of its path (stability_margin_min = 0 filters nothing), so the table compares the smallest
+margin along the path (in units of the object's weight) with and without the filter. Times are the planner's own
+planning time over all runs, failures included. Prints Markdown tables, the machine and the command line.
+
+Run from the repository root:
+  python -m benchmarks.bench_variants [--part stability|algorithms|both] [--seeds 0-4] [--margin 0.05]
+                                      [--time-limit S] [--jobs N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing
+import shlex
+import sys
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+
+from benchmarks.bench_mechanics import machine
+from benchmarks.table1 import parse_seeds, problem_file
+
+STABILITY_PROBLEMS = ("p4", "p5")
+ALGORITHM_PROBLEMS = ("p1", "p2", "p3")
+
+
+def stability_variants(margin: float) -> dict[str, dict]:
+    """No filter (margins only reported), the filter, and the filter with relocations ranked by margin."""
+    return {"no filter": {"stability_margin_min": 0.0},
+            f"filter {margin:g}": {"stability_margin_min": margin},
+            f"filter {margin:g}, 3 relocation candidates": {"stability_margin_min": margin,
+                                                              "relocation_candidates": 3}}
+
+
+ALGORITHM_VARIANTS = {"Algorithm 1 (rrt)": {"planner": "rrt"}, "Algorithm 2 (random-tree)": {"planner": "random-tree"}}
+
+
+def run_one(path: str, seed: int, time_limit: float, variant: str, params: dict) -> dict:
+    """Plan and verify one run (executed in a worker): its record."""
+    from ompl import util as ou
+
+    from cmg_ompl.api import plan
+    from cmg_ompl.problem import load_problem
+    from cmg_ompl.verifier import verify
+
+    ou.setLogLevel(ou.LogLevel.LOG_WARN)
+    problem = load_problem(path)
+    trajectory = plan(problem, seed=seed, time_limit=time_limit, **params).trajectory
+    return {"problem": problem.name, "variant": variant, "seed": seed,
+            "success": trajectory.solved and verify(problem, trajectory).valid,
+            "time_s": trajectory.planning_time_s, "tree_nodes": trajectory.tree_nodes,
+            "min_margin": trajectory.min_stability_margin}
+
+
+def run_all(tasks: list[tuple], jobs: int) -> list[dict]:
+    """Every task in a spawned process pool, in task order."""
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+        return list(pool.map(run_one, *zip(*tasks)))
+
+
+def spread(values: list[float], digits: int) -> str:
+    """'median (min-max)' of the values, '-' for none."""
+    if not values:
+        return "-"
+    return f"{np.median(values):.{digits}f} ({min(values):.{digits}f}-{max(values):.{digits}f})"
+
+
+def table(records: list[dict], with_margin: bool) -> list[str]:
+    """Markdown rows, one per problem and variant, in the records' order."""
+    header = "| Problem | Variant | Success | Time (s) median (min-max) | Tree nodes median (min-max) |"
+    rule = "|---|---|---:|---:|---:|"
+    if with_margin:
+        header += " Min margin along the path, successful runs: median (min-max) |"
+        rule += "---:|"
+    lines = [header, rule]
+    for key in dict.fromkeys((r["problem"], r["variant"]) for r in records):
+        runs = [r for r in records if (r["problem"], r["variant"]) == key]
+        good = [r for r in runs if r["success"]]
+        row = (f"| {key[0]} | {key[1]} | {len(good)}/{len(runs)} | {spread([r['time_s'] for r in runs], 2)} "
+               f"| {spread([r['tree_nodes'] for r in runs], 0)} |")
+        if with_margin:
+            row += f" {spread([r['min_margin'] for r in good], 3)} |"
+        lines.append(row)
+    return lines
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--part", choices=("stability", "algorithms", "both"), default="both")
+    parser.add_argument("--seeds", type=parse_seeds, default=list(range(5)), help="e.g. 0-4 (default 0-4)")
+    parser.add_argument("--margin", type=float, default=0.05,
+                        help="the filter's stability_margin_min, in object weights (default 0.05)")
+    parser.add_argument("--time-limit", type=float, default=60.0, help="seconds per run (default 60)")
+    parser.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
+    args = parser.parse_args()
+    if not args.time_limit > 0 or args.jobs < 1 or not args.margin >= 0:
+        parser.error("--time-limit must be > 0, --jobs >= 1 and --margin >= 0")
+    parts = []
+    if args.part in ("stability", "both"):
+        parts.append(("Stability-margin filter", STABILITY_PROBLEMS, stability_variants(args.margin), True))
+    if args.part in ("algorithms", "both"):
+        parts.append(("Algorithm 1 vs Algorithm 2", ALGORITHM_PROBLEMS, ALGORITHM_VARIANTS, False))
+    for title, problems, variants, with_margin in parts:
+        tasks = [(str(problem_file(name)), seed, args.time_limit, variant, params)
+                 for name in problems for variant, params in variants.items() for seed in args.seeds]
+        print(f"\n{title}, seeds {','.join(map(str, args.seeds))}, time limit {args.time_limit:g} s\n")
+        print("\n".join(table(run_all(tasks, args.jobs), with_margin)), flush=True)
+    command = shlex.join(["python", "-m", "benchmarks.bench_variants", *sys.argv[1:]])
+    print(f"\nmachine: {machine()}; {args.jobs} worker processes\ncommand: {command}")
+
+
+if __name__ == "__main__":
+    main()
