@@ -211,3 +211,10 @@ def test_cli_plans_with_the_filter(tmp_path, capsys):
 def test_cli_refuses_a_bad_margin(capsys, value):
     assert main(["plan", str(P1), "--stability-margin-min", value]) == 2
     assert "--stability-margin-min" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("params", [{"stability_margin_min": -0.1}, {"stability_margin_min": math.inf},
+                                    {"relocation_candidates": 0}])
+def test_out_of_range_margin_parameters_raise(params):
+    with pytest.raises(ValueError, match=next(iter(params))):
+        Settings(**params).validated()
