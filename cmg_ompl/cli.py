@@ -176,7 +176,10 @@ def _plan(args) -> int:
     _output_ok(args.plot, "--plot", PICTURE_SUFFIXES)
     _output_ok(args.gif, "--gif", (".gif",))
     _output_ok(args.tree, "--tree", PICTURE_SUFFIXES)
+    from ompl import util as ou
+
     problem = load_problem(args.problem)
+    ou.setLogLevel(ou.LOG_WARN)
     time_limit = args.time_limit or problem.time_limit or 60.0
     result = plan(problem, seed=args.seed, time_limit=time_limit, max_nodes=args.max_nodes, planner=args.planner,
                   stability_margin_min=args.stability_margin_min, relocation_candidates=args.relocation_candidates)
