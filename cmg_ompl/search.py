@@ -80,6 +80,7 @@ class Node:
     waypoint: bool = False
     expanded: bool = False
     modes: list[tuple[str, ...]] | None = field(default=None, repr=False)
+    holds: dict[tuple[int, ...], Solution] = field(default_factory=dict, repr=False)  # by kept finger positions
     margins: tuple[float, ...] | None = field(default=None, repr=False)  # of the segment's steps, when computed
 
 
@@ -248,7 +249,9 @@ class Search:
             kept = tuple(sorted(self.rng.choice(len(node.fingers), size=keep, replace=False).tolist())
                          ) if keep else ()
             kept_fingers = tuple(node.fingers[i] for i in kept)
-            hold = self.world.hold(node.q, kept_fingers, node.contacts, self.settings.solver)
+            if kept not in node.holds:
+                node.holds[kept] = self.world.hold(node.q, kept_fingers, node.contacts, self.settings.solver)
+            hold = node.holds[kept]
             if not hold.feasible:
                 continue
             missing = [k for k in range(count) if k not in {f.index for f in kept_fingers}]
