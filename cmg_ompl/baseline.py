@@ -1,19 +1,20 @@
-"""A quasistatic motion validator that lets OMPL's own planners (RRT, RRTConnect, KPIECE1, BITstar) plan the same
-manipulation tasks as CMGPlanner, as baselines.
+"""A quasistatic motion validator that lets OMPL's own planners (RRT, RRTConnect, KPIECE1, RRTstar, ...) plan the
+same manipulation tasks as CMGPlanner, as baselines.
 
 What a baseline is allowed, exactly:
 
 - the same SimpleSetup as CMGPlanner (`make_setup`): the same SE(2) space and bounds, the same state validity
   checker (penetration <= tolerances.PENETRATION, theta in the task's range), the same goal ellipse and start;
 - each motion is a straight SE(2) motion between two states: the constant body twist q1 exp(t xi), t in [0, 1],
-  rotating the short way (the verifier's interpolation). `QuasistaticMotionValidator.checkMotion` accepts it only
-  if, at the poses interpolated every RESOLUTION = 0.1 of the eq. 8 metric ||dxy|| + w_r |dtheta| (at least one
-  sub-step; CMGPlanner's integration step is h = 0.2):
+  rotating the short way (the verifier's interpolation; OMPL's own SE(2) interpolation only places the states).
+  `QuasistaticMotionValidator.checkMotion` accepts it only if, at poses interpolated so that no sub-step is longer
+  than RESOLUTION = 0.1 in the eq. 8 metric ||dxy|| + w_r |dtheta| (at least one sub-step; CMGPlanner's
+  integration step is h = 0.2):
   1. every pose passes the state validity checker (so the object is penetration-free, <= 0.01), and
-  2. some finger placement carries the whole motion: PLACEMENTS = 8 placements are drawn with
-     `fingers.sample_fingers` (every finger of the task, uniform by length over its allowed edges) from a numpy
-     Generator seeded by (seed, s1, s2), so the answer depends on the motion alone; a placement is kept only if
-     `fingers_ok` holds (finger squares clear of the environment, workspaces) at every interpolated pose. The
+  2. some finger placement carries the whole motion: PLACEMENTS = 8 placements of all the task's fingers are
+     drawn with `fingers.sample_fingers` (uniform by length over the allowed edges; a finger may carry no force)
+     from a numpy Generator seeded by (seed, s1, s2), so the answer depends on the motion alone; a placement is
+     kept only if `fingers_ok` holds (finger squares clear of the environment, workspaces) at every pose. The
      fingers stay fixed on the object along the motion. For each sub-step from q_k to q_k+1 with body twist
      xi_k = se2.body_twist(q_k, q_k+1), some contact mode from `enumerate_modes` of the environment contacts at q_k
      (in the object frame) must make the quasistatic QP `closest_feasible_velocity` (v_desired = xi_k, the fingers
@@ -115,9 +116,12 @@ class QuasistaticMotionValidator(ob.MotionValidator):
         return NOT_QUASISTATIC
 
     def interpolated(self, q1, q2) -> list[np.ndarray]:
-        """The poses q1 exp(t xi), t = k / n, k = 0..n, with n sub-steps no longer than the resolution."""
+        """The poses q1 exp(t xi), t = k / n, k = 0..n, xi = body_twist(q1, q2): n is the twist's arc length
+        |(vx, vy)| + w_r |omega| over the resolution, rounded up, which bounds every sub-step's eq. 8 length."""
         q1, q2 = np.asarray(q1, dtype=float), np.asarray(q2, dtype=float)
-        n = max(1, math.ceil(se2.distance(q1, q2, self.w_r) / self.resolution))
+        xi = se2.body_twist(q1, q2)
+        length = math.hypot(xi[0], xi[1]) + self.w_r * abs(xi[2])
+        n = max(1, math.ceil(length / self.resolution))
         return [q1] + [se2.interpolate(q1, q2, k / n) for k in range(1, n)] + [q2]
 
     def _valid_pose(self, q: np.ndarray) -> bool:

@@ -14,6 +14,9 @@ from .tolerances import PENETRATION
 DEFAULT_W_R = 1.0
 """Weight of the SO(2) subspace in the SE(2) distance (paper eq. 8's w_r)."""
 
+GOAL_SAMPLES = 1000
+"""Goal states a planner may draw: BIT* draws them all before planning, so an unbounded count hangs it."""
+
 _CELL_SIZE = 0.2
 _GOAL_EPS = 1e-12
 
@@ -65,7 +68,7 @@ class EllipseGoal(ob.GoalSampleableRegion):
         set_pose(state, sample_goal_pose(self.problem, self._rng))
 
     def maxSampleCount(self) -> int:
-        return 2**31 - 1
+        return GOAL_SAMPLES
 
 
 def sample_goal_pose(problem: Problem, rng: np.random.Generator) -> np.ndarray:

@@ -1,0 +1,251 @@
+"""CMGPlanner against OMPL's own planners under `ompl.tools.Benchmark`, one experiment per problem.
+
+Every planner runs on the SAME SimpleSetup, `cmg_ompl.baseline.make_baseline_setup(problem)`: the problem's space,
+validity checker, goal and start, plus the QuasistaticMotionValidator that makes OMPL's planners respect the
+physics (see cmg_ompl/baseline.py for exactly what the baselines are allowed). CMGPlanner ignores the motion
+validator: it integrates the physics itself. Same time limit and run count for all; no path simplification.
+
+Run from the repository root:
+  python -m benchmarks.ompl_benchmark [--problems p1,p2] [--planners cmg,rrt,rrtconnect,kpiece1,rrtstar,bitstar]
+                                      [--runs N] [--time-limit S] [--seed N] [--out DIR]
+
+It writes DIR/<problem>.log (OMPL's benchmark log), converts all logs into DIR/benchmark.db (ompl.tools'
+readBenchmarkLog, as ompl_benchmark_statistics does) and prints a Markdown summary per problem read back from the
+DB. Extra run columns, patched into the recorded experiment after each benchmark:
+  CMG:       graph_states, graph_motions (its tree), nodes_in_path, modes_in_path, relocations, verified
+             (cmg_ompl.verify of the plan, or of the path to the closest node when unsolved), planner_seed
+             (run k uses seed k); its settings (without the seed) go into plannerConfigs.settings.
+  baselines: valid_motions, invalid_motions and valid_segment_fraction from the validator's own counters (OMPL's
+             stay at 0 for a Python validator). They include OMPL's check of the solution path after the run.
+OMPL's correct_solution re-checks each path with the motion validator, so for CMG it only says whether the
+baseline validator accepts CMG's steps; `verified` is CMG's correctness.
+
+BIT*'s ImplicitGraph::updateStartAndGoalStates pulls every goal sample before planning, which is why the goal
+offers setup.GOAL_SAMPLES (1000) samples, not an unbounded count (with 2^31 - 1 a 1 s solve never returned).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import logging
+import sqlite3
+import statistics
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+from ompl import base as ob
+from ompl import geometric as og
+from ompl import tools as ot
+from ompl import util as ou
+
+from benchmarks.table1 import parse_problems
+from cmg_ompl.baseline import QuasistaticMotionValidator, make_baseline_setup
+from cmg_ompl.planner import CMGPlanner
+from cmg_ompl.problem import Problem, load_problem
+from cmg_ompl.verifier import verify
+
+log = logging.getLogger("benchmarks.ompl_benchmark")
+
+OMPL_PLANNERS: dict[str, Callable[[ob.SpaceInformation], ob.Planner]] = {
+    "rrt": og.RRT,
+    "rrtconnect": og.RRTConnect,
+    "kpiece1": og.KPIECE1,
+    "rrtstar": og.RRTstar,
+    "bitstar": og.BITstar,
+}
+PLANNERS = ("cmg", *OMPL_PLANNERS)
+CMG_NAME = "CMG"
+DATABASE = "benchmark.db"
+
+
+def parse_planners(text: str) -> list[str]:
+    """Planner keys from a comma-separated list, each one of PLANNERS."""
+    names = [name.strip().lower() for name in text.split(",") if name.strip()]
+    unknown = [name for name in names if name not in PLANNERS]
+    if unknown or not names:
+        raise argparse.ArgumentTypeError(f"unknown planner {unknown[0] if unknown else text!r}; "
+                                         f"known: {', '.join(PLANNERS)}")
+    return names
+
+
+def positive(kind: type) -> Callable[[str], float | int]:
+    """An argparse type: a number of `kind` greater than zero."""
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+        if not value > 0:
+            raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
+        return value
+    return parse
+
+
+def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.ompl_benchmark", description=__doc__.split("\n")[0])
+    parser.add_argument("--problems", type=parse_problems, default=parse_problems("p1,p2"),
+                        help="comma-separated problem names, matched by prefix in problems/ (default p1,p2)")
+    parser.add_argument("--planners", type=parse_planners, default=list(PLANNERS),
+                        help=f"comma-separated, of {', '.join(PLANNERS)} (default all)")
+    parser.add_argument("--runs", type=positive(int), default=3, help="runs per planner (default 3)")
+    parser.add_argument("--time-limit", type=positive(float), default=10.0, help="seconds per run (default 10)")
+    parser.add_argument("--seed", type=positive(int), default=1, help="OMPL's global seed (default 1)")
+    parser.add_argument("--out", type=Path, default=Path("ompl_benchmark"), help="output directory")
+    return parser.parse_args(argv)
+
+
+class RunRecorder:
+    """Per-run extras collected by the pre- and post-run events, patched into the experiment afterwards."""
+
+    def __init__(self, problem: Problem):
+        self.problem = problem
+        self.extras: dict[str, list[dict[str, str]]] = {}
+        self.cmg_settings: dict[str, str] = {}
+        self.cmg_runs = 0
+
+    def pre_run(self, planner: ob.Planner) -> None:
+        """Zero the validator's counters; give CMG run k the seed k."""
+        try:
+            _validator(planner).reset_counts()
+            if isinstance(planner, CMGPlanner):
+                planner.seed = self.cmg_runs
+                self.cmg_runs += 1
+        except Exception:  # an exception here would abort the whole benchmark
+            log.exception("pre-run event failed")
+
+    def post_run(self, planner: ob.Planner, run) -> None:
+        """Record this run's extras: exactly one entry per run, so that they line up with the recorded runs."""
+        extras: dict[str, str] = {}
+        try:
+            extras = self._cmg_extras(planner) if isinstance(planner, CMGPlanner) else _baseline_extras(planner)
+        except Exception:  # an exception here would abort the whole benchmark
+            log.exception("post-run event failed; the run's extra columns stay empty")
+        self.extras.setdefault(planner.getName(), []).append(extras)
+
+    def _cmg_extras(self, planner: CMGPlanner) -> dict[str, str]:
+        self.cmg_settings = {key: str(value) for key, value in planner.settings().items() if key != "seed"}
+        trajectory = planner.trajectory()
+        report = verify(self.problem, trajectory)
+        nodes = len(planner.tree)
+        return {"graph states INTEGER": str(nodes), "graph motions INTEGER": str(max(0, nodes - 1)),
+                "nodes in path INTEGER": str(trajectory.path_nodes),
+                "modes in path INTEGER": str(trajectory.contact_modes_in_path),
+                "relocations INTEGER": str(trajectory.finger_relocations),
+                "verified BOOLEAN": str(int(report.valid)), "planner seed INTEGER": str(planner.seed)}
+
+    def patch(self, experiment) -> None:
+        """Write the extras into the recorded runs and CMG's settings into its common properties."""
+        for pe in experiment.planners:
+            name = pe.name.removeprefix("geometric_")
+            for run, extras in zip(pe.runs, self.extras.get(name, [])):
+                for key, value in extras.items():
+                    run[key] = value
+            if name == CMG_NAME:
+                for key, value in self.cmg_settings.items():
+                    pe.common[key] = value
+
+
+def _validator(planner: ob.Planner) -> QuasistaticMotionValidator:
+    return planner.getSpaceInformation().getMotionValidator()
+
+
+def _baseline_extras(planner: ob.Planner) -> dict[str, str]:
+    validator = _validator(planner)
+    valid, invalid = validator.valid_motions, validator.invalid_motions
+    fraction = valid / (valid + invalid) if valid + invalid else 0.0
+    return {"valid motions INTEGER": str(valid), "invalid motions INTEGER": str(invalid),
+            "valid segment fraction REAL": f"{fraction:.6g}"}
+
+
+def run_problem(path: Path, planners: Sequence[str], runs: int, time_limit: float, out: Path) -> Path:
+    """Benchmark the planners on one problem; returns the log file written."""
+    problem = load_problem(path)
+    ss = make_baseline_setup(problem)
+    benchmark = ot.Benchmark(ss, problem.name)
+    for name in planners:
+        if name == "cmg":
+            benchmark.addPlannerAllocator(lambda si: CMGPlanner(si, problem, name=CMG_NAME))
+        else:
+            benchmark.addPlannerAllocator(OMPL_PLANNERS[name])
+    recorder = RunRecorder(problem)
+    benchmark.setPreRunEvent(recorder.pre_run)
+    benchmark.setPostRunEvent(recorder.post_run)
+    request = ot.Request(maxTime=time_limit, runCount=runs, displayProgress=False, saveConsoleOutput=False,
+                         simplify=False)
+    benchmark.benchmark(request)
+    recorder.patch(benchmark.getRecordedExperimentData())
+    log_file = out / f"{problem.name}.log"
+    benchmark.saveResultsToFile(str(log_file))
+    return log_file
+
+
+def write_database(logs: Sequence[Path], database: Path) -> None:
+    """Convert the logs into a fresh SQLite database with OMPL's parser and views (its progress lines go to
+    stderr, so that stdout holds only the summary)."""
+    database.unlink(missing_ok=True)
+    with contextlib.redirect_stdout(sys.stderr):
+        ot.readBenchmarkLog(str(database), [str(p) for p in logs], False)
+        ot.computeViews(str(database), False)
+
+
+def _median(values: list) -> float | None:
+    present = [v for v in values if v is not None]
+    return statistics.median(present) if present else None
+
+
+def _number(value: float | None, digits: int = 2) -> str:
+    return "–" if value is None else f"{value:.{digits}f}"
+
+
+def summary(database: Path) -> str:
+    """Markdown tables, one per experiment: success rate, median time and graph size per planner, read from the
+    DB; CMG's verified plans; the baselines' median valid motion fraction."""
+    with sqlite3.connect(database) as db:
+        columns = {row[1] for row in db.execute("PRAGMA table_info(runs)")}
+        verified = "r.verified" if "verified" in columns else "NULL"
+        fraction = "r.valid_segment_fraction" if "valid_segment_fraction" in columns else "NULL"
+        rows = db.execute(
+            f"SELECT e.name, e.timelimit, p.name, r.solved, r.time, r.graph_states, {verified}, {fraction} "
+            "FROM runs r JOIN experiments e ON r.experimentid = e.id JOIN plannerConfigs p ON r.plannerid = p.id "
+            "ORDER BY e.id, p.id, r.id").fetchall()
+    tables: dict[tuple[str, float], dict[str, list[tuple]]] = {}
+    for experiment, limit, planner, *values in rows:
+        tables.setdefault((experiment, limit), {}).setdefault(planner.removeprefix("geometric_"), []).append(values)
+    lines = []
+    for (experiment, limit), planners in tables.items():
+        lines += [f"### {experiment} (time limit {limit:g} s)", "",
+                  "| planner | solved | median time (s) | median graph states | valid motion fraction | verified |",
+                  "|---|---|---|---|---|---|"]
+        for planner, runs in planners.items():
+            solved = sum(bool(r[0]) for r in runs)
+            checks = [r[3] for r in runs if r[0] and r[3] is not None]
+            is_cmg = planner == CMG_NAME
+            lines.append(f"| {planner} | {solved}/{len(runs)} | {_number(_median([r[1] for r in runs]))} "
+                         f"| {_number(_median([r[2] for r in runs]), 0)} "
+                         f"| {'–' if is_cmg else _number(_median([r[4] for r in runs]), 3)} "
+                         f"| {f'{sum(bool(c) for c in checks)}/{solved}' if is_cmg else '–'} |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = parse_args(argv)
+    ou.RNG.setSeed(args.seed)
+    ou.setLogLevel(ou.LOG_ERROR)  # RRTConnect warns about every invalid goal sample
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    args.out.mkdir(parents=True, exist_ok=True)
+    logs = []
+    for path in args.problems:
+        print(f"benchmarking {path.stem}: {', '.join(args.planners)}, {args.runs} runs x {args.time_limit:g} s",
+              file=sys.stderr, flush=True)
+        logs.append(run_problem(path, args.planners, args.runs, args.time_limit, args.out))
+    database = args.out / DATABASE
+    write_database(logs, database)
+    print(summary(database))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,111 @@
+"""The quasistatic motion validator for OMPL's baseline planners, and the OMPL benchmark script.
+
+OMPL objects are created inside the test functions only (module globals make nanobind report leaks at exit).
+"""
+
+from __future__ import annotations
+
+import gc
+import math
+import sqlite3
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from ompl import base as ob
+from ompl import geometric as og
+
+from cmg_ompl.baseline import NOT_QUASISTATIC, PENETRATING, QuasistaticMotionValidator, make_baseline_setup
+from cmg_ompl.problem import Problem, load_problem
+from cmg_ompl.setup import set_pose
+
+ROOT = Path(__file__).resolve().parent.parent
+PROBLEMS_DIR = ROOT / "problems"
+ON_FLOOR = (3.0, 0.5, 0.0)  # P1's start: the box resting on the floor
+
+
+@pytest.fixture(scope="module")
+def p1() -> Problem:
+    return load_problem(PROBLEMS_DIR / "p1_move_pivot.toml")
+
+
+@pytest.fixture(scope="module")
+def p2() -> Problem:
+    return load_problem(PROBLEMS_DIR / "p2_pick_blade.toml")
+
+
+def validator_of(ss: og.SimpleSetup) -> QuasistaticMotionValidator:
+    """The setup's motion validator, after a garbage collection: OMPL's shared_ptr alone keeps it alive."""
+    gc.collect()
+    validator = ss.getSpaceInformation().getMotionValidator()
+    assert isinstance(validator, QuasistaticMotionValidator)
+    return validator
+
+
+def check_motion(ss: og.SimpleSetup, q1, q2) -> bool:
+    """si.checkMotion between two poses, through OMPL."""
+    si = ss.getSpaceInformation()
+    s1, s2 = si.allocState(), si.allocState()
+    set_pose(s1, q1)
+    set_pose(s2, q2)
+    return si.checkMotion(s1, s2)
+
+
+def test_two_weak_fingers_cannot_lift_the_box(p1):
+    ss = make_baseline_setup(p1)
+    validator = validator_of(ss)
+    lifted = (3.0, 1.5, 0.0)
+    assert validator.rejection(ON_FLOOR, lifted) == NOT_QUASISTATIC  # 2 fingers x 0.8 x 6 < weight 10
+    assert not check_motion(ss, ON_FLOOR, lifted)
+    assert (validator.valid_motions, validator.invalid_motions) == (0, 1)
+
+
+def test_a_finger_can_push_the_box_along_the_floor(p1):
+    ss = make_baseline_setup(p1)
+    validator = validator_of(ss)
+    pushed = (2.0, 0.5, 0.0)
+    assert validator.rejection(ON_FLOOR, pushed) is None
+    assert check_motion(ss, ON_FLOOR, pushed)
+    assert (validator.valid_motions, validator.invalid_motions) == (1, 0)
+
+
+def test_motions_through_the_wall_are_rejected(p1):
+    validator = validator_of(make_baseline_setup(p1))
+    assert validator.rejection((1.0, 0.5, 0.0), (0.2, 0.5, 0.0)) == PENETRATING  # ends 0.3 deep in the wall
+    # Both poses touch the wall face without penetrating; turning in place swings a corner through it.
+    assert validator.rejection((0.5, 2.0, 0.0), (0.5, 2.0, 0.5 * math.pi)) == PENETRATING
+
+
+def test_motions_are_checked_at_the_resolution(p1):
+    validator = validator_of(make_baseline_setup(p1))
+    poses = validator.interpolated(ON_FLOOR, (1.0, 0.5, 0.0))
+    assert len(poses) == 21
+    assert all(abs(b[0] - a[0]) <= 0.1 + 1e-12 for a, b in zip(poses, poses[1:]))
+    assert validator.rejection(ON_FLOOR, (2.0, 0.5, 0.0)) == validator.rejection(ON_FLOOR, (2.0, 0.5, 0.0))
+
+
+def test_rrt_runs_on_the_p2_baseline_setup(p2):
+    ss = make_baseline_setup(p2)
+    ss.setPlanner(og.RRT(ss.getSpaceInformation()))
+    status = ss.solve(0.5)
+    assert status.getStatus() in (ob.PlannerStatus.EXACT_SOLUTION, ob.PlannerStatus.APPROXIMATE_SOLUTION,
+                                  ob.PlannerStatus.TIMEOUT)
+    validator = validator_of(ss)
+    assert validator.valid_motions + validator.invalid_motions > 0
+
+
+def test_benchmark_smoke_run_writes_a_log_and_a_database(tmp_path):
+    command = [sys.executable, "-m", "benchmarks.ompl_benchmark", "--problems", "p1", "--planners", "cmg,rrt",
+               "--runs", "1", "--time-limit", "1", "--out", str(tmp_path)]
+    result = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    assert (tmp_path / "p1_move_pivot.log").is_file()
+    with sqlite3.connect(tmp_path / "benchmark.db") as db:
+        planners = {name for (name,) in db.execute(
+            "SELECT DISTINCT p.name FROM runs r JOIN plannerConfigs p ON r.plannerid = p.id")}
+        verified = db.execute("SELECT r.verified FROM runs r JOIN plannerConfigs p ON r.plannerid = p.id "
+                              "WHERE p.name = 'geometric_CMG'").fetchall()
+    assert planners == {"geometric_CMG", "geometric_RRT"}
+    assert len(verified) == 1 and verified[0][0] is not None
+    assert "| CMG | " in result.stdout and "| RRT | " in result.stdout
