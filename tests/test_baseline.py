@@ -12,27 +12,14 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
 from ompl import base as ob
 from ompl import geometric as og
 
 from cmg_ompl.baseline import NOT_QUASISTATIC, PENETRATING, QuasistaticMotionValidator, make_baseline_setup
-from cmg_ompl.problem import Problem, load_problem
 from cmg_ompl.setup import set_pose
 
 ROOT = Path(__file__).resolve().parent.parent
-PROBLEMS_DIR = ROOT / "problems"
 ON_FLOOR = (3.0, 0.5, 0.0)  # P1's start: the box resting on the floor
-
-
-@pytest.fixture(scope="module")
-def p1() -> Problem:
-    return load_problem(PROBLEMS_DIR / "p1_move_pivot.toml")
-
-
-@pytest.fixture(scope="module")
-def p2() -> Problem:
-    return load_problem(PROBLEMS_DIR / "p2_pick_blade.toml")
 
 
 def validator_of(ss: og.SimpleSetup) -> QuasistaticMotionValidator:

@@ -174,11 +174,6 @@ def test_fig2_goal2_stops_at_zero_velocity_at_the_top_of_the_pivot_manifold(fig2
 # A 1 x 1 block on P1's floor (top y = 0, wall face x = 0), friction 0.3, one finger.
 # ---------------------------------------------------------------------------------------------------------------
 
-@pytest.fixture(scope="module")
-def p1():
-    return load_problem(PROBLEMS / "p1_move_pivot.toml")
-
-
 def test_block_pushed_left_slides_to_the_target(p1):
     world = world_of(p1)
     q = np.array([3.0, 0.5, 0.0])

@@ -16,32 +16,11 @@ from ompl import base as ob
 from ompl import geometric as og
 
 from cmg_ompl.planner import CMGPlanner
-from cmg_ompl.problem import Problem, load_problem
+from cmg_ompl.problem import Problem
 from cmg_ompl.search import Search, Settings
 from cmg_ompl.setup import EllipseGoal, PoseProjection, make_setup, pose_of
 
-PROBLEMS_DIR = Path(__file__).resolve().parent.parent / "problems"
 SOLVE_TIME = 20.0          # P1 and P2 solve in well under a second; this is only a safety net
-
-
-@pytest.fixture(scope="module")
-def p1() -> Problem:
-    return load_problem(PROBLEMS_DIR / "p1_move_pivot.toml")
-
-
-@pytest.fixture(scope="module")
-def p2() -> Problem:
-    return load_problem(PROBLEMS_DIR / "p2_pick_blade.toml")
-
-
-@pytest.fixture(scope="module")
-def p3() -> Problem:
-    return load_problem(PROBLEMS_DIR / "p3_unpacking.toml")
-
-
-@pytest.fixture(scope="module")
-def p5() -> Problem:
-    return load_problem(PROBLEMS_DIR / "p5_obstacle_course.toml")
 
 
 def setup_with_planner(problem: Problem, **params):

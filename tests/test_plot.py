@@ -23,11 +23,6 @@ TOP_FINGER = FingerContact(0, (0.2, 0.5), (0.0, -1.0), (3.0, 0.0))
 SIDE_FINGER = FingerContact(1, (-0.5, 0.2), (1.0, 0.0), (2.0, -1.0))
 
 
-@pytest.fixture(scope="module")
-def p1() -> Problem:
-    return load_problem(PROBLEMS_DIR / "p1_move_pivot.toml")
-
-
 def touching(problem: Problem, q, mode: str) -> tuple[EnvContact, ...]:
     """The object's vertices on P1's floor (y = 0) or wall (x = 0) at q, with mode and a made-up force."""
     contacts = []

@@ -17,23 +17,12 @@ import cmg_ompl
 from cmg_ompl.api import plan
 from cmg_ompl.cli import main
 from cmg_ompl.planner import CMGPlanner, CMGRandomTree
-from cmg_ompl.problem import load_problem
 from cmg_ompl.search import RandomTreeSearch, Settings
 from cmg_ompl.setup import make_setup, pose_of
 from cmg_ompl.verifier import verify
 
 PROBLEMS_DIR = Path(__file__).resolve().parent.parent / "problems"
 SOLVE_TIME = 20.0
-
-
-@pytest.fixture(scope="module")
-def p1():
-    return load_problem(PROBLEMS_DIR / "p1_move_pivot.toml")
-
-
-@pytest.fixture(scope="module")
-def p5():
-    return load_problem(PROBLEMS_DIR / "p5_obstacle_course.toml")
 
 
 def test_solves_p1_through_simple_setup(p1):

@@ -248,11 +248,6 @@ def test_degenerate_values_are_problem_errors(data):
 
 # -- QP solver faults ----------------------------------------------------------------------------------------------
 
-@pytest.fixture(scope="module")
-def p1() -> Problem:
-    return load_problem(P1)
-
-
 def test_the_default_solver_is_the_patched_backend():
     assert mechanics.DEFAULT_SOLVER == "daqp"
 

@@ -18,7 +18,6 @@ import pytest
 
 from cmg_ompl.cli import main
 from cmg_ompl.mechanics import Physics, margin_reaches, stability_margin
-from cmg_ompl.problem import load_problem
 from cmg_ompl.search import Search, Settings
 from cmg_ompl.trajectory import Trajectory, TrajectoryError
 
@@ -44,11 +43,6 @@ def pinch_margin(physics: Physics, height: float) -> float | None:
     """A unit block in the air, pinched by two fingers on its left and right faces at the given height."""
     fingers = [[-0.5, height], [0.5, height]]
     return stability_margin(physics, 0.0, fingers, SIDES, NONE, NONE, (), REST, length=LENGTH)
-
-
-@pytest.fixture(scope="module")
-def p1():
-    return load_problem(P1)
 
 
 # -- the margin ------------------------------------------------------------------------------------------------
