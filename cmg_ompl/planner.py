@@ -39,6 +39,7 @@ class CMGPlanner(ob.Planner):
         for key, value in replace(defaults, **params).validated().__dict__.items():
             setattr(self, key, value)
         self.search: Search | None = None
+        self._trajectory: Trajectory | None = None
         self.planning_time_s = 0.0
         self.last_error: str | None = None
 
@@ -56,6 +57,7 @@ class CMGPlanner(ob.Planner):
         super().clear()
         self.search = None
         self.planning_time_s = 0.0
+        self._trajectory = None
 
     @property
     def tree(self) -> list:
@@ -80,9 +82,11 @@ class CMGPlanner(ob.Planner):
             self.search = self.search_type(self.problem, self._settings(), start=pose_of(start))
         else:
             self.search.settings = self._settings()
+        self._trajectory = None
         solved = self.search.run(should_stop=lambda: bool(ptc()))
         self.planning_time_s += time.perf_counter() - started
         best = self.search.best_index()
+        self._trajectory = self.search.trajectory(self.planning_time_s)
         self._add_path(best, solved)
         if solved:
             return ob.PlannerStatus(ob.PlannerStatus.EXACT_SOLUTION)
@@ -94,7 +98,7 @@ class CMGPlanner(ob.Planner):
         si = self.getSpaceInformation()
         path = og.PathGeometric(si)
         state = si.allocState()
-        for step in self.trajectory().steps:
+        for step in self._trajectory.steps:
             set_pose(state, step.q)
             path.append(state)
         difference = 0.0 if solved else max(0.0, self.problem.goal_distance(self.search.nodes[best].q) - 1.0)
@@ -104,7 +108,9 @@ class CMGPlanner(ob.Planner):
         """Every step of the solution path (or of the path to the closest node when unsolved)."""
         if self.search is None:
             raise RuntimeError(f"{type(self).__name__}.trajectory() needs a solve() first")
-        return self.search.trajectory(self.planning_time_s)
+        if self._trajectory is None:
+            self._trajectory = self.search.trajectory(self.planning_time_s)
+        return self._trajectory
 
     def planner_data(self) -> ob.PlannerData:
         """The tree as a decoupled `ob.PlannerData` (vertices: node poses; edges: parent to child)."""
