@@ -29,10 +29,6 @@ class PlanResult:
     path_indices: tuple[int, ...]
     settings: dict
 
-    def tree_arrays(self) -> tuple[np.ndarray, np.ndarray]:
-        """(poses, parents) of the tree."""
-        return self.poses, self.parents
-
 
 def plan(problem: Problem, *, seed: int = 0, time_limit: float = 60.0, max_nodes: int | None = None,
          planner: str = "rrt", **params) -> PlanResult:

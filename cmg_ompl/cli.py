@@ -212,8 +212,7 @@ def _draw(problem, trajectory, args, result) -> None:
         plot.animate(problem, trajectory, args.gif)
         print(f"wrote {args.gif}")
     if args.tree:
-        poses, parents = result.tree_arrays()
-        plot.draw_tree(problem, poses, parents, result.path_indices, args.tree)
+        plot.draw_tree(problem, result.poses, result.parents, result.path_indices, args.tree)
         print(f"wrote {args.tree}")
 
 

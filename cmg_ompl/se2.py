@@ -101,7 +101,8 @@ def interpolate(q1, q2, t: float) -> np.ndarray:
     return step(q1, t * body_twist(q1, q2))
 
 
-def distance(q1, q2, w_r: float = 1.0) -> float:
-    """Paper eq. 8: ||(dx, dy)|| + w_r |wrap(dtheta)|."""
-    q1, q2 = np.asarray(q1, dtype=float), np.asarray(q2, dtype=float)
-    return float(np.hypot(*(q1[:2] - q2[:2])) + w_r * abs(wrap_angle(q1[2] - q2[2])))
+def distance(q1, q2, w_r: float = 1.0):
+    """Paper eq. 8: ||(dx, dy)|| + w_r |wrap(dtheta)|, broadcast over leading axes (a float for two poses)."""
+    delta = np.asarray(q1, dtype=float) - np.asarray(q2, dtype=float)
+    d = np.hypot(delta[..., 0], delta[..., 1]) + w_r * np.abs(wrap_angle(delta[..., 2]))
+    return float(d) if d.ndim == 0 else d

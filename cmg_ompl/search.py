@@ -12,7 +12,7 @@ whose every step reaches it.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, field, replace
 from typing import Callable
 
 import numpy as np
@@ -119,9 +119,7 @@ class Search:
 
     def distances(self, q) -> np.ndarray:
         """Eq. 8 distance from every node to q."""
-        poses = np.array(self._poses)
-        return (np.hypot(poses[:, 0] - q[0], poses[:, 1] - q[1])
-                + self.settings.w_r * np.abs(se2.wrap_angle(poses[:, 2] - q[2])))
+        return se2.distance(np.array(self._poses), q, self.settings.w_r)
 
     def goal_distances(self) -> np.ndarray:
         """Goal-ellipse distance of every node (<= 1 inside the goal)."""
@@ -350,10 +348,6 @@ class Search:
             node.margins = tuple(self.step_margin(s.poses[k], node.fingers, s.contacts[k], s.modes[k], solution.v)
                                  for k, solution in enumerate(s.solutions))
         return node.margins
-
-    def settings_dict(self) -> dict:
-        """The parameters as a plain dict."""
-        return asdict(self.settings)
 
     def trajectory(self, planning_time_s: float = 0.0) -> Trajectory:
         """Every step of the path to the best node, start to end (see cmg_ompl.trajectory); the motion steps carry
