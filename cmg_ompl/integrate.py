@@ -102,9 +102,14 @@ def desired_twist(q, q_target) -> np.ndarray:
     return np.array([dp[0], dp[1], turn])
 
 
+def _length(xi: np.ndarray) -> float:
+    """The Euclidean length of a twist (vx, vy, omega)."""
+    return math.hypot(*xi.tolist())
+
+
 def shortened(xi: np.ndarray, h: float) -> np.ndarray:
     """xi, scaled down to Euclidean length h in (vx, vy, omega) if longer."""
-    norm = float(np.linalg.norm(xi))
+    norm = _length(xi)
     return xi if norm <= h else xi * (h / norm)
 
 
@@ -113,29 +118,37 @@ def steered_twist(q, q_target, h: float) -> np.ndarray:
     return shortened(desired_twist(q, q_target), h)
 
 
-def match_contacts(old: Contacts, q_old, new: Contacts, q_new) -> np.ndarray:
+def match_contacts(old: Contacts, q_old, new: Contacts, q_new) -> list[int]:
     """For each new contact the index of the old one it continues, or -1.
 
     An object-vertex contact moves with the object and keeps its world normal; an environment-vertex contact keeps
     its world point and its normal turns with the object: a new contact continues an old one if either prediction
-    lands on it.
+    lands on it (normals within _MATCH_NORMAL, points within _MATCH_DISTANCE). New contacts take their nearest
+    prediction greedily, the closest pair first; each old contact is continued at most once.
     """
-    match = np.full(len(new), -1, dtype=int)
+    match = [-1] * len(new)
     if len(old) == 0 or len(new) == 0:
         return match
-    moving_points = se2.to_world(q_new, se2.to_object(q_old, old.points))
-    turned_normals = se2.rotate(float(q_new[2] - q_old[2]), old.normals)
-    candidates = ((moving_points, old.normals), (old.points, turned_normals))
-    best = np.full((len(new), len(old)), np.inf)
-    for points, normals in candidates:
-        gap = np.linalg.norm(new.points[:, None, :] - points[None, :, :], axis=2)
-        aligned = new.normals @ normals.T > 1.0 - _MATCH_NORMAL
-        best = np.minimum(best, np.where(aligned & (gap < _MATCH_DISTANCE), gap, np.inf))
-    for i in np.argsort(best.min(axis=1)):
-        j = int(np.argmin(best[i]))
-        if np.isfinite(best[i, j]):
-            match[i] = j
-            best[:, j] = np.inf
+    turn = se2.rotation(float(q_new[2] - q_old[2])).T
+    moving_points = ((old.points - q_old[:2]) @ turn + q_new[:2]).tolist()
+    turned_normals = (old.normals @ turn).tolist()
+    old_points, old_normals = old.points.tolist(), old.normals.tolist()
+    predictions = list(zip(zip(moving_points, old_normals), zip(old_points, turned_normals)))
+    best = []
+    for (px, py), (nx, ny) in zip(new.points.tolist(), new.normals.tolist()):
+        gaps = [math.inf] * len(old)
+        for j, pair in enumerate(predictions):
+            for (ox, oy), (mx, my) in pair:
+                gap = math.hypot(px - ox, py - oy)
+                if nx * mx + ny * my > 1.0 - _MATCH_NORMAL and gap < _MATCH_DISTANCE:
+                    gaps[j] = min(gaps[j], gap)
+        best.append(gaps)
+    taken = set()
+    for i in sorted(range(len(new)), key=lambda i: min(best[i])):
+        free = [(gap, j) for j, gap in enumerate(best[i]) if j not in taken and gap < math.inf]
+        if free:
+            match[i] = min(free)[1]
+            taken.add(match[i])
     return match
 
 
@@ -167,13 +180,13 @@ def forward_integrate(world: World, q_start, q_target, fingers: Sequence[Finger]
         if should_stop():
             return finish(Stop.INTERRUPTED, contacts)
         remaining = desired_twist(q, q_target)
-        if np.linalg.norm(remaining) < REACHED_DISTANCE:
+        if _length(remaining) < REACHED_DISTANCE:
             return finish(Stop.REACHED, contacts)
         v_desired = shortened(remaining, h)
         solution = world.solve(q, fingers, contacts, modes, v_desired, solver)
         if not solution.feasible:
             return finish(Stop.INFEASIBLE, contacts)
-        speed = float(np.linalg.norm(solution.v))
+        speed = _length(solution.v)
         if speed < ZERO_VELOCITY:
             return finish(Stop.ZERO_VELOCITY, contacts)
         if speed > h + 2.0 * CONTACT_DISTANCE:
@@ -189,10 +202,10 @@ def forward_integrate(world: World, q_start, q_target, fingers: Sequence[Finger]
             return finish(Stop.FINGER_COLLISION, contacts)
         next_contacts = world.contacts(q_next)
         match = match_contacts(contacts, q, next_contacts, q_next)
-        held = [i for i, m in enumerate(modes) if m != "separate"]
-        if stop is None and np.any(match < 0):
+        held = {i for i, m in enumerate(modes) if m != "separate"}
+        if stop is None and -1 in match:
             stop = Stop.NEW_CONTACT
-        if stop is None and not set(held) <= set(match[match >= 0].tolist()):
+        if stop is None and not held <= set(match):
             stop = Stop.CONTACT_LOST
         poses.append(q_next)
         used_contacts.append(contacts)

@@ -13,6 +13,11 @@ import numpy as np
 _SMALL_ANGLE = 1e-9
 
 
+def _floats(q) -> list[float]:
+    """The components of a pose or twist as Python floats (scalar maths on them beats numpy on 3 numbers)."""
+    return q.tolist() if isinstance(q, np.ndarray) else [float(v) for v in q]
+
+
 def wrap_angle(a):
     """Wrap angles to [-pi, pi)."""
     return (np.asarray(a, dtype=float) + np.pi) % (2.0 * np.pi) - np.pi
@@ -20,20 +25,20 @@ def wrap_angle(a):
 
 def rotation(theta: float) -> np.ndarray:
     """The 2x2 rotation matrix R(theta)."""
-    c, s = np.cos(theta), np.sin(theta)
+    c, s = math.cos(theta), math.sin(theta)
     return np.array([[c, -s], [s, c]])
 
 
 def to_world(q, points) -> np.ndarray:
     """World coordinates R(theta) p + t of object-frame points (shape (..., 2))."""
-    q = np.asarray(q, dtype=float)
-    return np.asarray(points, dtype=float) @ rotation(q[2]).T + q[:2]
+    x, y, t = _floats(q)
+    return np.asarray(points, dtype=float) @ rotation(t).T + (x, y)
 
 
 def to_object(q, points) -> np.ndarray:
     """Object-frame coordinates R(theta)^T (p - t) of world points (shape (..., 2))."""
-    q = np.asarray(q, dtype=float)
-    return (np.asarray(points, dtype=float) - q[:2]) @ rotation(q[2])
+    x, y, t = _floats(q)
+    return (np.asarray(points, dtype=float) - (x, y)) @ rotation(t)
 
 
 def rotate(theta: float, vectors) -> np.ndarray:
@@ -41,17 +46,34 @@ def rotate(theta: float, vectors) -> np.ndarray:
     return np.asarray(vectors, dtype=float) @ rotation(theta).T
 
 
+def _exp(vx: float, vy: float, w: float) -> tuple[float, float]:
+    """The translation V(w) (vx, vy) of exp(vx, vy, w)."""
+    if abs(w) < _SMALL_ANGLE:
+        a, b = 1.0 - w * w / 6.0, w / 2.0
+    else:
+        a, b = math.sin(w) / w, (1.0 - math.cos(w)) / w
+    return a * vx - b * vy, b * vx + a * vy
+
+
+def _log(x: float, y: float, t: float, wrap: bool) -> np.ndarray:
+    """log of the pose (x, y, t); see log."""
+    w = (t + math.pi) % (2.0 * math.pi) - math.pi if wrap else t
+    half = 0.5 * w
+    a = 1.0 - half * half / 3.0 if abs(w) < _SMALL_ANGLE else half / math.tan(half)
+    return np.array([a * x + half * y, -half * x + a * y, w])
+
+
 def compose(q1, q2) -> np.ndarray:
     """The pose q1 * q2: first q1, then q2 expressed in q1's frame."""
-    x1, y1, t1 = (float(v) for v in q1)
-    x2, y2, t2 = (float(v) for v in q2)
+    x1, y1, t1 = _floats(q1)
+    x2, y2, t2 = _floats(q2)
     c, s = math.cos(t1), math.sin(t1)
     return np.array([x1 + c * x2 - s * y2, y1 + s * x2 + c * y2, t1 + t2])
 
 
 def inverse(q) -> np.ndarray:
     """The pose q^-1 with q * q^-1 = identity."""
-    x, y, t = (float(v) for v in q)
+    x, y, t = _floats(q)
     c, s = math.cos(t), math.sin(t)
     return np.array([-c * x - s * y, s * x - c * y, -t])
 
@@ -59,33 +81,33 @@ def inverse(q) -> np.ndarray:
 def exp(xi) -> np.ndarray:
     """The pose reached from the identity by the body twist xi in unit time: translation V(w) (vx, vy) with
     V(w) = [[sin w, cos w - 1], [1 - cos w, sin w]] / w."""
-    vx, vy, w = (float(v) for v in xi)
-    if abs(w) < _SMALL_ANGLE:
-        a, b = 1.0 - w * w / 6.0, w / 2.0
-    else:
-        a, b = math.sin(w) / w, (1.0 - math.cos(w)) / w
-    return np.array([a * vx - b * vy, b * vx + a * vy, w])
+    vx, vy, w = _floats(xi)
+    return np.array([*_exp(vx, vy, w), w])
 
 
 def log(q, wrap: bool = True) -> np.ndarray:
     """The twist xi with exp(xi) = q (the inverse of exp): V(w)^-1 = [[a, w/2], [-w/2, a]], a = (w/2) cot(w/2);
     omega = wrap(theta) in [-pi, pi), or theta itself when wrap is False (then not a nonzero multiple of 2 pi)."""
-    x, y, t = (float(v) for v in q)
-    w = float(wrap_angle(t)) if wrap else t
-    half = 0.5 * w
-    a = 1.0 - half * half / 3.0 if abs(w) < _SMALL_ANGLE else half / math.tan(half)
-    return np.array([a * x + half * y, -half * x + a * y, w])
+    return _log(*_floats(q), wrap)
 
 
 def body_twist(q_from, q_to, wrap: bool = True) -> np.ndarray:
     """The body twist xi with q_from * exp(xi) = q_to, rotating the short way (or by theta_to - theta_from
-    exactly when wrap is False)."""
-    return log(compose(inverse(q_from), q_to), wrap)
+    exactly when wrap is False): log(q_from^-1 q_to), q_from^-1 q_to = (R(theta_from)^T dp, dtheta)."""
+    x1, y1, t1 = _floats(q_from)
+    x2, y2, t2 = _floats(q_to)
+    c, s = math.cos(t1), math.sin(t1)
+    dx, dy = x2 - x1, y2 - y1
+    return _log(c * dx + s * dy, -s * dx + c * dy, t2 - t1, wrap)
 
 
 def step(q, xi) -> np.ndarray:
     """Integrate the body twist xi from q for unit time: q * exp(xi)."""
-    return compose(q, exp(xi))
+    x, y, t = _floats(q)
+    vx, vy, w = _floats(xi)
+    dx, dy = _exp(vx, vy, w)
+    c, s = math.cos(t), math.sin(t)
+    return np.array([x + c * dx - s * dy, y + s * dx + c * dy, t + w])
 
 
 def world_velocity(q, xi) -> np.ndarray:

@@ -17,7 +17,8 @@ import pytest
 
 from cmg_ompl import se2
 from cmg_ompl.fingers import Finger, fingers_ok
-from cmg_ompl.integrate import Stop, World, forward_integrate
+from cmg_ompl.geometry import Contacts
+from cmg_ompl.integrate import Stop, World, forward_integrate, match_contacts
 from cmg_ompl.mechanics import Physics
 from cmg_ompl.problem import load_problem
 from cmg_ompl.tolerances import CONTACT_DISTANCE, PENETRATION
@@ -347,3 +348,45 @@ def test_the_back_off_pose_has_no_contact_pushing_the_box_into_the_floor(p1):
     bottom_left = world_point(segment.poses[-1], (-0.5, -0.5))
     at_corner = np.linalg.norm(segment.end_contacts.points - bottom_left, axis=1) <= 1e-9
     assert any(np.allclose(n, (1.0, 0.0)) for n in normals[at_corner])  # the wall's face holds the corner
+
+
+def reference_match(old, q_old, new, q_new) -> list[int]:
+    """match_contacts written as full (new x old) numpy gap tables, then the same greedy assignment."""
+    if len(old) == 0 or len(new) == 0:
+        return [-1] * len(new)
+    moving = se2.to_world(q_new, se2.to_object(q_old, old.points))
+    turned = se2.rotate(float(q_new[2] - q_old[2]), old.normals)
+    best = np.full((len(new), len(old)), np.inf)
+    for points, normals in ((moving, old.normals), (old.points, turned)):
+        gap = np.linalg.norm(new.points[:, None, :] - points[None, :, :], axis=2)
+        aligned = new.normals @ normals.T > 1.0 - 1e-3
+        best = np.minimum(best, np.where(aligned & (gap < 0.02), gap, np.inf))
+    match = [-1] * len(new)
+    for i in np.argsort(best.min(axis=1), kind="stable"):
+        j = int(np.argmin(best[i]))
+        if np.isfinite(best[i, j]):
+            match[i] = j
+            best[:, j] = np.inf
+    return match
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_match_contacts_agrees_with_the_gap_table_reference(seed):
+    """Random contact sets moved by small steps, with some contacts jittered, dropped, duplicated or turned."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(0, 6))
+    normals = rng.normal(size=(n, 2))
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True) if n else 1.0
+    old = Contacts(rng.uniform(-1, 1, (n, 2)), normals, np.zeros(n))
+    q_old = rng.uniform(-1, 1, 3)
+    q_new = q_old + rng.normal(scale=0.005, size=3)
+    keep = rng.random(n) < 0.8
+    moved = np.where(rng.random((n, 1)) < 0.5, se2.to_world(q_new, se2.to_object(q_old, old.points)), old.points)
+    points = moved[keep] + rng.normal(scale=0.008, size=(int(keep.sum()), 2))
+    new_normals = old.normals[keep]
+    extra = int(rng.integers(0, 3))
+    points = np.vstack([points, points[:extra] + rng.normal(scale=0.01, size=(min(extra, len(points)), 2))])
+    new_normals = np.vstack([new_normals, new_normals[:extra]])
+    order = rng.permutation(len(points))
+    new = Contacts(points[order], new_normals[order], np.zeros(len(points)))
+    assert match_contacts(old, q_old, new, q_new) == reference_match(old, q_old, new, q_new)
