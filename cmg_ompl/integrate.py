@@ -166,8 +166,9 @@ def _back_off(world: World, q, v) -> np.ndarray | None:
 
 def forward_integrate(world: World, q_start, q_target, fingers: Sequence[Finger], contacts: Contacts,
                       modes: Sequence[str], *, h: float = 0.2, max_steps: int = 50, solver: str = DEFAULT_SOLVER,
-                      should_stop: Callable[[], bool] = lambda: False) -> Segment:
-    """FORWARD-INTEGRATE(q_start, q_target, fingers, mode): the dense path and the reason it ended."""
+                      should_stop: Callable[[], bool] = lambda: False, first: Solution | None = None) -> Segment:
+    """FORWARD-INTEGRATE(q_start, q_target, fingers, mode): the dense path and the reason it ended. `first`, when
+    given, is the caller's solution of the first step's QP (the steered twist toward q_target at q_start)."""
     q = np.asarray(q_start, dtype=float)
     modes = tuple(modes)
     poses, used_contacts, used_modes, solutions = [q], [], [], []
@@ -182,8 +183,10 @@ def forward_integrate(world: World, q_start, q_target, fingers: Sequence[Finger]
         remaining = desired_twist(q, q_target)
         if _length(remaining) < REACHED_DISTANCE:
             return finish(Stop.REACHED, contacts)
-        v_desired = shortened(remaining, h)
-        solution = world.solve(q, fingers, contacts, modes, v_desired, solver)
+        if first is None:
+            solution = world.solve(q, fingers, contacts, modes, shortened(remaining, h), solver)
+        else:
+            solution, first = first, None
         if not solution.feasible:
             return finish(Stop.INFEASIBLE, contacts)
         speed = _length(solution.v)

@@ -208,13 +208,14 @@ class Search:
             change = self.change_fingers(node, mode, targets)
             if change is None:
                 return None
-            fingers, relocation, target = change
+            fingers, relocation, target, first = change
         else:
-            target = motion[0]
+            target, first = motion
         distance = float(np.linalg.norm(desired_twist(node.q, target)))
         max_steps = self.settings.max_steps_factor * max(1, math.ceil(distance / self.settings.h))
         segment = forward_integrate(self.world, node.q, target, fingers, node.contacts, mode, h=self.settings.h,
-                                    max_steps=max_steps, solver=self.settings.solver, should_stop=should_stop)
+                                    max_steps=max_steps, solver=self.settings.solver, should_stop=should_stop,
+                                    first=first)
         segment = self._cut_at_goal(segment)
         if not segment.moved:
             return None
@@ -235,11 +236,13 @@ class Search:
                 return target, solution
         return None
 
-    def change_fingers(self, node: Node, mode, targets) -> tuple[tuple[Finger, ...], Solution, np.ndarray] | None:
+    def change_fingers(self, node: Node, mode, targets
+                       ) -> tuple[tuple[Finger, ...], Solution, np.ndarray, Solution] | None:
         """CHANGE-MANIP-CONTACT: keep a random subset of the fingers (held in static equilibrium), resample the
         rest collision-free; a set that lets the object move under the mode toward a target is a candidate.
         Within relocation_attempts tries, the first candidate, or of the first relocation_candidates candidates the
-        one whose first motion step has the largest stability margin (the earliest among equals)."""
+        one whose first motion step has the largest stability margin (the earliest among equals). Returns the
+        fingers, the forces holding the object while they change, the target and the first step's solution."""
         count = self.problem.fingers.count
         candidates = []
         for _ in range(self.settings.relocation_attempts):
@@ -266,9 +269,8 @@ class Search:
         if not candidates:
             return None
         if len(candidates) == 1:
-            return candidates[0][:3]
-        best = max(candidates, key=lambda c: self.step_margin(node.q, c[0], node.contacts, mode, c[3].v))
-        return best[:3]
+            return candidates[0]
+        return max(candidates, key=lambda c: self.step_margin(node.q, c[0], node.contacts, mode, c[3].v))
 
     def _relocation_forces(self, node: Node, kept: tuple[Finger, ...], hold: Solution) -> Solution:
         """The equilibrium forces during a relocation, listed for the node's old fingers (released ones: zero)."""

@@ -206,6 +206,25 @@ def test_block_pushed_left_slides_to_the_target(p1):
         assert finger_normal == pytest.approx(friction[:, 0].sum(), rel=1e-6)
 
 
+
+def test_a_given_first_step_solution_is_used_as_the_first_step(p1):
+    """forward_integrate(first=...) takes the caller's first QP solution instead of solving it again: with the
+    solution it would compute the segment is the same; with another feasible one, its first step is that one."""
+    world = world_of(p1)
+    q = np.array([3.0, 0.5, 0.0])
+    finger = (Finger(0, 1, (0.5, 0.0), RIGHT_FACE),)
+    contacts = world.contacts(q)
+    modes = modes_by_x(contacts, "left", "left")
+    target = np.array([2.0, 0.5, 0.0])
+    plain = forward_integrate(world, q, target, finger, contacts, modes)
+    given = forward_integrate(world, q, target, finger, contacts, modes, first=plain.solutions[0])
+    np.testing.assert_array_equal(given.poses, plain.poses)
+    slower = world.solve(q, finger, contacts, modes, np.array([-0.1, 0.0, 0.0]), "daqp")
+    other = forward_integrate(world, q, target, finger, contacts, modes, first=slower)
+    assert other.solutions[0] is slower
+    np.testing.assert_allclose(other.poses[1], se2.step(q, slower.v))
+    assert other.stop is Stop.REACHED
+
 @pytest.mark.parametrize("left_to_right", [("right", "right"), ("fixed", "fixed"), ("fixed", "right"),
                                            ("right", "fixed"), ("separate", "right"), ("right", "separate")])
 def test_a_finger_cannot_pull_the_block(p1, left_to_right):

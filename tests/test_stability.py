@@ -143,9 +143,8 @@ def test_more_relocation_candidates_never_pick_a_less_stable_grasp(p1):
         for mode in search.modes_of(0):
             change = search.change_fingers(start, mode, targets)
             if change is not None:
-                fingers, _, target = change
-                motion = search._first_motion(start, fingers, mode, (target,))
-                return mode, search.step_margin(start.q, fingers, start.contacts, mode, motion[1].v)
+                fingers, _, _, first = change
+                return mode, search.step_margin(start.q, fingers, start.contacts, mode, first.v)
         raise AssertionError("no relocation found")
 
     gains = []
