@@ -357,3 +357,70 @@ def test_squares_are_checked_one_by_one():
     env = Environment([FLOOR, Polygon.aabb(-1.0, 2.0, 1.0, 3.0)])
     centres = np.array([[0.0, 0.2], [0.0, 0.05], [0.0, 1.95], [3.0, 1.0]])
     assert env.square_clear(centres, 0.2).tolist() == [True, False, False, True]
+
+
+# --- the optimised queries against the reference -------------------------------------------------------------------
+
+def _touching_pose(rng: np.random.Generator, obj: Polygon, obstacles, spread: float) -> np.ndarray:
+    """A pose that puts an object vertex on an obstacle edge, an obstacle vertex on an object edge, or an object
+    vertex beside an obstacle vertex, a random signed gap (often exactly 0) off it, at a random or a flush angle
+    (ends of edges and flush faces included)."""
+    obstacle = obstacles[rng.integers(len(obstacles))]
+    edge, side = rng.integers(len(obstacle.vertices)), rng.integers(len(obj.vertices))
+    gap = rng.choice([0.0, 0.0, 1e-10, -1e-10, rng.uniform(-0.012, 0.02), rng.uniform(-spread, spread)])
+    fraction = rng.choice([0.0, 1.0, rng.uniform()])
+    flush = math.atan2(*-obstacle.outward_normals[edge][::-1]) - math.atan2(*obj.outward_normals[side][::-1])
+    theta = rng.choice([flush, flush + math.pi / 2 * rng.integers(4), rng.uniform(-math.pi, math.pi)])
+    kind = rng.integers(3)
+    if kind == 0:  # an object vertex (starting edge `side`) against the obstacle edge
+        local = obj.vertices[side]
+        target = (obstacle.vertices[edge] + fraction * obstacle.edge_lengths[edge] * obstacle.edge_directions[edge]
+                  + gap * obstacle.outward_normals[edge])
+    elif kind == 1:  # an obstacle vertex (starting `edge`) against the object edge
+        local = obj.vertices[side] + fraction * obj.edge_lengths[side] * obj.edge_directions[side]
+        target = obstacle.vertices[edge] - gap * se2.rotate(theta, obj.outward_normals[side])
+    else:  # an object vertex within 0.02 of an obstacle vertex, in any direction
+        local = obj.vertices[side]
+        target = obstacle.vertices[edge] + se2.rotate(rng.uniform(-math.pi, math.pi), [rng.uniform(0.0, 0.02), 0.0])
+    return np.array([*(target - se2.rotate(theta, local)), theta])
+
+
+def _scenes(problem_list):
+    """(name, obstacles, object, bounds) for the benchmark problems and two non-convex scenes."""
+    scenes = [(p.name, p.obstacles, p.obj, p.bounds) for p in problem_list]
+    bounds = np.array([[-1.5, 1.5], [-1.5, 1.5], [-math.pi, math.pi]])
+    scenes.append(("T in a cup", (Polygon(np.array(U_CUP)), Polygon.aabb(-2.0, -2.5, 2.0, -1.2)),
+                   Polygon(np.array(T_SHAPE)), bounds))
+    scenes.append(("cup around a T", (Polygon(np.array(T_SHAPE)),), Polygon(np.array(U_CUP)), bounds))
+    return scenes
+
+
+def test_contacts_and_penetration_match_the_reference():
+    from pathlib import Path
+
+    from cmg_ompl.problem import load_problem
+    from tests.geometry_reference import ReferenceEnvironment
+
+    problem_list = [load_problem(path) for path in sorted((Path(__file__).parent.parent / "problems").glob("*.toml"))]
+    assert len(problem_list) == 7
+    rng = np.random.default_rng(11)
+    touching = 0
+    for name, obstacles, obj, bounds in _scenes(problem_list):
+        env, reference = Environment(obstacles), ReferenceEnvironment(obstacles)
+        spread = float(np.ptp(bounds[:2], axis=1).max())
+        for trial in range(400):
+            if trial % 4 == 0:
+                q = np.array([rng.uniform(*bounds[0]), rng.uniform(*bounds[1]), rng.uniform(*bounds[2])])
+            else:
+                q = _touching_pose(rng, obj, obstacles, spread)
+            threshold = rng.choice([CONTACT_DISTANCE, CONTACT_DISTANCE, 0.005, 0.05])
+            if trial % 2:  # penetration first: contacts then reuse its pass at the same pose
+                assert env.penetration(obj, q) == pytest.approx(reference.penetration(obj, q), abs=1e-12), (name, q)
+            ours, theirs = env.contacts(obj, q, threshold), reference.contacts(obj, q, threshold)
+            assert len(ours) == len(theirs), (name, q, threshold)
+            np.testing.assert_allclose(ours.points, theirs.points, rtol=0.0, atol=1e-12, err_msg=f"{name} {q}")
+            np.testing.assert_allclose(ours.normals, theirs.normals, rtol=0.0, atol=1e-12, err_msg=f"{name} {q}")
+            np.testing.assert_allclose(ours.distances, theirs.distances, rtol=0.0, atol=1e-12, err_msg=f"{name} {q}")
+            assert env.penetration(obj, q) == pytest.approx(reference.penetration(obj, q), abs=1e-12), (name, q)
+            touching += len(theirs) > 0
+    assert touching > 0.5 * 400 * len(problem_list)
