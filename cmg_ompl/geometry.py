@@ -211,15 +211,17 @@ def _corners(polygon: Polygon) -> np.ndarray:
     return turns > GEOMETRY_EPS
 
 
-def _edge_basis(polygons: Sequence[Polygon]) -> tuple[np.ndarray, np.ndarray]:
-    """Rows [D^T | N^T] (2, 2k) of the polygons' unit edge directions and outward normals, and the terms
-    [v . d | v . n] (2k,) of each edge's start v: x . d - v . d is how far x lies along the edge from its start,
-    x . n - v . n how far in front of its line."""
+def _edge_basis(polygons: Sequence[Polygon], sign: float) -> tuple[np.ndarray, np.ndarray]:
+    """Rows [D^T | N^T | sign N^T] (2, 3k) of the polygons' unit edge directions and outward normals, and the
+    terms [v . d + l/2 | v . n | 0] (3k,) of each edge's start v and length l: x . d - (v . d + l/2) is how far x
+    lies along the edge from its midpoint, x . n - v . n how far in front of its line; sign N is the contact
+    normal (into the object) of a contact on the edge."""
     vertices = np.concatenate([p.vertices for p in polygons])
     directions = np.concatenate([p.edge_directions for p in polygons])
     normals = np.concatenate([p.outward_normals for p in polygons])
-    terms = np.concatenate([np.einsum("ij,ij->i", vertices, directions), np.einsum("ij,ij->i", vertices, normals)])
-    return np.concatenate([directions.T, normals.T], axis=1), terms
+    middles = np.einsum("ij,ij->i", vertices, directions) + np.concatenate([p.edge_lengths for p in polygons]) / 2.0
+    terms = np.concatenate([middles, np.einsum("ij,ij->i", vertices, normals), np.zeros(len(vertices))])
+    return np.concatenate([directions.T, normals.T, sign * normals.T], axis=1), terms
 
 
 def _homogeneous(points: np.ndarray) -> np.ndarray:
@@ -227,38 +229,34 @@ def _homogeneous(points: np.ndarray) -> np.ndarray:
     return np.column_stack([points, np.ones(len(points))])
 
 
-_EXTENT = np.array([[1.0, 0.0, -1.0, 0.0], [0.0, 1.0, 0.0, -1.0], [0.0, 0.0, 0.0, 0.0]])
-"""Maps rows [x, y, 1] to [x, y, -x, -y], whose column maxima are a box [xmax, ymax, -xmin, -ymin]."""
-
-
 @dataclass(frozen=True, eq=False)
 class _Scene:
     """The object and some obstacles stacked for one combined vertex-edge pass in the world frame.
 
     Index k < n is object vertex k and object edge k, which starts at it; n + j is obstacle vertex/edge j.
-    Polygon 0 is the object, polygon 1 + i is obstacle i. `basis` (5, 2K) holds, column by column (first the
-    along, then the offset columns of all K edges), the object edges' directions/normals in the object frame
+    Polygon 0 is the object, polygon 1 + i is obstacle i. `basis` (5, 3K) holds, column by column (the along,
+    the offset, then the contact normal columns of all K edges), the object edges' vectors in the object frame
     (rows 0-1), the obstacle edges' in the world (rows 2-3) and the terms of `_edge_basis` (row 4), so that one
     product maps it to the world at any pose (`_pass`). `apart` is +inf for the (vertex, edge) pairs of one
     polygon, 0 for the pairs of the object and an obstacle: added to the offsets, it keeps every test off the
-    pairs of one polygon. `corner_pairs` marks the (object vertex, obstacle vertex) pairs, both convex.
+    pairs of one polygon. `before_start` (-l/2 - eps) and `prev_beyond_end` (l/2 + eps of the edge ending at the
+    vertex) bound the along positions, measured from each edge's midpoint, of a vertex beyond the ends of edges;
+    `corner_before_start` is `before_start` for the (object vertex, obstacle vertex) pairs, both convex, and -inf
+    for every other pair.
     """
 
     size: int
     obstacle_points: np.ndarray
     basis: np.ndarray
     apart: np.ndarray
-    lengths: np.ndarray
     half_lengths: np.ndarray
-    interior_half_lengths: np.ndarray
-    prev_lengths: np.ndarray
+    before_start: np.ndarray
+    prev_beyond_end: np.ndarray
     owner: np.ndarray
     firsts: np.ndarray
-    membership: np.ndarray
     next: np.ndarray
     prev: np.ndarray
-    corner_pairs: np.ndarray
-    normal_signs: np.ndarray
+    corner_before_start: np.ndarray
 
 
 def covered_edges(obstacles: Sequence[Polygon]) -> list[np.ndarray]:
@@ -289,14 +287,14 @@ def _compile(obj: Polygon, obstacles: Sequence[Polygon], covered: Sequence[np.nd
     owner = np.repeat(np.arange(len(polygons)), counts)
     local = np.arange(total) - firsts[owner]
     prev_vertex = firsts[owner] + (local - 1) % counts[owner]
-    lengths = np.concatenate([p.edge_lengths for p in polygons])
+    half_lengths = np.concatenate([p.edge_lengths for p in polygons]) / 2.0
     on_object = owner == 0
     convex = np.concatenate([_corners(p) for p in polygons])
-    object_columns = np.concatenate([np.arange(n), total + np.arange(n)])
-    obstacle_columns = np.concatenate([np.arange(n, total), total + np.arange(n, total)])
-    basis = np.zeros((5, 2 * total))
-    basis[0:2, object_columns], basis[4, object_columns] = _edge_basis([obj])
-    basis[2:4, obstacle_columns], basis[4, obstacle_columns] = _edge_basis(obstacles)
+    object_columns = np.arange(n) + total * np.arange(3)[:, None]
+    obstacle_columns = np.arange(n, total) + total * np.arange(3)[:, None]
+    basis = np.zeros((5, 3 * total))
+    basis[0:2, object_columns.ravel()], basis[4, object_columns.ravel()] = _edge_basis([obj], -1.0)
+    basis[2:4, obstacle_columns.ravel()], basis[4, obstacle_columns.ravel()] = _edge_basis(obstacles, 1.0)
     apart = np.where(on_object[:, None] == on_object[None, :], np.inf, 0.0)
     apart[:, n + np.flatnonzero(np.concatenate(covered))] = np.inf
     return _Scene(
@@ -304,107 +302,115 @@ def _compile(obj: Polygon, obstacles: Sequence[Polygon], covered: Sequence[np.nd
         obstacle_points=_homogeneous(np.concatenate([o.vertices for o in obstacles])),
         basis=basis,
         apart=apart,
-        lengths=lengths,
-        half_lengths=lengths / 2.0,
-        interior_half_lengths=lengths / 2.0 - GEOMETRY_EPS,
-        prev_lengths=lengths[prev_vertex],
+        half_lengths=half_lengths,
+        before_start=-half_lengths - GEOMETRY_EPS,
+        prev_beyond_end=half_lengths[prev_vertex] + GEOMETRY_EPS,
         owner=owner,
         firsts=firsts,
-        membership=(owner[:, None] == np.arange(len(polygons))[None, :]).astype(float),
         next=firsts[owner] + (local + 1) % counts[owner],
         prev=prev_vertex,
-        corner_pairs=(on_object & convex)[:, None] & (~on_object & convex)[None, :],
-        normal_signs=np.where(on_object, -1.0, 1.0)[:, None],
+        corner_before_start=np.where((on_object & convex)[:, None] & (~on_object & convex)[None, :],
+                                     -half_lengths - GEOMETRY_EPS, -np.inf),
     )
 
 
 class _Pass(NamedTuple):
     """Every vertex of a scene against every edge, in the world frame at one pose (rows vertices, columns edges).
 
-    along: position of the projection along the edge from its start; offset: signed distance to the edge's line,
-    positive outside (+inf within one polygon); excess: how far the projection lies beyond the segment (negative
-    before its start); distance: to the segment; nearest (K, P): distance to each polygon's boundary; inside
-    (K, P): the vertex lies strictly inside the polygon; behind: the vertex lies strictly inside the edge's polygon
-    and this edge is (one of) its closest.
+    along: position of the projection along the edge from its midpoint; beyond: |along| - l/2, how far the
+    projection lies beyond the nearer end of the segment (negative within it); offset: signed distance to the
+    edge's line, positive outside (+inf within one polygon); distance: to the segment; nearest (K, P): distance to
+    each polygon's boundary; inside (K, P): the vertex lies strictly inside the polygon.
     """
 
     points: np.ndarray
     normals: np.ndarray
     along: np.ndarray
+    beyond: np.ndarray
     offset: np.ndarray
-    excess: np.ndarray
     distance: np.ndarray
     nearest: np.ndarray
     inside: np.ndarray
-    behind: np.ndarray
 
 
 def _pass(scene: _Scene, world: np.ndarray, cos: float, sin: float, x: float, y: float) -> _Pass:
     """The vertex-edge pass with the object at pose (x, y, theta) and its vertices `world` = [v_world, 1] rows.
 
     One product maps the basis to the world: object edge frames turn by R(theta), and the last row becomes minus
-    each edge's world terms, -(t . R d + v . d) for an object edge, so that [p, 1] @ edges = (along, offset).
+    each edge's world terms, -(t . R d + v . d + l/2) for an object edge, so that [p, 1] @ edges = (along, offset).
+    The distance to the segment is hypot(offset, max(beyond, 0)).
     A vertex is inside a polygon iff it lies behind the lines of all its closest edges of that polygon: the sign
     of the distance to the nearest boundary point (at a convex vertex both edges' lines have it in front, at a
     reflex vertex both behind), which needs no separate point-in-polygon test. Asking all the edges tied within
-    GEOMETRY_EPS keeps a near tie with the edge beside a convex vertex from deciding.
+    GEOMETRY_EPS keeps a near tie with the edge beside a convex vertex from deciding: the vertex is outside iff
+    its nearest edge with the line not in front of it (offset >= -eps) is within eps of its nearest edge.
     """
-    k = len(scene.lengths)
+    k = len(scene.half_lengths)
     mixer = np.array([[cos, -sin, 1.0, 0.0, 0.0], [sin, cos, 0.0, 1.0, 0.0],
                       [-(x * cos + y * sin), x * sin - y * cos, 0.0, 0.0, -1.0]])
     edges = mixer @ scene.basis
     points = np.concatenate([world, scene.obstacle_points])
     projections = points @ edges
-    along, offset = projections[:, :k], projections[:, k:] + scene.apart
-    excess = np.maximum(along - scene.lengths, np.minimum(along, 0.0))
-    distance = np.sqrt(offset * offset + excess * excess)
+    along, offset = projections[:, :k], projections[:, k:2 * k] + scene.apart
+    beyond = np.abs(along) - scene.half_lengths
+    distance = np.hypot(offset, np.maximum(beyond, 0.0))
     nearest = np.minimum.reduceat(distance, scene.firsts, axis=1)
-    closest = distance <= nearest[:, scene.owner] + GEOMETRY_EPS
-    inside = (closest & (offset >= -GEOMETRY_EPS)) @ scene.membership == 0.0
-    return _Pass(points[:, :2], edges[:2, k:].T, along, offset, excess, distance, nearest, inside,
-                 closest & inside[:, scene.owner])
+    nearest_in_front = np.minimum.reduceat(np.where(offset >= -GEOMETRY_EPS, distance, np.inf), scene.firsts, axis=1)
+    inside = nearest_in_front > nearest + GEOMETRY_EPS
+    return _Pass(points[:, :2], edges[:2, 2 * k:].T, along, beyond, offset, distance, nearest, inside)
 
 
 def _edge_contacts(scene: _Scene, p: _Pass, threshold: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Vertex-edge contacts (points, normals, distances), both ways round (module docstring)."""
+    """Vertex-edge contacts (points, normals, distances), both ways round (module docstring). A vertex inside a
+    polygon is behind its closest edges there: those within eps of its distance to that polygon's boundary."""
     tol = GEOMETRY_EPS
-    interior = np.abs(p.along - scene.half_lengths) < scene.interior_half_lengths
     near = (p.offset > -tol) & (p.offset < threshold)
-    touching = (near & interior) | p.behind
-    at_end = near & ~interior & (np.abs(p.excess) <= tol)
-    if at_end.any():
-        stays_outside = (p.offset[scene.next] >= p.offset - tol) & (p.offset[scene.prev] >= p.offset - tol)
-        touching |= at_end & stays_outside
-    rows, cols = np.nonzero(touching)
-    distances = np.where(p.behind, -p.distance, p.offset)[rows, cols]
-    return p.points[rows], (p.normals * scene.normal_signs)[cols], distances
+    touching = near & (p.beyond < -tol)
+    at_end = near & (np.abs(p.beyond) <= tol)
+    if np.count_nonzero(at_end):
+        floor = p.offset - tol
+        touching |= at_end & (p.offset[scene.next] >= floor) & (p.offset[scene.prev] >= floor)
+    if np.count_nonzero(p.inside):
+        behind = p.distance <= np.where(p.inside, p.nearest + tol, -np.inf)[:, scene.owner]
+        rows, cols = np.nonzero(touching | behind)
+        distances = np.where(behind, -p.distance, p.offset)[rows, cols]
+    else:
+        rows, cols = np.nonzero(touching)
+        distances = p.offset[rows, cols]
+    return p.points.take(rows, axis=0), p.normals.take(cols, axis=0), distances
 
 
 def _corner_contacts(scene: _Scene, p: _Pass, threshold: float) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """Separated convex vertex-vertex contacts, each vertex beyond both edges at the other (module docstring),
     or None if there are none. Vertex j starts edge j and ends edge prev[j]."""
-    tol = GEOMETRY_EPS
-    before_start = p.along < -tol
-    rows, cols = np.nonzero(scene.corner_pairs & before_start & (p.distance < threshold))
-    if len(rows):
-        beyond = before_start & (p.along[:, scene.prev] > scene.prev_lengths + tol)
-        keep = beyond[rows, cols] & beyond[cols, rows]
-        rows, cols = rows[keep], cols[keep]
-    if not len(rows):
+    candidates = (p.along < scene.corner_before_start) & (p.distance < threshold)
+    if not np.count_nonzero(candidates):
         return None
+    rows, cols = np.nonzero(candidates)
+    beyond = (p.along < scene.before_start) & (p.along[:, scene.prev] > scene.prev_beyond_end)
+    keep = beyond[rows, cols] & beyond[cols, rows]
+    if not np.count_nonzero(keep):
+        return None
+    rows, cols = rows[keep], cols[keep]
     gaps = p.distance[rows, cols]
     return p.points[rows], (p.points[rows] - p.points[cols]) / gaps[:, None], gaps
 
 
 def _merged(points: np.ndarray, normals: np.ndarray, distances: np.ndarray) -> Contacts:
-    """The contacts without later duplicates: point and normal both within CONTACT_MERGE (per coordinate)."""
+    """The contacts without later duplicates: contact j goes when an earlier contact i < j has its point and its
+    normal both within CONTACT_MERGE (per coordinate). Plain floats: there are only a few contacts."""
     if len(distances) > 1:
-        same_point = np.abs(points[:, None, :] - points[None, :, :]).max(axis=2) < CONTACT_MERGE
-        if np.count_nonzero(same_point) > len(distances):
-            same_normal = np.abs(normals[:, None, :] - normals[None, :, :]).max(axis=2) < CONTACT_MERGE
-            first = (same_point & same_normal).argmax(axis=0)  # the first contact each one repeats (or itself)
-            keep = first == np.arange(len(first))
-            points, normals, distances = points[keep], normals[keep], distances[keep]
+        rows = np.concatenate([points, normals], axis=1).tolist()
+        keep = []
+        for j, (px, py, nx, ny) in enumerate(rows):
+            for qx, qy, mx, my in rows[:j]:
+                if (abs(px - qx) < CONTACT_MERGE and abs(py - qy) < CONTACT_MERGE and abs(nx - mx) < CONTACT_MERGE
+                        and abs(ny - my) < CONTACT_MERGE):
+                    break
+            else:
+                keep.append(j)
+        if len(keep) < len(distances):
+            points, normals, distances = points.take(keep, axis=0), normals.take(keep, axis=0), distances.take(keep)
     return Contacts(points, normals, distances)
 
 
@@ -427,8 +433,9 @@ class Environment:
     def __init__(self, obstacles: Sequence[Polygon]) -> None:
         self.obstacles = tuple(obstacles)
         self._boxes = np.array([[*o.vertices.min(axis=0), *-o.vertices.max(axis=0)] for o in self.obstacles])
+        self._none_near = np.zeros(len(self.obstacles), dtype=bool).tobytes()
         self._compiled: weakref.WeakKeyDictionary[Polygon, _Compiled] = weakref.WeakKeyDictionary()
-        self._last: tuple[Polygon, bytes, tuple[_Scene, _Pass] | None] | None = None
+        self._last: tuple[Polygon, tuple[bytes, float], tuple[_Scene, _Pass] | None] | None = None
         self._covered = covered_edges(self.obstacles)
         eroded = shapely.union_all([shapely.Polygon(o.vertices).buffer(-FINGER_CLEARANCE) for o in self.obstacles])
         shapely.prepare(eroded)
@@ -444,7 +451,7 @@ class Environment:
         if not self.obstacles:
             return None
         q = np.asarray(q, dtype=float)
-        key = q.tobytes() + np.float64(margin).tobytes()
+        key = (q.tobytes(), margin)
         if self._last is not None and self._last[0] is obj and self._last[1] == key:
             return self._last[2]
         posed = self._fresh_pass(obj, q, margin)
@@ -452,23 +459,25 @@ class Environment:
         return posed
 
     def _fresh_pass(self, obj: Polygon, q: np.ndarray, margin: float) -> tuple[_Scene, _Pass] | None:
-        """`_posed_pass` without the last-pose memory."""
+        """`_posed_pass` without the last-pose memory. One product gives the world vertices [R v + t, 1] and,
+        in the last four columns, [x, y, -x, -y] + margin, whose column maxima bound the object's box."""
         x, y, theta = q.tolist()
         cos, sin = math.cos(theta), math.sin(theta)
         compiled = self._compiled.get(obj)
         if compiled is None:
             compiled = self._compiled[obj] = _Compiled(_homogeneous(obj.vertices), {})
-        world = compiled.points @ np.array([[cos, sin, 0.0], [-sin, cos, 0.0], [x, y, 1.0]])
-        near = (self._boxes < (world @ _EXTENT).max(axis=0) + margin).all(axis=1)
-        if not near.any():
+        posed = compiled.points @ np.array([[cos, sin, 0.0, cos, sin, -cos, -sin],
+                                            [-sin, cos, 0.0, -sin, cos, sin, -cos],
+                                            [x, y, 1.0, x + margin, y + margin, margin - x, margin - y]])
+        subset = (self._boxes < posed[:, 3:].max(axis=0)).all(axis=1).tobytes()
+        if subset == self._none_near:
             return None
-        subset = near.tobytes()
         scene = compiled.scenes.get(subset)
         if scene is None:
-            kept = np.flatnonzero(near)
+            kept = np.flatnonzero(np.frombuffer(subset, dtype=bool))
             scene = compiled.scenes[subset] = _compile(obj, [self.obstacles[i] for i in kept],
                                                        [self._covered[i] for i in kept])
-        return scene, _pass(scene, world, cos, sin, x, y)
+        return scene, _pass(scene, posed[:, :3], cos, sin, x, y)
 
     def contacts(self, obj: Polygon, q, threshold: float = CONTACT_DISTANCE) -> Contacts:
         """The contacts (module docstring) of the object at pose q with signed distance < threshold."""
