@@ -242,7 +242,7 @@ class _Scene:
     pairs of one polygon. `before_start` (-l/2 - eps) and `prev_beyond_end` (l/2 + eps of the edge ending at the
     vertex) bound the along positions, measured from each edge's midpoint, of a vertex beyond the ends of edges;
     `corner_before_start` is `before_start` for the (object vertex, obstacle vertex) pairs, both convex, and -inf
-    for every other pair.
+    for every other pair. `neighbours` is `next` followed by `prev`, for one gather of both neighbours' rows.
     """
 
     size: int
@@ -256,6 +256,7 @@ class _Scene:
     firsts: np.ndarray
     next: np.ndarray
     prev: np.ndarray
+    neighbours: np.ndarray
     corner_before_start: np.ndarray
 
 
@@ -287,6 +288,7 @@ def _compile(obj: Polygon, obstacles: Sequence[Polygon], covered: Sequence[np.nd
     owner = np.repeat(np.arange(len(polygons)), counts)
     local = np.arange(total) - firsts[owner]
     prev_vertex = firsts[owner] + (local - 1) % counts[owner]
+    next_vertex = firsts[owner] + (local + 1) % counts[owner]
     half_lengths = np.concatenate([p.edge_lengths for p in polygons]) / 2.0
     on_object = owner == 0
     convex = np.concatenate([_corners(p) for p in polygons])
@@ -307,8 +309,9 @@ def _compile(obj: Polygon, obstacles: Sequence[Polygon], covered: Sequence[np.nd
         prev_beyond_end=half_lengths[prev_vertex] + GEOMETRY_EPS,
         owner=owner,
         firsts=firsts,
-        next=firsts[owner] + (local + 1) % counts[owner],
+        next=next_vertex,
         prev=prev_vertex,
+        neighbours=np.concatenate([next_vertex, prev_vertex]),
         corner_before_start=np.where((on_object & convex)[:, None] & (~on_object & convex)[None, :],
                                      -half_lengths - GEOMETRY_EPS, -np.inf),
     )
@@ -337,7 +340,7 @@ def _pass(scene: _Scene, world: np.ndarray, cos: float, sin: float, x: float, y:
     """The vertex-edge pass with the object at pose (x, y, theta) and its vertices `world` = [v_world, 1] rows.
 
     One product maps the basis to the world: object edge frames turn by R(theta), and the last row becomes minus
-    each edge's world terms, -(t . R d + v . d + l/2) for an object edge, so that [p, 1] @ edges = (along, offset).
+    each edge's world terms, -(t . R d + v . d + l/2) for an object edge, so that [p, 1] @ edges starts (along, offset).
     The distance to the segment is hypot(offset, max(beyond, 0)).
     A vertex is inside a polygon iff it lies behind the lines of all its closest edges of that polygon: the sign
     of the distance to the nearest boundary point (at a convex vertex both edges' lines have it in front, at a
@@ -368,8 +371,8 @@ def _edge_contacts(scene: _Scene, p: _Pass, threshold: float) -> tuple[np.ndarra
     touching = near & (p.beyond < -tol)
     at_end = near & (np.abs(p.beyond) <= tol)
     if np.count_nonzero(at_end):
-        floor = p.offset - tol
-        touching |= at_end & (p.offset[scene.next] >= floor) & (p.offset[scene.prev] >= floor)
+        neighbours = p.offset[scene.neighbours]  # rows: the next vertices, then the previous ones
+        touching |= at_end & (np.minimum(neighbours[:len(at_end)], neighbours[len(at_end):]) >= p.offset - tol)
     if np.count_nonzero(p.inside):
         behind = p.distance <= np.where(p.inside, p.nearest + tol, -np.inf)[:, scene.owner]
         rows, cols = np.nonzero(touching | behind)
@@ -400,7 +403,7 @@ def _merged(points: np.ndarray, normals: np.ndarray, distances: np.ndarray) -> C
     """The contacts without later duplicates: contact j goes when an earlier contact i < j has its point and its
     normal both within CONTACT_MERGE (per coordinate). Plain floats: there are only a few contacts."""
     if len(distances) > 1:
-        rows = np.concatenate([points, normals], axis=1).tolist()
+        rows = [(*point, *normal) for point, normal in zip(points.tolist(), normals.tolist())]
         keep = []
         for j, (px, py, nx, ny) in enumerate(rows):
             for qx, qy, mx, my in rows[:j]:
