@@ -516,12 +516,21 @@ class Environment:
 
     def square_clear(self, centres_world, size: float) -> np.ndarray:
         """Per centre: the world axis-aligned square of side size (a point if 0) there reaches no point deeper
-        than FINGER_CLEARANCE inside an obstacle (it misses every obstacle eroded by that clearance)."""
+        than FINGER_CLEARANCE inside an obstacle (it misses every obstacle eroded by that clearance). Only squares
+        that meet some obstacle's bounding box (which holds the eroded obstacle) go to the exact test."""
         centres = np.asarray(centres_world, dtype=float).reshape(-1, 2)
         half = size / 2.0
-        if half > 0.0:
-            shapes = shapely.box(centres[:, 0] - half, centres[:, 1] - half, centres[:, 0] + half,
-                                 centres[:, 1] + half)
-        else:
-            shapes = shapely.points(centres)
-        return ~shapely.intersects(self._eroded, shapes)
+        clear = np.ones(len(centres), dtype=bool)
+        if not self.obstacles:
+            return clear
+        # Boxes as [xmin, ymin, -xmax, -ymax]: the elementwise max of two is their intersection, empty unless
+        # its xmin <= xmax and ymin <= ymax.
+        squares = np.concatenate([centres - half, -(centres + half)], axis=1)
+        common = np.maximum(squares[:, None, :], self._boxes[None, :, :])
+        near = (common[:, :, :2] + common[:, :, 2:] <= 0.0).all(axis=2).any(axis=1)
+        if not np.count_nonzero(near):
+            return clear
+        low, high = centres[near] - half, centres[near] + half
+        shapes = shapely.box(low[:, 0], low[:, 1], high[:, 0], high[:, 1]) if half > 0.0 else shapely.points(low)
+        clear[near] = ~shapely.intersects(self._eroded, shapes)
+        return clear

@@ -424,3 +424,27 @@ def test_contacts_and_penetration_match_the_reference():
             assert env.penetration(obj, q) == pytest.approx(reference.penetration(obj, q), abs=1e-12), (name, q)
             touching += len(theirs) > 0
     assert touching > 0.5 * 400 * len(problem_list)
+
+
+def test_square_clear_matches_shapely_on_every_square():
+    """The bounding-box prefilter never changes an answer: random squares (and points) near and inside the
+    obstacles of every problem against the exact test of the square (point) with the eroded obstacles."""
+    from pathlib import Path
+
+    from cmg_ompl.problem import load_problem
+
+    rng = np.random.default_rng(5)
+    checked = blocked = 0
+    for path in sorted((Path(__file__).parent.parent / "problems").glob("*.toml")):
+        env = load_problem(path).environment
+        eroded = shapely.union_all([shapely.Polygon(o.vertices).buffer(-FINGER_CLEARANCE) for o in env.obstacles])
+        corners = np.concatenate([o.vertices for o in env.obstacles])
+        for size in (0.0, 0.15, 0.2, 0.5):
+            centres = corners[rng.integers(len(corners), size=200)] + rng.uniform(-0.4, 0.4, (200, 2))
+            half = size / 2.0
+            shapes = (shapely.box(*(centres - half).T, *(centres + half).T) if half else shapely.points(centres))
+            exact = ~shapely.intersects(eroded, shapes)
+            assert env.square_clear(centres, size).tolist() == exact.tolist(), (path.name, size)
+            checked += len(centres)
+            blocked += int(np.count_nonzero(~exact))
+    assert 0.2 * checked < blocked < 0.8 * checked
