@@ -4,7 +4,10 @@ From pose q toward a desired pose q_d under an environment contact mode, with th
 each step steers the body twist toward q_d to length h, projects it on the mode's feasible motions with the
 closest-feasible-velocity QP (eq. 5), moves by q <- q * exp(v) (eq. 7), re-detects contacts, and stops at the
 first event: q_d reached, zero velocity (q is the closest point of the mode's manifold), no feasible velocity,
-a finger colliding or leaving its workspace, or a contact appearing or being lost. A QP twist longer than the
+a finger colliding or leaving its workspace, or a contact appearing or being lost. Once the answers predict (|v| |remaining| / |v_desired|, exact for the
+mode's homogeneous constraints) that the projection of the whole remaining twist is shorter than h, a step projects
+the whole of it instead (see _step_solution): one step to the manifold's closest point in place of a geometric
+tail of steps, each h / |remaining| of the way. A QP twist longer than the
 steered one plus two contact distances of depth correction counts as no feasible velocity: it arises only when the
 mode's gap-closing equalities a.v = -d nearly contradict each other (contacts almost in line), and would be a jump.
 """
@@ -164,6 +167,18 @@ def _back_off(world: World, q, v) -> np.ndarray | None:
     return se2.step(q, lo * v) if lo > 0.0 else None
 
 
+def _step_solution(world: World, q, fingers: Sequence[Finger], contacts: Contacts, modes: tuple[str, ...],
+                   remaining: np.ndarray, h: float, solver: str, whole: bool) -> Solution:
+    """Eq. 5 toward the remaining twist steered to length h; when `whole`, first toward the whole remaining twist,
+    whose answer is taken if it is no longer than h. Near the closest point of the mode's manifold the steered
+    answer is only h / |remaining| of the way there, so that point would take a long tail of shrinking steps."""
+    if whole and _length(remaining) > h:
+        solution = world.solve(q, fingers, contacts, modes, remaining, solver)
+        if solution.feasible and _length(solution.v) <= h:
+            return solution
+    return world.solve(q, fingers, contacts, modes, shortened(remaining, h), solver)
+
+
 def forward_integrate(world: World, q_start, q_target, fingers: Sequence[Finger], contacts: Contacts,
                       modes: Sequence[str], *, h: float = 0.2, max_steps: int = 50, solver: str = DEFAULT_SOLVER,
                       should_stop: Callable[[], bool] = lambda: False, first: Solution | None = None) -> Segment:
@@ -177,19 +192,22 @@ def forward_integrate(world: World, q_start, q_target, fingers: Sequence[Finger]
         return Segment(np.array(poses), tuple(used_contacts), tuple(used_modes), tuple(solutions), end_contacts,
                        stop)
 
+    reach = math.inf
     for _ in range(max_steps):
         if should_stop():
             return finish(Stop.INTERRUPTED, contacts)
         remaining = desired_twist(q, q_target)
-        if _length(remaining) < REACHED_DISTANCE:
+        distance = _length(remaining)
+        if distance < REACHED_DISTANCE:
             return finish(Stop.REACHED, contacts)
         if first is None:
-            solution = world.solve(q, fingers, contacts, modes, shortened(remaining, h), solver)
+            solution = _step_solution(world, q, fingers, contacts, modes, remaining, h, solver, reach <= h)
         else:
             solution, first = first, None
         if not solution.feasible:
             return finish(Stop.INFEASIBLE, contacts)
         speed = _length(solution.v)
+        reach = speed * distance / min(distance, h)
         if speed < ZERO_VELOCITY:
             return finish(Stop.ZERO_VELOCITY, contacts)
         if speed > h + 2.0 * CONTACT_DISTANCE:

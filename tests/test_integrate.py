@@ -96,14 +96,25 @@ def check_pivot_on_table(world, segment):
     The exponential map moves a constant twist along a circle, so a sliding point rises by about
     (slide per step) * (turn per step) / 2 per step before the next step's depth correction (a.v = -d) pulls it
     back: here at most ~0.013 (< CONTACT_DISTANCE, else the contact would be lost); it never sinks deeper than
-    PENETRATION.
+    PENETRATION. 'left' is a velocity constraint: the corner's velocity along the table is <= 0 at the start of
+    every step (to the QP's accuracy); over the step the circle adds at most |omega| |v_corner| / 2 along it.
+    The blade turns the negative way, toward the target angle, until the manifold's closest point, which the
+    step that projects the whole remaining twist (a linearisation) may overshoot by a second-order amount that
+    the next step takes back.
     """
     pivot = np.array([world_point(q, BLADE_PIVOT) for q in segment.poses])
     assert np.all(pivot[:, 1] >= TABLE_TOP - PENETRATION)
     assert np.all(pivot[:, 1] <= TABLE_TOP + CONTACT_DISTANCE)
-    assert np.all(np.diff(pivot[:, 0]) <= 1e-9)  # 'left': the corner's tangential velocity is <= 0
+    for q, solution, start, end in zip(segment.poses, segment.solutions, pivot, pivot[1:]):
+        omega = solution.v[2]
+        velocity = se2.world_velocity(q, solution.v)[:2] + omega * np.array([q[1] - start[1], start[0] - q[0]])
+        assert velocity[0] <= 1e-9
+        assert end[0] - start[0] <= abs(omega) * np.linalg.norm(velocity) / 2.0 + 1e-12
     assert pivot[-1, 0] < -1.3 - 0.1  # and it really slid
-    assert np.all(np.diff(segment.poses[:, 2]) < 0.0)  # turning the negative way, toward the target angle
+    turns = np.diff(segment.poses[:, 2])
+    lowest = int(np.argmin(segment.poses[:, 2]))
+    assert np.all(turns[:lowest] < 0.0)
+    assert segment.poses[-1, 2] - segment.poses[lowest, 2] <= 0.01
 
 
 def check_height_matches_reference(segment, reference):
