@@ -64,30 +64,27 @@ def joint_vertical_qp(physics, env_points, env_normals, modes, v_desired) -> m._
     """The vertical eq. 5 as ONE QP in (v, forces), for comparison with the separated solve."""
     fingers, env = m._contacts(FINGER_POINTS, FINGER_NORMALS), m._contacts(env_points, env_normals)
     forces = m._force_model(physics, fingers, env, modes)
-    A_v, b_v, G_v, h_v = m._velocity_rows(env, [0.0] * len(env), modes)
-    k = len(forces.weight)
-    P = np.diag(np.concatenate([np.ones(3), m.EPS * forces.weight]))
-    A = np.zeros((len(A_v) + 3, 3 + k))
-    A[: len(A_v), :3] = A_v
-    A[len(A_v):, 3:] = forces.wrench
-    G = np.zeros((len(G_v) + len(forces.G), 3 + k))
-    G[: len(G_v), :3] = G_v
-    G[len(G_v):, 3:] = forces.G
-    b = np.concatenate([b_v, m._gravity_wrench(physics, 0.0)])
-    return m._assemble(P, np.concatenate([-v_desired, np.zeros(k)]), A, b, G, np.concatenate([h_v, forces.h]),
-                       np.concatenate([np.full(3, -np.inf), np.zeros(k)]))
+    velocity = m._velocity_rows(env, [0.0] * len(env), modes)
+    rows = np.array(velocity.rows).reshape(-1, 3)
+    k, n_a, n_g = len(forces.weight), len(velocity.b), len(velocity.h)
+    C = np.zeros((n_a + 3 + n_g + len(forces.h), 3 + k))
+    C[:n_a, :3] = rows[:n_a]
+    C[n_a:n_a + 3, 3:] = forces.wrench
+    C[n_a + 3:n_a + 3 + n_g, :3] = rows[n_a:]
+    C[n_a + 3 + n_g:, 3:] = forces.G
+    P = np.diag(np.concatenate([np.ones(3), m.EPS * np.array(forces.weight)]))
+    return m._assemble(P, np.concatenate([-v_desired, np.zeros(k)]), C,
+                       velocity.b + m._gravity_wrench(physics, 0.0), velocity.h + forces.h, 3)
 
 
 def separated_qps(physics, env_points, env_normals, modes, v_desired) -> list[m._QP]:
     """The force QP and the velocity QP that closest_feasible_velocity solves in the vertical plane."""
     fingers, env = m._contacts(FINGER_POINTS, FINGER_NORMALS), m._contacts(env_points, env_normals)
     forces = m._force_model(physics, fingers, env, modes)
-    k = len(forces.weight)
-    qps = [m._assemble(np.diag(forces.weight), np.zeros(k), forces.wrench, m._gravity_wrench(physics, 0.0),
-                       forces.G, forces.h, np.zeros(k))]
-    A, b, G, h = m._velocity_rows(env, [0.0] * len(env), modes)
-    if len(A) + len(G):
-        qps.append(m._assemble(np.eye(3), -v_desired, A, b, G, h, np.full(3, -np.inf)))
+    qps = [m._force_qp(forces, m._gravity_wrench(physics, 0.0))]
+    velocity = m._velocity_rows(env, [0.0] * len(env), modes)
+    if velocity.rows:
+        qps.append(m._velocity_qp(v_desired, velocity))
     return qps
 
 

@@ -51,6 +51,7 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import daqp
 import numpy as np
@@ -153,37 +154,52 @@ def _contacts(points, normals) -> list[tuple[list[float], list[float]]]:
     return list(zip(points, np.asarray(normals, dtype=float).reshape(-1, 2).tolist()))
 
 
-@dataclass(frozen=True, eq=False)
-class _QP:
-    """min 1/2 x^T P x + q^T x  s.t.  C[:n_eq] x = upper[:n_eq],  C[n_eq:] x <= upper[n_eq:],  x >= lower."""
+class _QP(NamedTuple):
+    """min 1/2 x^T P x + q^T x  s.t.  C[:n_eq] x = b,  C[n_eq:] x <= h,  x[n_free:] >= 0, in DAQP's layout
+    lower <= (x, C x) <= upper: upper = (inf, b, h), lower = (-inf for the n_free free variables, 0, -inf for every
+    row; DAQP reads an equality's bound from upper only, and with lower = b there it answers some degenerate problems
+    differently). scale = 1 + the largest |b_i|, |h_i|."""
 
     P: np.ndarray
     q: np.ndarray
     C: np.ndarray
+    lower: np.ndarray
     upper: np.ndarray
     n_eq: int
-    lower: np.ndarray  # -inf for a free variable
+    n_free: int
+    scale: float
 
     def violation(self, x: np.ndarray) -> float:
-        """The largest constraint violation of x, relative to 1 + the largest bound."""
-        r = self.C @ x - self.upper
-        worst = max(r.max(initial=0.0), -r[: self.n_eq].min(initial=0.0), (self.lower - x).max())
-        return float(worst) / (1.0 + float(np.abs(self.upper).max(initial=0.0)))
+        """The largest constraint violation of x, relative to scale (NaN if x has a NaN: it spreads to every row,
+        and the NaN-propagating numpy max comes first)."""
+        r = self.C @ x - self.upper[len(x):]
+        worst = max(r.max(), -min(r[:self.n_eq].tolist(), default=0.0), -min(x[self.n_free:].tolist(), default=0.0),
+                    0.0)
+        return float(worst) / self.scale
 
 
-def _assemble(P, q, A, b, G, h, lower) -> _QP:
-    """The _QP with  A x = b,  G x <= h  and  x >= lower."""
-    return _QP(P, q, np.concatenate([A, G]), np.concatenate([b, h]), len(A), lower)
+def _assemble(P: np.ndarray, q: np.ndarray, C: np.ndarray, b: list[float], h: list[float], n_free: int) -> _QP:
+    """The _QP with  C[:len(b)] x = b,  C[len(b):] x <= h  and  x[n_free:] >= 0."""
+    n, bounds = len(q), b + h
+    lower = np.array([-math.inf] * n_free + [0.0] * (n - n_free) + [-math.inf] * len(bounds))
+    scale = 1.0 + max(map(abs, bounds), default=0.0)
+    return _QP(P, q, C, lower, np.array([math.inf] * n + bounds), len(b), n_free, scale)
+
+
+def _diagonal(entries: list[float]) -> np.ndarray:
+    """The square matrix with these diagonal entries (np.diag is slower on small inputs)."""
+    n = len(entries)
+    matrix = np.zeros((n, n))
+    matrix.reshape(-1)[:: n + 1] = entries
+    return matrix
 
 
 def _daqp(qp: _QP) -> np.ndarray | None:
-    """DAQP (dual active set): bounds on every variable, then the rows; exit flags > 0 mean solved."""
-    n, m = len(qp.q), len(qp.C)
-    sense = np.zeros(n + m, dtype=np.intc)
+    """DAQP (dual active set), which takes the _QP layout as it is; exit flags > 0 mean solved."""
+    n = len(qp.q)
+    sense = np.zeros(len(qp.upper), dtype=np.intc)
     sense[n:n + qp.n_eq] = 5  # DAQP's "equality" flag
-    upper = np.concatenate([np.full(n, np.inf), qp.upper])
-    lower = np.concatenate([qp.lower, np.full(m, -np.inf)])
-    x, _, exitflag, _ = daqp.solve(qp.P, qp.q, qp.C, upper, lower, sense)
+    x, _, exitflag, _ = daqp.solve(qp.P, qp.q, qp.C, qp.upper, qp.lower, sense)
     return x if exitflag > 0 else None
 
 
@@ -191,22 +207,23 @@ def _proxqp(qp: _QP) -> np.ndarray | None:
     """ProxQP dense (augmented Lagrangian), solved to PROXQP_EPS_ABS. The bounds go in as box constraints: as rows
     of C, ProxQP calls more feasible problems primal infeasible. Its infeasibility test (eps_primal_inf 1e-4) still
     misjudges about 1 in 100 random contact problems; tightening it makes infeasible problems run 10^4 iterations."""
-    e, n = qp.n_eq, len(qp.q)
+    n, e = len(qp.q), qp.n_eq
     result = proxsuite.proxqp.dense.solve(
-        qp.P, qp.q, qp.C[:e], qp.upper[:e], qp.C[e:], np.full(len(qp.C) - e, -np.inf), qp.upper[e:],
-        l_box=qp.lower, u_box=np.full(n, np.inf), eps_abs=PROXQP_EPS_ABS, eps_rel=0.0,
+        qp.P, qp.q, qp.C[:e], qp.upper[n:n + e], qp.C[e:], qp.lower[n + e:], qp.upper[n + e:],
+        l_box=qp.lower[:n], u_box=qp.upper[:n], eps_abs=PROXQP_EPS_ABS, eps_rel=0.0,
     )
     return result.x if result.info.status == proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED else None
 
 
 def _quadprog(qp: _QP) -> np.ndarray | None:
     """quadprog (Goldfarb-Idnani), inequalities relaxed by QUADPROG_SLACK; it raises ValueError when inconsistent."""
-    bounded = np.isfinite(qp.lower)
-    rows = np.concatenate([qp.C, -np.eye(len(qp.q))[bounded]])
-    upper = np.concatenate([qp.upper, -qp.lower[bounded]])
-    upper[qp.n_eq:] += QUADPROG_SLACK * (1.0 + np.abs(upper[qp.n_eq:]))
+    n, e = len(qp.q), qp.n_eq
+    bounded = np.isfinite(qp.lower[:n])
+    rows = np.concatenate([qp.C, -np.eye(n)[bounded]])
+    upper = np.concatenate([qp.upper[n:], -qp.lower[:n][bounded]])
+    upper[e:] += QUADPROG_SLACK * (1.0 + np.abs(upper[e:]))
     try:
-        return quadprog.solve_qp(qp.P, -qp.q, -rows.T, -upper, qp.n_eq)[0]
+        return quadprog.solve_qp(qp.P, -qp.q, -rows.T, -upper, e)[0]
     except ValueError as error:
         if "constraints are inconsistent" in str(error):
             return None
@@ -216,10 +233,10 @@ def _quadprog(qp: _QP) -> np.ndarray | None:
 def _qpsolvers(qp: _QP, solver: str) -> np.ndarray | None:
     """Any other solver through qpsolvers.solve_qp with its default settings; None or a SolverError means no answer.
     A solver whose default accuracy is looser than QP_RESIDUAL (e.g. proxqp there, eps_abs 1e-3) fails the check."""
-    e = qp.n_eq
+    n, e = len(qp.q), qp.n_eq
     try:
-        return qpsolvers.solve_qp(qp.P, qp.q, qp.C[e:], qp.upper[e:], qp.C[:e], qp.upper[:e], lb=qp.lower,
-                                  solver=solver)
+        return qpsolvers.solve_qp(qp.P, qp.q, qp.C[e:], qp.upper[n + e:], qp.C[:e], qp.upper[n:n + e],
+                                  lb=qp.lower[:n], solver=solver)
     except qpsolvers.SolverError:
         return None
 
@@ -255,17 +272,30 @@ def _log_solver_error(solver: str, error: Exception) -> None:
                     type(error).__name__, error)
 
 
-@dataclass(frozen=True, eq=False)
-class _Forces:
-    """Contact forces as amounts alpha >= 0 of force columns, with friction and finger limits G alpha <= h
-    (the friction rows are homogeneous, h = 0)."""
+class _Forces(NamedTuple):
+    """Contact forces as amounts alpha >= 0 of k force columns, with friction and finger limits G alpha <= h
+    (the friction rows are homogeneous, h = 0), as Python lists."""
 
-    wrench: np.ndarray      # (3, k): the wrench on the object per unit of each column
-    weight: np.ndarray      # (k,): |lambda|^2 per unit^2 of each column
-    G: np.ndarray           # (m, k)
-    h: np.ndarray           # (m,)
+    matrix: list[float]  # (3 + m) x k, by rows: the wrench on the object per unit of each column, then G
+    weight: list[float]  # |lambda|^2 per unit^2 of each column
+    h: list[float]
+    owners: list[tuple[int, float, float]]  # per column: its contact, and its normal and tangential force per unit
     n_contacts: int
-    owners: list[tuple[int, int, float]]  # (row, column, value) of the map alpha -> stacked (normal, tangential)
+
+    def row(self, i: int) -> list[float]:
+        """Row i of matrix: 0-2 the wrench components, then the rows of G."""
+        k = len(self.weight)
+        return self.matrix[i * k:(i + 1) * k]
+
+    @property
+    def wrench(self) -> np.ndarray:
+        """The (3, k) wrench matrix."""
+        return np.array(self.matrix[:3 * len(self.weight)], dtype=float).reshape(3, len(self.weight))
+
+    @property
+    def G(self) -> np.ndarray:
+        """The (m, k) matrix of the friction and limit rows."""
+        return np.array(self.matrix[3 * len(self.weight):], dtype=float).reshape(len(self.h), len(self.weight))
 
 
 def _columns(mode: str, mu: float) -> tuple[tuple[float, float], ...]:
@@ -280,41 +310,47 @@ def _columns(mode: str, mu: float) -> tuple[tuple[float, float], ...]:
     return ()
 
 
-def _dense(n_rows: int, n_columns: int, entries: list[tuple[int, int, float]]) -> np.ndarray:
-    """The (n_rows, n_columns) matrix with the given (row, column, value) entries and zeros elsewhere."""
-    matrix = np.zeros((n_rows, n_columns))
-    matrix.reshape(-1)[[r * n_columns + c for r, c, _ in entries]] = [value for _, _, value in entries]
-    return matrix
-
-
 def _force_model(physics: Physics, fingers, env, modes) -> _Forces:
     """The force columns of the fingers (fixed, limited) then of the environment contacts (in their modes)."""
     contacts = ([(p, n, physics.mu_finger, "fixed", True) for p, n in fingers]
                 + [(p, n, physics.mu_env, m, False) for (p, n), m in zip(env, modes)])
     limited = math.isfinite(physics.finger_fn_max)
-    wrench, weight, bounds = [], [], []
-    rows, owners = [], []  # (row, column, value) entries of G and of the alpha -> contact force map
+    wx, wy, wm, weight, owners = [], [], [], [], []
+    entries, bounds = [], []  # G's rows as (column, coefficient) pairs, and h
     for i, ((px, py), (nx, ny), mu, mode, is_finger) in enumerate(contacts):
         first = len(weight)
-        for column, (cn, ct) in enumerate(_columns(mode, mu), start=first):
+        for cn, ct in _columns(mode, mu):
             ux, uy = cn * nx + ct * ny, cn * ny - ct * nx  # cn n + ct t with t = (n_y, -n_x)
-            wrench += [ux, uy, px * uy - py * ux]
+            wx.append(ux)
+            wy.append(uy)
+            wm.append(px * uy - py * ux)
             weight.append(cn * cn + ct * ct)
-            owners += [(2 * i, column, cn), (2 * i + 1, column, ct)]
+            owners.append((i, cn, ct))
         if mode == "fixed":  # f_t+ + f_t- - mu f_n <= 0
-            row = len(bounds)
-            rows += [(row, first, -mu), (row, first + 1, 1.0), (row, first + 2, 1.0)]
+            entries.append(((first, -mu), (first + 1, 1.0), (first + 2, 1.0)))
             bounds.append(0.0)
         if is_finger and limited:  # f_n <= finger_fn_max
-            rows.append((len(bounds), first, 1.0))
+            entries.append(((first, 1.0),))
             bounds.append(physics.finger_fn_max)
     k = len(weight)
-    return _Forces(wrench=np.array(wrench).reshape(k, 3).T, weight=np.array(weight),
-                   G=_dense(len(bounds), k, rows), h=np.array(bounds), n_contacts=len(contacts), owners=owners)
+    matrix = wx + wy + wm + [0.0] * (len(bounds) * k)
+    for row, row_entries in enumerate(entries, start=3):
+        for column, value in row_entries:
+            matrix[row * k + column] = value
+    return _Forces(matrix, weight, bounds, owners, len(contacts))
 
 
-def _velocity_rows(env, distances, modes):
-    """The mode's velocity constraints on v as (A, b, G, h): A v = b and G v <= h."""
+class _VelocityRows(NamedTuple):
+    """The mode's velocity constraints on v: the rows of A then of G, flattened (3 numbers per row), with A v = b
+    and G v <= h."""
+
+    rows: list[float]
+    b: list[float]
+    h: list[float]
+
+
+def _velocity_rows(env, distances, modes) -> _VelocityRows:
+    """The mode's velocity constraints A v = b and G v <= h."""
     A, b, G, h = [], [], [], []
     for ((px, py), (nx, ny)), d, mode in zip(env, distances, modes):
         normal = [nx, ny, px * ny - py * nx]
@@ -334,7 +370,7 @@ def _velocity_rows(env, distances, modes):
         else:
             G += tangent  # left: b.v <= 0
             h.append(0.0)
-    return np.array(A).reshape(-1, 3), np.array(b), np.array(G).reshape(-1, 3), np.array(h)
+    return _VelocityRows(A + G, b, h)
 
 
 def _check_modes(env, modes) -> None:
@@ -343,41 +379,55 @@ def _check_modes(env, modes) -> None:
         raise ValueError(f"need one mode of {MODES} per environment contact, got {tuple(modes)}")
 
 
-def _gravity_wrench(physics: Physics, theta: float) -> np.ndarray:
+def _gravity_wrench(physics: Physics, theta: float) -> list[float]:
     """The wrench the contacts must supply against gravity, in the object frame: (R^T (0, weight), 0)."""
-    return physics.weight * np.array([math.sin(theta), math.cos(theta), 0.0])
+    return [physics.weight * math.sin(theta), physics.weight * math.cos(theta), 0.0]
 
 
-def _split(forces: _Forces, alpha: np.ndarray, n_fingers: int) -> tuple[np.ndarray, np.ndarray]:
+def _split(forces: _Forces, alpha: list[float], n_fingers: int) -> tuple[np.ndarray, np.ndarray]:
     """(finger_forces, env_forces) as (normal, tangential) rows from the column amounts alpha."""
-    to_contact = _dense(2 * forces.n_contacts, len(alpha), forces.owners)
-    per_contact = (to_contact @ alpha).reshape(-1, 2)
-    return per_contact[:n_fingers], per_contact[n_fingers:]
+    per_contact = [0.0] * (2 * forces.n_contacts)
+    for (i, cn, ct), amount in zip(forces.owners, alpha):
+        per_contact[2 * i] += cn * amount
+        per_contact[2 * i + 1] += ct * amount
+    pairs = np.array(per_contact).reshape(-1, 2)
+    return pairs[:n_fingers], pairs[n_fingers:]
 
 
-def _least_forces(forces: _Forces, target: np.ndarray, solver: str) -> np.ndarray | None:
-    """min |lambda|^2 over the force columns whose wrenches sum to target, or None if none do."""
-    if len(forces.weight) == 0:
-        balanced = np.max(np.abs(target)) <= QP_RESIDUAL * (1.0 + np.max(np.abs(target)))
-        return np.zeros(0) if balanced else None
+def _force_qp(forces: _Forces, target) -> _QP:
+    """min |lambda|^2 over amounts alpha >= 0 of the (k > 0) force columns with wrenches summing to target."""
     k = len(forces.weight)
-    qp = _assemble(np.diag(forces.weight), np.zeros(k), forces.wrench, target, forces.G, forces.h, np.zeros(k))
-    return _solve(qp, solver)
+    C = np.array(forces.matrix).reshape(-1, k)
+    return _assemble(_diagonal(forces.weight), np.zeros(k), C, list(target), forces.h, 0)
 
 
-def _project_velocity(v_desired: np.ndarray, A, b, G, h, solver: str) -> np.ndarray | None:
+def _least_forces(forces: _Forces, target, solver: str) -> np.ndarray | None:
+    """min |lambda|^2 over the force columns whose wrenches sum to target (3 numbers), or None if none do."""
+    if not forces.weight:
+        largest = max(abs(c) for c in target)
+        return np.zeros(0) if largest <= QP_RESIDUAL * (1.0 + largest) else None
+    return _solve(_force_qp(forces, target), solver)
+
+
+def _velocity_qp(v_desired: np.ndarray, velocity: _VelocityRows) -> _QP:
+    """min |v - v_d|^2 s.t. A v = b, G v <= h (at least one row)."""
+    C = np.array(velocity.rows).reshape(-1, 3)
+    return _assemble(np.eye(3), -v_desired, C, velocity.b, velocity.h, 3)
+
+
+def _project_velocity(v_desired: np.ndarray, velocity: _VelocityRows, solver: str) -> np.ndarray | None:
     """The Euclidean projection of v_d onto {v : A v = b, G v <= h}, or None if that set is empty."""
-    if len(A) == 0 and len(G) == 0:
+    if not velocity.rows:
         return v_desired.copy()
-    return _solve(_assemble(np.eye(3), -v_desired, A, b, G, h, np.full(3, -np.inf)), solver)
+    return _solve(_velocity_qp(v_desired, velocity), solver)
 
 
-def _limit_surface_norm(physics: Physics, v: np.ndarray) -> float:
+def _limit_surface_norm(physics: Physics, v) -> float:
     """|v|_A^-1 = sqrt(v^T A^-1 v) with A^-1 = diag(f_max^2, f_max^2, m_max^2)."""
     return math.sqrt(physics.ls_force ** 2 * (v[0] ** 2 + v[1] ** 2) + physics.ls_moment ** 2 * v[2] ** 2)
 
 
-def _limit_surface_gradient(physics: Physics, v: np.ndarray) -> np.ndarray:
+def _limit_surface_gradient(physics: Physics, v) -> np.ndarray:
     """g = A^-1 v / |v|_A^-1, the gradient of |.|_A^-1 at v (zero at v = 0); g.u <= |u|_A^-1 for every u."""
     norm = _limit_surface_norm(physics, v)
     if norm == 0.0:
@@ -385,61 +435,71 @@ def _limit_surface_gradient(physics: Physics, v: np.ndarray) -> np.ndarray:
     return np.array([physics.ls_force ** 2 * v[0], physics.ls_force ** 2 * v[1], physics.ls_moment ** 2 * v[2]]) / norm
 
 
-def _tabletop_qp(physics: Physics, forces: _Forces, v_desired: np.ndarray, velocity_rows,
-                 gradient: np.ndarray | None) -> _QP:
+def _tabletop_qp(physics: Physics, forces: _Forces, v_desired: np.ndarray, velocity: _VelocityRows,
+                 gradient: list[float] | None) -> _QP:
     """The coupled QP in x = (v, beta), beta the force columns per unit of |v|_A^-1 in units of f_max^2:
     sum of beta wrenches = diag(1, 1, (m_max / f_max)^2) v, and the finger limits f_max^2 beta_n <= fn_max g.v with
     g = gradient (None: without the limits). On a frictionless table beta are the forces, their wrenches sum to zero
     and the limits are beta_n <= fn_max."""
-    A_v, b_v, G_v, h_v = velocity_rows
-    k, n_a, n_g = len(forces.weight), len(A_v), len(G_v)
-    if physics.ls_force == 0.0:
-        support, G_beta, h_forces, G_v_forces = np.zeros(3), forces.G, forces.h, np.zeros((len(forces.G), 3))
-    else:
-        support = np.array([1.0, 1.0, (physics.ls_moment / physics.ls_force) ** 2])
-        rows = forces.h == 0.0 if gradient is None else np.ones(len(forces.h), dtype=bool)  # cones, and limits
-        G_beta = physics.ls_force ** 2 * forces.G[rows]
-        h_forces = np.zeros(len(G_beta))
-        G_v_forces = np.zeros((len(G_beta), 3)) if gradient is None else -np.outer(forces.h, gradient)
-    A = np.zeros((n_a + 3, 3 + k))
-    A[:n_a, :3] = A_v
-    A[n_a:, :3] = -np.diag(support)
-    A[n_a:, 3:] = forces.wrench
-    G = np.zeros((n_g + len(G_beta), 3 + k))
-    G[:n_g, :3] = G_v
-    G[n_g:, :3] = G_v_forces
-    G[n_g:, 3:] = G_beta
-    P = np.diag(np.concatenate([np.ones(3), EPS * forces.weight]))
-    return _assemble(P, np.concatenate([-v_desired, np.zeros(k)]), A, np.concatenate([b_v, np.zeros(3)]),
-                     G, np.concatenate([h_v, h_forces]), np.concatenate([np.full(3, -np.inf), np.zeros(k)]))
+    k = len(forces.weight)
+    n_a, no_beta = len(velocity.b), [0.0] * k
+    rows = velocity.rows
+    C = [c for i in range(0, n_a * 3, 3) for c in (*rows[i:i + 3], *no_beta)]  # A v = b
+    support = (0.0, 0.0, 0.0) if physics.ls_force == 0.0 else (1.0, 1.0, (physics.ls_moment / physics.ls_force) ** 2)
+    for axis, scale in enumerate(support):
+        twist_part = [-0.0, -0.0, -0.0]  # the signed zeros of -diag(support), to which ProxQP is sensitive
+        twist_part[axis] = -scale
+        C += twist_part + forces.row(axis)  # sum of beta wrenches - diag(support) v = 0
+    C += [c for i in range(n_a * 3, len(rows), 3) for c in (*rows[i:i + 3], *no_beta)]  # G v <= h
+    h = list(velocity.h)
+    f2 = physics.ls_force ** 2
+    for i, bound in enumerate(forces.h, start=3):
+        if physics.ls_force == 0.0:
+            C += [0.0, 0.0, 0.0] + forces.row(i)
+            h.append(bound)
+        elif gradient is not None or bound == 0.0:  # the cones, and with a gradient the limits
+            twist_part = [0.0, 0.0, 0.0] if gradient is None else [-(bound * g) for g in gradient]
+            C += twist_part + [f2 * c for c in forces.row(i)]
+            h.append(0.0)
+    P = _diagonal([1.0, 1.0, 1.0] + [EPS * w for w in forces.weight])
+    q = np.concatenate((-v_desired, no_beta))
+    return _assemble(P, q, np.array(C).reshape(-1, 3 + k), velocity.b + [0.0, 0.0, 0.0], h, 3)
 
 
-def _table_forces(physics: Physics, beta: np.ndarray, v: np.ndarray, v_desired: np.ndarray) -> np.ndarray:
+def _table_forces(physics: Physics, beta: list[float], v: list[float], v_desired: np.ndarray) -> list[float]:
     """The force columns lambda = f_max^2 beta / |v|_A^-1 of a solution of _tabletop_qp. At rest (every |v_i| within
     QP_RESIDUAL, the solvers' accuracy) |v_d|_A^-1 stands in: the forces then balance the zero wrench of rest."""
     if physics.ls_force == 0.0:
         return beta
-    at_rest = np.max(np.abs(v)) <= QP_RESIDUAL
+    at_rest = max(abs(c) for c in v) <= QP_RESIDUAL
     speed = (_limit_surface_norm(physics, v_desired) or 1.0) if at_rest else _limit_surface_norm(physics, v)
-    return physics.ls_force ** 2 * beta / speed
+    f2 = physics.ls_force ** 2
+    return [f2 * b / speed for b in beta]
 
 
-def _tabletop(physics: Physics, forces: _Forces, v_desired: np.ndarray, velocity_rows, n_fingers: int,
+def _tabletop(physics: Physics, forces: _Forces, v_desired: np.ndarray, velocity: _VelocityRows, n_fingers: int,
               solver: str) -> Solution:
     """Eq. 5 on the table: solve without the finger limits; if the exact forces break one, solve again with the
     limits linearised at that twist (module docstring), whose answer is exactly feasible."""
-    x = _solve(_tabletop_qp(physics, forces, v_desired, velocity_rows, None), solver)
+    x = _solve(_tabletop_qp(physics, forces, v_desired, velocity, None), solver)
     if x is None:
         return INFEASIBLE
-    forces_found = _table_forces(physics, x[3:], x[:3], v_desired)
-    limits = forces.h > 0.0
-    if physics.ls_force > 0.0 and np.any(forces.G[limits] @ forces_found > forces.h[limits] * (1.0 + QP_RESIDUAL)):
-        x = _solve(_tabletop_qp(physics, forces, v_desired, velocity_rows, _limit_surface_gradient(physics, x[:3])),
-                   solver)
+    values = x.tolist()
+    forces_found = _table_forces(physics, values[3:], values[:3], v_desired)
+    if physics.ls_force > 0.0 and _breaks_a_limit(forces, forces_found):
+        gradient = _limit_surface_gradient(physics, x[:3]).tolist()
+        x = _solve(_tabletop_qp(physics, forces, v_desired, velocity, gradient), solver)
         if x is None:
             return INFEASIBLE
-        forces_found = _table_forces(physics, x[3:], x[:3], v_desired)
+        values = x.tolist()
+        forces_found = _table_forces(physics, values[3:], values[:3], v_desired)
     return Solution(True, x[:3], *_split(forces, forces_found, n_fingers))
+
+
+def _breaks_a_limit(forces: _Forces, alpha: list[float]) -> bool:
+    """Whether a finger limit row (h > 0) of G alpha <= h is exceeded by more than QP_RESIDUAL relative."""
+    return any(sum(c * a for c, a in zip(forces.row(i), alpha)) > bound * (1.0 + QP_RESIDUAL)
+               for i, bound in enumerate(forces.h, start=3) if bound > 0.0)
 
 
 def closest_feasible_velocity(physics: Physics, theta: float, finger_points, finger_normals, env_points,
@@ -449,17 +509,17 @@ def closest_feasible_velocity(physics: Physics, theta: float, finger_points, fin
     _check_modes(env, modes)
     v_desired = np.asarray(v_desired, dtype=float)
     forces = _force_model(physics, fingers, env, modes)
-    velocity_rows = _velocity_rows(env, np.asarray(env_distances, dtype=float).reshape(-1).tolist(), modes)
+    velocity = _velocity_rows(env, np.asarray(env_distances, dtype=float).reshape(-1).tolist(), modes)
     n_fingers = len(fingers)
     if physics.plane == "tabletop":
-        return _tabletop(physics, forces, v_desired, velocity_rows, n_fingers, solver)
+        return _tabletop(physics, forces, v_desired, velocity, n_fingers, solver)
     alpha = _least_forces(forces, _gravity_wrench(physics, theta), solver)
     if alpha is None:
         return INFEASIBLE
-    v = _project_velocity(v_desired, *velocity_rows, solver)
+    v = _project_velocity(v_desired, velocity, solver)
     if v is None:
         return INFEASIBLE
-    return Solution(True, v, *_split(forces, alpha, n_fingers))
+    return Solution(True, v, *_split(forces, alpha.tolist(), n_fingers))
 
 
 def static_equilibrium(physics: Physics, theta: float, finger_points, finger_normals, env_points, env_normals,
@@ -492,7 +552,7 @@ def _supplied_wrench(physics: Physics, theta: float, v) -> np.ndarray:
     plane; A^-1 v / |v|_A^-1 against the table's friction at twist v in the tabletop plane (zero at rest)."""
     if physics.plane == "tabletop":
         return _limit_surface_gradient(physics, np.asarray(v, dtype=float))
-    return _gravity_wrench(physics, theta)
+    return np.array(_gravity_wrench(physics, theta))
 
 
 def _margin_problem(physics: Physics, theta: float, finger_points, finger_normals, env_points, env_normals, modes,
