@@ -170,12 +170,13 @@ class _QP(NamedTuple):
     scale: float
 
     def violation(self, x: np.ndarray) -> float:
-        """The largest constraint violation of x, relative to scale (NaN if x has a NaN: it spreads to every row,
-        and the NaN-propagating numpy max comes first)."""
-        r = self.C @ x - self.upper[len(x):]
-        worst = max(r.max(), -min(r[:self.n_eq].tolist(), default=0.0), -min(x[self.n_free:].tolist(), default=0.0),
-                    0.0)
-        return float(worst) / self.scale
+        """The largest constraint violation of x relative to scale; inf if x is not finite."""
+        values = x.tolist()
+        if not math.isfinite(sum(values)):
+            return math.inf
+        r = (self.C @ x - self.upper[len(values):]).tolist()
+        worst = max(max(r), -min(r[:self.n_eq], default=0.0), -min(values[self.n_free:], default=0.0), 0.0)
+        return worst / self.scale
 
 
 def _assemble(P: np.ndarray, q: np.ndarray, C: np.ndarray, b: list[float], h: list[float], n_free: int) -> _QP:
@@ -281,6 +282,7 @@ class _Forces(NamedTuple):
     h: list[float]
     owners: list[tuple[int, float, float]]  # per column: its contact, and its normal and tangential force per unit
     n_contacts: int
+    limited: list[tuple[int, float]]  # (column f_n, limit) of each finger limit row, whose single coefficient is 1
 
     def row(self, i: int) -> list[float]:
         """Row i of matrix: 0-2 the wrench components, then the rows of G."""
@@ -316,7 +318,7 @@ def _force_model(physics: Physics, fingers, env, modes) -> _Forces:
                 + [(p, n, physics.mu_env, m, False) for (p, n), m in zip(env, modes)])
     limited = math.isfinite(physics.finger_fn_max)
     wx, wy, wm, weight, owners = [], [], [], [], []
-    entries, bounds = [], []  # G's rows as (column, coefficient) pairs, and h
+    entries, bounds, limits = [], [], []  # G's rows as (column, coefficient) pairs, h, and the finger limits
     for i, ((px, py), (nx, ny), mu, mode, is_finger) in enumerate(contacts):
         first = len(weight)
         for cn, ct in _columns(mode, mu):
@@ -332,12 +334,13 @@ def _force_model(physics: Physics, fingers, env, modes) -> _Forces:
         if is_finger and limited:  # f_n <= finger_fn_max
             entries.append(((first, 1.0),))
             bounds.append(physics.finger_fn_max)
+            limits.append((first, physics.finger_fn_max))
     k = len(weight)
     matrix = wx + wy + wm + [0.0] * (len(bounds) * k)
     for row, row_entries in enumerate(entries, start=3):
         for column, value in row_entries:
             matrix[row * k + column] = value
-    return _Forces(matrix, weight, bounds, owners, len(contacts))
+    return _Forces(matrix, weight, bounds, owners, len(contacts), limits)
 
 
 class _VelocityRows(NamedTuple):
@@ -442,15 +445,19 @@ def _tabletop_qp(physics: Physics, forces: _Forces, v_desired: np.ndarray, veloc
     g = gradient (None: without the limits). On a frictionless table beta are the forces, their wrenches sum to zero
     and the limits are beta_n <= fn_max."""
     k = len(forces.weight)
-    n_a, no_beta = len(velocity.b), [0.0] * k
-    rows = velocity.rows
-    C = [c for i in range(0, n_a * 3, 3) for c in (*rows[i:i + 3], *no_beta)]  # A v = b
+    rows, no_beta = velocity.rows, [0.0] * k
+    C = []
+    for i in range(0, 3 * len(velocity.b), 3):  # A v = b
+        C += rows[i:i + 3]
+        C += no_beta
     support = (0.0, 0.0, 0.0) if physics.ls_force == 0.0 else (1.0, 1.0, (physics.ls_moment / physics.ls_force) ** 2)
     for axis, scale in enumerate(support):
         twist_part = [-0.0, -0.0, -0.0]  # the signed zeros of -diag(support), to which ProxQP is sensitive
         twist_part[axis] = -scale
         C += twist_part + forces.row(axis)  # sum of beta wrenches - diag(support) v = 0
-    C += [c for i in range(n_a * 3, len(rows), 3) for c in (*rows[i:i + 3], *no_beta)]  # G v <= h
+    for i in range(3 * len(velocity.b), len(rows), 3):  # G v <= h
+        C += rows[i:i + 3]
+        C += no_beta
     h = list(velocity.h)
     f2 = physics.ls_force ** 2
     for i, bound in enumerate(forces.h, start=3):
@@ -462,7 +469,7 @@ def _tabletop_qp(physics: Physics, forces: _Forces, v_desired: np.ndarray, veloc
             C += twist_part + [f2 * c for c in forces.row(i)]
             h.append(0.0)
     P = _diagonal([1.0, 1.0, 1.0] + [EPS * w for w in forces.weight])
-    q = np.concatenate((-v_desired, no_beta))
+    q = np.array([-c for c in v_desired.tolist()] + no_beta)
     return _assemble(P, q, np.array(C).reshape(-1, 3 + k), velocity.b + [0.0, 0.0, 0.0], h, 3)
 
 
@@ -471,7 +478,7 @@ def _table_forces(physics: Physics, beta: list[float], v: list[float], v_desired
     QP_RESIDUAL, the solvers' accuracy) |v_d|_A^-1 stands in: the forces then balance the zero wrench of rest."""
     if physics.ls_force == 0.0:
         return beta
-    at_rest = max(abs(c) for c in v) <= QP_RESIDUAL
+    at_rest = max(map(abs, v)) <= QP_RESIDUAL
     speed = (_limit_surface_norm(physics, v_desired) or 1.0) if at_rest else _limit_surface_norm(physics, v)
     f2 = physics.ls_force ** 2
     return [f2 * b / speed for b in beta]
@@ -497,9 +504,8 @@ def _tabletop(physics: Physics, forces: _Forces, v_desired: np.ndarray, velocity
 
 
 def _breaks_a_limit(forces: _Forces, alpha: list[float]) -> bool:
-    """Whether a finger limit row (h > 0) of G alpha <= h is exceeded by more than QP_RESIDUAL relative."""
-    return any(sum(c * a for c, a in zip(forces.row(i), alpha)) > bound * (1.0 + QP_RESIDUAL)
-               for i, bound in enumerate(forces.h, start=3) if bound > 0.0)
+    """Whether a finger limit f_n <= fn_max > 0 is exceeded by more than QP_RESIDUAL relative."""
+    return any(alpha[column] > bound * (1.0 + QP_RESIDUAL) for column, bound in forces.limited if bound > 0.0)
 
 
 def closest_feasible_velocity(physics: Physics, theta: float, finger_points, finger_normals, env_points,
