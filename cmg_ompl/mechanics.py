@@ -174,25 +174,26 @@ class _QP(NamedTuple):
         values = x.tolist()
         if not math.isfinite(sum(values)):
             return math.inf
-        r = (self.C @ x - self.upper[len(values):]).tolist()
-        worst = max(max(r), -min(r[:self.n_eq], default=0.0), -min(values[self.n_free:], default=0.0), 0.0)
-        return worst / self.scale
+        r = (self.C.dot(x) - self.upper[len(values):]).tolist()  # C.dot is faster than @ on small arrays
+        return max(max(r), -min([0.0, *r[:self.n_eq], *values[self.n_free:]])) / self.scale
 
 
 def _assemble(P: np.ndarray, q: np.ndarray, C: np.ndarray, b: list[float], h: list[float], n_free: int) -> _QP:
     """The _QP with  C[:len(b)] x = b,  C[len(b):] x <= h  and  x[n_free:] >= 0."""
     n, bounds = len(q), b + h
-    lower = np.array([-math.inf] * n_free + [0.0] * (n - n_free) + [-math.inf] * len(bounds))
+    size = n + len(bounds)
+    limits = np.array([-math.inf] * n_free + [0.0] * (n - n_free) + [-math.inf] * len(bounds)
+                      + [math.inf] * n + bounds, dtype=float)  # lower then upper, in one conversion
     scale = 1.0 + max(map(abs, bounds), default=0.0)
-    return _QP(P, q, C, lower, np.array([math.inf] * n + bounds), len(b), n_free, scale)
+    return _QP(P, q, C, limits[:size], limits[size:], len(b), n_free, scale)
 
 
 def _diagonal(entries: list[float]) -> np.ndarray:
     """The square matrix with these diagonal entries (np.diag is slower on small inputs)."""
     n = len(entries)
-    matrix = np.zeros((n, n))
-    matrix.reshape(-1)[:: n + 1] = entries
-    return matrix
+    matrix = np.zeros(n * n)
+    matrix[:: n + 1] = entries
+    return matrix.reshape(n, n)
 
 
 def _daqp(qp: _QP) -> np.ndarray | None:
@@ -393,14 +394,14 @@ def _split(forces: _Forces, alpha: list[float], n_fingers: int) -> tuple[np.ndar
     for (i, cn, ct), amount in zip(forces.owners, alpha):
         per_contact[2 * i] += cn * amount
         per_contact[2 * i + 1] += ct * amount
-    pairs = np.array(per_contact).reshape(-1, 2)
+    pairs = np.array(per_contact, dtype=float).reshape(-1, 2)
     return pairs[:n_fingers], pairs[n_fingers:]
 
 
 def _force_qp(forces: _Forces, target) -> _QP:
     """min |lambda|^2 over amounts alpha >= 0 of the (k > 0) force columns with wrenches summing to target."""
     k = len(forces.weight)
-    C = np.array(forces.matrix).reshape(-1, k)
+    C = np.array(forces.matrix, dtype=float).reshape(-1, k)
     return _assemble(_diagonal(forces.weight), np.zeros(k), C, list(target), forces.h, 0)
 
 
@@ -414,7 +415,7 @@ def _least_forces(forces: _Forces, target, solver: str) -> np.ndarray | None:
 
 def _velocity_qp(v_desired: np.ndarray, velocity: _VelocityRows) -> _QP:
     """min |v - v_d|^2 s.t. A v = b, G v <= h (at least one row)."""
-    C = np.array(velocity.rows).reshape(-1, 3)
+    C = np.array(velocity.rows, dtype=float).reshape(-1, 3)
     return _assemble(np.eye(3), -v_desired, C, velocity.b, velocity.h, 3)
 
 
@@ -444,33 +445,30 @@ def _tabletop_qp(physics: Physics, forces: _Forces, v_desired: np.ndarray, veloc
     sum of beta wrenches = diag(1, 1, (m_max / f_max)^2) v, and the finger limits f_max^2 beta_n <= fn_max g.v with
     g = gradient (None: without the limits). On a frictionless table beta are the forces, their wrenches sum to zero
     and the limits are beta_n <= fn_max."""
-    k = len(forces.weight)
-    rows, no_beta = velocity.rows, [0.0] * k
-    C = []
-    for i in range(0, 3 * len(velocity.b), 3):  # A v = b
-        C += rows[i:i + 3]
-        C += no_beta
-    support = (0.0, 0.0, 0.0) if physics.ls_force == 0.0 else (1.0, 1.0, (physics.ls_moment / physics.ls_force) ** 2)
-    for axis, scale in enumerate(support):
-        twist_part = [-0.0, -0.0, -0.0]  # the signed zeros of -diag(support), to which ProxQP is sensitive
-        twist_part[axis] = -scale
-        C += twist_part + forces.row(axis)  # sum of beta wrenches - diag(support) v = 0
-    for i in range(3 * len(velocity.b), len(rows), 3):  # G v <= h
-        C += rows[i:i + 3]
-        C += no_beta
+    k, n_a, rows = len(forces.weight), len(velocity.b), velocity.rows
+    s_x, s_y, s_m = (0.0, 0.0, 0.0) if physics.ls_force == 0.0 else (1.0, 1.0, (physics.ls_moment / physics.ls_force) ** 2)
+    # C = [twist | beta], rows A v = b; sum of beta wrenches - diag(support) v = 0; G v <= h; the force rows. The
+    # zeros of -diag(support) are negative, as before: ProxQP's answers depend on such signs.
+    twist = rows[:3 * n_a] + [-s_x, -0.0, -0.0, -0.0, -s_y, -0.0, -0.0, -0.0, -s_m] + rows[3 * n_a:]
+    beta = [0.0] * (k * n_a) + forces.matrix[:3 * k] + [0.0] * (k * len(velocity.h))
     h = list(velocity.h)
     f2 = physics.ls_force ** 2
     for i, bound in enumerate(forces.h, start=3):
         if physics.ls_force == 0.0:
-            C += [0.0, 0.0, 0.0] + forces.row(i)
+            twist += [0.0, 0.0, 0.0]
+            beta += forces.row(i)
             h.append(bound)
         elif gradient is not None or bound == 0.0:  # the cones, and with a gradient the limits
-            twist_part = [0.0, 0.0, 0.0] if gradient is None else [-(bound * g) for g in gradient]
-            C += twist_part + [f2 * c for c in forces.row(i)]
+            twist += [0.0, 0.0, 0.0] if gradient is None else [-(bound * g) for g in gradient]
+            beta += [f2 * c for c in forces.row(i)]
             h.append(0.0)
+    m = len(h) + n_a + 3
+    C = np.zeros((m, 3 + k))
+    C[:, :3] = np.array(twist, dtype=float).reshape(m, 3)
+    C[:, 3:] = np.array(beta, dtype=float).reshape(m, k)
     P = _diagonal([1.0, 1.0, 1.0] + [EPS * w for w in forces.weight])
-    q = np.array([-c for c in v_desired.tolist()] + no_beta)
-    return _assemble(P, q, np.array(C).reshape(-1, 3 + k), velocity.b + [0.0, 0.0, 0.0], h, 3)
+    q = np.array([-c for c in v_desired.tolist()] + [0.0] * k, dtype=float)
+    return _assemble(P, q, C, velocity.b + [0.0, 0.0, 0.0], h, 3)
 
 
 def _table_forces(physics: Physics, beta: list[float], v: list[float], v_desired: np.ndarray) -> list[float]:
