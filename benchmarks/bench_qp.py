@@ -72,9 +72,8 @@ def joint_vertical_qp(physics, env_points, env_normals, modes, v_desired) -> m._
     C[n_a:n_a + 3, 3:] = forces.wrench
     C[n_a + 3:n_a + 3 + n_g, :3] = rows[n_a:]
     C[n_a + 3 + n_g:, 3:] = forces.G
-    P = np.diag(np.concatenate([np.ones(3), m.EPS * np.array(forces.weight)]))
-    return m._assemble(P, np.concatenate([-v_desired, np.zeros(k)]), C,
-                       velocity.b + m._gravity_wrench(physics, 0.0), velocity.h + forces.h, 3)
+    return m._assemble([1.0, 1.0, 1.0] + [m.EPS * w for w in forces.weight], (-v_desired).tolist() + [0.0] * k,
+                       C.reshape(-1).tolist(), velocity.b + m._gravity_wrench(physics, 0.0), velocity.h + forces.h, 3)
 
 
 def separated_qps(physics, env_points, env_normals, modes, v_desired) -> list[m._QP]:

@@ -178,22 +178,20 @@ class _QP(NamedTuple):
         return max(max(r), -min([0.0, *r[:self.n_eq], *values[self.n_free:]])) / self.scale
 
 
-def _assemble(P: np.ndarray, q: np.ndarray, C: np.ndarray, b: list[float], h: list[float], n_free: int) -> _QP:
-    """The _QP with  C[:len(b)] x = b,  C[len(b):] x <= h  and  x[n_free:] >= 0."""
+def _assemble(diagonal: list[float], q: list[float], C: list[float], b: list[float], h: list[float],
+              n_free: int) -> _QP:
+    """The _QP with  P = diag(diagonal),  C[:len(b)] x = b,  C[len(b):] x <= h  and  x[n_free:] >= 0, from Python
+    lists (C by rows): q, C and the bounds are views of one array, converted at once."""
     n, bounds = len(q), b + h
-    size = n + len(bounds)
-    limits = np.array([-math.inf] * n_free + [0.0] * (n - n_free) + [-math.inf] * len(bounds)
-                      + [math.inf] * n + bounds, dtype=float)  # lower then upper, in one conversion
+    m = len(bounds)
+    P = np.zeros(n * n)
+    P[:: n + 1] = diagonal
+    lower = [-math.inf] * n_free + [0.0] * (n - n_free) + [-math.inf] * m
+    values = np.array(q + C + lower + [math.inf] * n + bounds, dtype=float)
+    c = n + m * n
     scale = 1.0 + max(map(abs, bounds), default=0.0)
-    return _QP(P, q, C, limits[:size], limits[size:], len(b), n_free, scale)
-
-
-def _diagonal(entries: list[float]) -> np.ndarray:
-    """The square matrix with these diagonal entries (np.diag is slower on small inputs)."""
-    n = len(entries)
-    matrix = np.zeros(n * n)
-    matrix[:: n + 1] = entries
-    return matrix.reshape(n, n)
+    return _QP(P.reshape(n, n), values[:n], values[n:c].reshape(m, n), values[c:c + n + m], values[c + n + m:],
+               len(b), n_free, scale)
 
 
 def _daqp(qp: _QP) -> np.ndarray | None:
@@ -400,9 +398,7 @@ def _split(forces: _Forces, alpha: list[float], n_fingers: int) -> tuple[np.ndar
 
 def _force_qp(forces: _Forces, target) -> _QP:
     """min |lambda|^2 over amounts alpha >= 0 of the (k > 0) force columns with wrenches summing to target."""
-    k = len(forces.weight)
-    C = np.array(forces.matrix, dtype=float).reshape(-1, k)
-    return _assemble(_diagonal(forces.weight), np.zeros(k), C, list(target), forces.h, 0)
+    return _assemble(forces.weight, [0.0] * len(forces.weight), forces.matrix, list(target), forces.h, 0)
 
 
 def _least_forces(forces: _Forces, target, solver: str) -> np.ndarray | None:
@@ -415,8 +411,7 @@ def _least_forces(forces: _Forces, target, solver: str) -> np.ndarray | None:
 
 def _velocity_qp(v_desired: np.ndarray, velocity: _VelocityRows) -> _QP:
     """min |v - v_d|^2 s.t. A v = b, G v <= h (at least one row)."""
-    C = np.array(velocity.rows, dtype=float).reshape(-1, 3)
-    return _assemble(np.eye(3), -v_desired, C, velocity.b, velocity.h, 3)
+    return _assemble([1.0, 1.0, 1.0], [-c for c in v_desired.tolist()], velocity.rows, velocity.b, velocity.h, 3)
 
 
 def _project_velocity(v_desired: np.ndarray, velocity: _VelocityRows, solver: str) -> np.ndarray | None:
@@ -445,30 +440,28 @@ def _tabletop_qp(physics: Physics, forces: _Forces, v_desired: np.ndarray, veloc
     sum of beta wrenches = diag(1, 1, (m_max / f_max)^2) v, and the finger limits f_max^2 beta_n <= fn_max g.v with
     g = gradient (None: without the limits). On a frictionless table beta are the forces, their wrenches sum to zero
     and the limits are beta_n <= fn_max."""
-    k, n_a, rows = len(forces.weight), len(velocity.b), velocity.rows
+    k, n_a, rows, no_beta = len(forces.weight), len(velocity.b), velocity.rows, [0.0] * len(forces.weight)
     s_x, s_y, s_m = (0.0, 0.0, 0.0) if physics.ls_force == 0.0 else (1.0, 1.0, (physics.ls_moment / physics.ls_force) ** 2)
-    # C = [twist | beta], rows A v = b; sum of beta wrenches - diag(support) v = 0; G v <= h; the force rows. The
-    # zeros of -diag(support) are negative, as before: ProxQP's answers depend on such signs.
-    twist = rows[:3 * n_a] + [-s_x, -0.0, -0.0, -0.0, -s_y, -0.0, -0.0, -0.0, -s_m] + rows[3 * n_a:]
-    beta = [0.0] * (k * n_a) + forces.matrix[:3 * k] + [0.0] * (k * len(velocity.h))
+    C = []
+    for i in range(0, 3 * n_a, 3):  # A v = b
+        C += rows[i:i + 3] + no_beta
+    # sum of beta wrenches - diag(support) v = 0, with the negative zeros of -diag(support) as before: ProxQP's
+    # answers depend on such signs
+    C += [-s_x, -0.0, -0.0] + forces.row(0) + [-0.0, -s_y, -0.0] + forces.row(1) + [-0.0, -0.0, -s_m] + forces.row(2)
+    for i in range(3 * n_a, len(rows), 3):  # G v <= h
+        C += rows[i:i + 3] + no_beta
     h = list(velocity.h)
     f2 = physics.ls_force ** 2
     for i, bound in enumerate(forces.h, start=3):
         if physics.ls_force == 0.0:
-            twist += [0.0, 0.0, 0.0]
-            beta += forces.row(i)
+            C += [0.0, 0.0, 0.0] + forces.row(i)
             h.append(bound)
         elif gradient is not None or bound == 0.0:  # the cones, and with a gradient the limits
-            twist += [0.0, 0.0, 0.0] if gradient is None else [-(bound * g) for g in gradient]
-            beta += [f2 * c for c in forces.row(i)]
+            C += [0.0, 0.0, 0.0] if gradient is None else [-(bound * g) for g in gradient]
+            C += [f2 * c for c in forces.row(i)]
             h.append(0.0)
-    m = len(h) + n_a + 3
-    C = np.zeros((m, 3 + k))
-    C[:, :3] = np.array(twist, dtype=float).reshape(m, 3)
-    C[:, 3:] = np.array(beta, dtype=float).reshape(m, k)
-    P = _diagonal([1.0, 1.0, 1.0] + [EPS * w for w in forces.weight])
-    q = np.array([-c for c in v_desired.tolist()] + [0.0] * k, dtype=float)
-    return _assemble(P, q, C, velocity.b + [0.0, 0.0, 0.0], h, 3)
+    return _assemble([1.0, 1.0, 1.0] + [EPS * w for w in forces.weight], [-c for c in v_desired.tolist()] + no_beta,
+                     C, velocity.b + [0.0, 0.0, 0.0], h, 3)
 
 
 def _table_forces(physics: Physics, beta: list[float], v: list[float], v_desired: np.ndarray) -> list[float]:
