@@ -440,8 +440,9 @@ def _tabletop_qp(physics: Physics, forces: _Forces, v_desired: np.ndarray, veloc
     sum of beta wrenches = diag(1, 1, (m_max / f_max)^2) v, and the finger limits f_max^2 beta_n <= fn_max g.v with
     g = gradient (None: without the limits). On a frictionless table beta are the forces, their wrenches sum to zero
     and the limits are beta_n <= fn_max."""
-    k, n_a, rows, no_beta = len(forces.weight), len(velocity.b), velocity.rows, [0.0] * len(forces.weight)
-    s_x, s_y, s_m = (0.0, 0.0, 0.0) if physics.ls_force == 0.0 else (1.0, 1.0, (physics.ls_moment / physics.ls_force) ** 2)
+    n_a, rows, no_beta = len(velocity.b), velocity.rows, [0.0] * len(forces.weight)
+    support = (0.0, 0.0, 0.0) if physics.ls_force == 0.0 else (1.0, 1.0, (physics.ls_moment / physics.ls_force) ** 2)
+    s_x, s_y, s_m = support
     C = []
     for i in range(0, 3 * n_a, 3):  # A v = b
         C += rows[i:i + 3] + no_beta
