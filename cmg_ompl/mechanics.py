@@ -279,7 +279,7 @@ class _Forces(NamedTuple):
     matrix: list[float]  # (3 + m) x k, by rows: the wrench on the object per unit of each column, then G
     weight: list[float]  # |lambda|^2 per unit^2 of each column
     h: list[float]
-    owners: list[tuple[int, float, float]]  # per column: its contact, and its normal and tangential force per unit
+    owners: list[tuple[int, float, float]]  # per column: 2 * its contact (its index in _split), normal, tangential
     n_contacts: int
     limited: list[tuple[int, float]]  # (column f_n, limit) of each finger limit row, whose single coefficient is 1
 
@@ -326,7 +326,7 @@ def _force_model(physics: Physics, fingers, env, modes) -> _Forces:
             wy.append(uy)
             wm.append(px * uy - py * ux)
             weight.append(cn * cn + ct * ct)
-            owners.append((i, cn, ct))
+            owners.append((2 * i, cn, ct))
         if mode == "fixed":  # f_t+ + f_t- - mu f_n <= 0
             entries.append(((first, -mu), (first + 1, 1.0), (first + 2, 1.0)))
             bounds.append(0.0)
@@ -389,9 +389,9 @@ def _gravity_wrench(physics: Physics, theta: float) -> list[float]:
 def _split(forces: _Forces, alpha: list[float], n_fingers: int) -> tuple[np.ndarray, np.ndarray]:
     """(finger_forces, env_forces) as (normal, tangential) rows from the column amounts alpha."""
     per_contact = [0.0] * (2 * forces.n_contacts)
-    for (i, cn, ct), amount in zip(forces.owners, alpha):
-        per_contact[2 * i] += cn * amount
-        per_contact[2 * i + 1] += ct * amount
+    for (j, cn, ct), amount in zip(forces.owners, alpha):
+        per_contact[j] += cn * amount
+        per_contact[j + 1] += ct * amount
     pairs = np.array(per_contact, dtype=float).reshape(-1, 2)
     return pairs[:n_fingers], pairs[n_fingers:]
 
@@ -497,7 +497,7 @@ def _tabletop(physics: Physics, forces: _Forces, v_desired: np.ndarray, velocity
 
 def _breaks_a_limit(forces: _Forces, alpha: list[float]) -> bool:
     """Whether a finger limit f_n <= fn_max > 0 is exceeded by more than QP_RESIDUAL relative."""
-    return any(alpha[column] > bound * (1.0 + QP_RESIDUAL) for column, bound in forces.limited if bound > 0.0)
+    return any([alpha[column] > bound * (1.0 + QP_RESIDUAL) for column, bound in forces.limited if bound > 0.0])
 
 
 def closest_feasible_velocity(physics: Physics, theta: float, finger_points, finger_normals, env_points,
