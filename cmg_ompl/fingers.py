@@ -29,7 +29,8 @@ class Finger:
 
 def allowed_edges(problem) -> np.ndarray:
     """The object edges a finger may touch: all but problem.fingers.forbidden_edges, in increasing order."""
-    edges = np.setdiff1d(np.arange(len(problem.obj.vertices)), np.asarray(problem.fingers.forbidden_edges, int))
+    forbidden = set(problem.fingers.forbidden_edges)
+    edges = np.array([k for k in range(len(problem.obj.vertices)) if k not in forbidden], dtype=int)
     if not len(edges):
         raise ValueError("every object edge is forbidden to the fingers")
     return edges

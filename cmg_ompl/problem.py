@@ -146,22 +146,18 @@ class Problem:
             object.__setattr__(self, name, _readonly(getattr(self, name)))
         object.__setattr__(self, "environment", Environment(self.obstacles))
 
-    def goal_distance(self, q) -> float:
-        """sqrt((dx/tx)^2 + (dy/ty)^2 + (wrap(dtheta)/ttheta)^2) to the goal, free (inf) axes dropped."""
-        q = np.asarray(q, dtype=float)
-        delta = q - self.goal
-        delta[2] = se2.wrap_angle(delta[2])
+    def goal_distance(self, q):
+        """sqrt((dx/tx)^2 + (dy/ty)^2 + (wrap(dtheta)/ttheta)^2) to the goal, free (inf) axes dropped; broadcast
+        over leading axes of q (a float for one pose)."""
+        delta = np.asarray(q, dtype=float) - self.goal
+        delta[..., 2] = se2.wrap_angle(delta[..., 2])
         bounded = np.isfinite(self.goal_tolerance)
-        return float(np.linalg.norm(delta[bounded] / self.goal_tolerance[bounded]))
+        d = np.linalg.norm(delta[..., bounded] / self.goal_tolerance[bounded], axis=-1)
+        return float(d) if d.ndim == 0 else d
 
-    def in_goal(self, q) -> bool:
-        """True when q lies in the goal ellipse (goal_distance <= 1)."""
+    def in_goal(self, q):
+        """True when q lies in the goal ellipse (goal_distance <= 1); broadcast like goal_distance."""
         return self.goal_distance(q) <= 1.0
-
-    def allowed_edges(self) -> tuple[int, ...]:
-        """The object edges a finger may touch, in increasing order."""
-        forbidden = set(self.fingers.forbidden_edges)
-        return tuple(k for k in range(len(self.obj.vertices)) if k not in forbidden)
 
 
 class _Fault(Exception):

@@ -282,10 +282,10 @@ class Search:
 
     def _cut_at_goal(self, segment: Segment) -> Segment:
         """The segment up to its first pose inside the goal region (the whole segment if none is)."""
-        inside = [k for k in range(1, len(segment.poses)) if self.problem.in_goal(segment.poses[k])]
-        if not inside:
+        inside = np.flatnonzero(self.problem.in_goal(segment.poses[1:]))
+        if not len(inside):
             return segment
-        k = inside[0]
+        k = int(inside[0]) + 1
         end_contacts = self.world.contacts(segment.poses[k])
         return Segment(segment.poses[:k + 1], segment.contacts[:k], segment.modes[:k], segment.solutions[:k],
                        end_contacts, Stop.REACHED)

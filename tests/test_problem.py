@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from cmg_ompl.errors import ProblemError
+from cmg_ompl.fingers import allowed_edges
 from cmg_ompl.problem import load_problem, parse_problem
 from cmg_ompl.tolerances import PENETRATION
 
@@ -252,7 +253,7 @@ def test_base_problem_defaults(tmp_path):
     assert problem.max_nodes is None
     assert problem.time_limit is None
     assert problem.source == str(path)
-    assert problem.allowed_edges() == (0, 1, 2, 3)
+    assert allowed_edges(problem).tolist() == [0, 1, 2, 3]
 
 
 def test_arrays_are_read_only(tmp_path):
@@ -277,7 +278,7 @@ def test_all_optional_keys_are_read(tmp_path):
     assert problem.fingers.size == 0.2
     assert problem.fingers.forbidden_edges == (1, 3)
     assert problem.fingers.workspaces == ((-2.0, -1.0, 0.0, 2.0), (0.0, -1.0, 2.0, 2.0))
-    assert problem.allowed_edges() == (0, 2)
+    assert allowed_edges(problem).tolist() == [0, 2]
     np.testing.assert_array_equal(problem.goal_tolerance, [0.2, math.inf, 0.5])
     np.testing.assert_array_equal(problem.bounds[2], [-7.0, 7.0])
     assert problem.max_nodes == 50
@@ -320,6 +321,11 @@ def test_goal_distance_is_the_ellipse_norm(tmp_path):
     assert problem.in_goal(goal + [0.0, 0.4 - 1e-9, 0.0])
     assert not problem.in_goal(goal + [0.0, 0.4 + 1e-9, 0.0])
     assert not problem.in_goal(goal + [0.15, 0.3, 0.0])
+    poses = goal + np.array([[0.1, 0.0, 0.0], [0.12, 0.16, 0.0], [0.0, 0.0, -0.25], [0.15, 0.3, 0.0]])
+    stacked = problem.goal_distance(poses.reshape(2, 2, 3))
+    assert stacked.shape == (2, 2)
+    np.testing.assert_allclose(stacked.ravel(), [problem.goal_distance(q) for q in poses], rtol=0, atol=0)
+    assert problem.in_goal(poses).tolist() == [True, True, True, False]
 
 
 def test_goal_distance_wraps_the_angle(tmp_path):
@@ -383,7 +389,7 @@ def test_unpacking_fingers_do_not_fit_into_the_gaps():
 
 
 def test_blade_fingers_touch_only_the_long_faces():
-    assert load_benchmark("p2_pick_blade").allowed_edges() == (0, 2)
+    assert allowed_edges(load_benchmark("p2_pick_blade")).tolist() == [0, 2]
 
 
 def test_inhand_fingers_own_half_the_hand_each():
