@@ -12,7 +12,7 @@ What a baseline is allowed, exactly:
   integration step is h = 0.2):
   1. every pose passes the state validity checker (so the object is penetration-free, <= 0.01), and
   2. some finger placement carries the whole motion: PLACEMENTS = 8 placements of all the task's fingers are
-     drawn with `fingers.sample_fingers` (uniform by length over the allowed edges; a finger may carry no force)
+     drawn with `fingers.FingerSampler` (uniform by length over the allowed edges; a finger may carry no force)
      from a numpy Generator seeded by (seed, s1, s2), so the answer depends on the motion alone; a placement is
      kept only if `fingers_ok` holds (finger squares clear of the environment, workspaces) at every pose. The
      fingers stay fixed on the object along the motion. For each sub-step from q_k to q_k+1 with body twist
@@ -39,7 +39,7 @@ from ompl import base as ob
 from ompl import geometric as og
 
 from . import se2
-from .fingers import Finger, finger_arrays, fingers_ok, sample_fingers
+from .fingers import Finger, FingerSampler, finger_arrays, fingers_ok
 from .geometry import Contacts
 from .mechanics import DEFAULT_SOLVER, Physics, closest_feasible_velocity
 from .modes import enumerate_modes
@@ -77,6 +77,7 @@ class QuasistaticMotionValidator(ob.MotionValidator):
         super().__init__(si)
         self.validity_checker = si.getStateValidityChecker()
         self.problem = problem
+        self.sampler = FingerSampler(problem)
         self.physics = Physics.from_problem(problem)
         self.w_r = w_r
         self.placements = placements
@@ -110,7 +111,7 @@ class QuasistaticMotionValidator(ob.MotionValidator):
         rng = np.random.default_rng(_motion_seed(self.seed, q1, q2))
         indices = range(self.problem.fingers.count)
         for _ in range(self.placements):
-            fingers = sample_fingers(self.problem, rng, indices)
+            fingers = self.sampler.sample(rng, indices)
             if self._carries(fingers, poses, steps):
                 return None
         return NOT_QUASISTATIC

@@ -7,6 +7,8 @@ environment is checked against it (half the square lies inside the object).
 
 from __future__ import annotations
 
+import bisect
+import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -36,26 +38,32 @@ def allowed_edges(problem) -> np.ndarray:
     return edges
 
 
-def sample_fingers(problem, rng: np.random.Generator, indices: Sequence[int]) -> tuple[Finger, ...]:
-    """One finger per index, uniform by length over the allowed edges' union.
+class FingerSampler:
+    """Draws finger placements uniformly by length over the allowed edges' union (built once per problem).
 
     Draws u ~ U[0, L) with L the allowed edges' total length and walks u along them in order: the edge k whose
     cumulative length interval holds u gets the point start_k + (u - before_k) d_k.
     """
-    obj = problem.obj
-    edges = allowed_edges(problem)
-    lengths = obj.edge_lengths[edges]
-    ends = np.cumsum(lengths)
-    walked = rng.random(len(indices)) * ends[-1]
-    slot = np.minimum(np.searchsorted(ends, walked, side="right"), len(edges) - 1)  # u may round up to L
-    chosen = edges[slot]
-    along = walked - (ends[slot] - lengths[slot])
-    points = obj.edge_starts[chosen] + along[:, None] * obj.edge_directions[chosen]
-    normals = obj.inward_normals[chosen]
-    return tuple(
-        Finger(int(index), int(edge), (float(p[0]), float(p[1])), (float(n[0]), float(n[1])))
-        for index, edge, p, n in zip(indices, chosen, points, normals)
-    )
+
+    def __init__(self, problem) -> None:
+        obj = problem.obj
+        self._edges = allowed_edges(problem).tolist()
+        self._lengths = obj.edge_lengths[self._edges].tolist()
+        self._ends = list(itertools.accumulate(self._lengths))
+        self._starts = obj.edge_starts[self._edges].tolist()
+        self._directions = obj.edge_directions[self._edges].tolist()
+        self._normals = [tuple(n) for n in obj.inward_normals[self._edges].tolist()]
+
+    def sample(self, rng: np.random.Generator, indices: Sequence[int]) -> tuple[Finger, ...]:
+        """One finger per index."""
+        fingers = []
+        for index, u in zip(indices, (rng.random(len(indices)) * self._ends[-1]).tolist()):
+            slot = min(bisect.bisect_right(self._ends, u), len(self._edges) - 1)  # u may round up to L
+            along = u - (self._ends[slot] - self._lengths[slot])
+            (sx, sy), (dx, dy) = self._starts[slot], self._directions[slot]
+            fingers.append(Finger(int(index), self._edges[slot], (sx + along * dx, sy + along * dy),
+                                  self._normals[slot]))
+        return tuple(fingers)
 
 
 def finger_arrays(fingers: Sequence[Finger]) -> tuple[np.ndarray, np.ndarray]:

@@ -425,6 +425,22 @@ class _Compiled:
     scenes: dict[bytes, _Scene]
 
 
+
+def _is_axis_aligned_box(polygon: Polygon) -> bool:
+    """True when the polygon is a rectangle with edges along the world axes."""
+    d = polygon.edge_directions
+    return len(d) == 4 and bool(np.all(np.abs(d).min(axis=1) == 0.0))
+
+
+def _meets(boxes: np.ndarray, others: np.ndarray) -> np.ndarray:
+    """Per box, whether it meets (closed sets) any of `others`; all as rows [xmin, ymin, -xmax, -ymax], so that
+    the elementwise max of two is their intersection, empty unless its xmin <= xmax and ymin <= ymax."""
+    if not len(others) or not len(boxes):
+        return np.zeros(len(boxes), dtype=bool)
+    common = np.maximum(boxes[:, None, :], others[None, :, :])
+    return (common[:, :, :2] + common[:, :, 2:] <= 0.0).all(axis=2).any(axis=1)
+
+
 class Environment:
     """The obstacles, precompiled into stacked numpy arrays for fast queries.
 
@@ -440,7 +456,12 @@ class Environment:
         self._compiled: weakref.WeakKeyDictionary[Polygon, _Compiled] = weakref.WeakKeyDictionary()
         self._last: tuple[Polygon, tuple[bytes, float], tuple[_Scene, _Pass] | None] | None = None
         self._covered = covered_edges(self.obstacles)
-        eroded = shapely.union_all([shapely.Polygon(o.vertices).buffer(-FINGER_CLEARANCE) for o in self.obstacles])
+        rectangles = np.array([_is_axis_aligned_box(o) for o in self.obstacles], dtype=bool)
+        clearance = np.array([FINGER_CLEARANCE, FINGER_CLEARANCE, FINGER_CLEARANCE, FINGER_CLEARANCE])
+        self._eroded_boxes = self._boxes[rectangles] + clearance if len(self.obstacles) else self._boxes
+        self._other_boxes = self._boxes[~rectangles] if len(self.obstacles) else self._boxes
+        eroded = shapely.union_all([shapely.Polygon(o.vertices).buffer(-FINGER_CLEARANCE)
+                                    for o, box in zip(self.obstacles, rectangles) if not box])
         shapely.prepare(eroded)
         self._eroded = eroded
 
@@ -516,13 +537,19 @@ class Environment:
 
     def square_clear(self, centres_world, size: float) -> np.ndarray:
         """Per centre: the world axis-aligned square of side size (a point if 0) there reaches no point deeper
-        than FINGER_CLEARANCE inside an obstacle (it misses every obstacle eroded by that clearance). Only squares
-        that meet some obstacle's bounding box (which holds the eroded obstacle) go to the exact test."""
+        than FINGER_CLEARANCE inside an obstacle (it misses every obstacle eroded by that clearance). An
+        axis-aligned box obstacle eroded is the box shrunk by the clearance: closed intervals decide; only squares
+        that meet the bounding box of another obstacle go to shapely's exact test."""
         centres = np.asarray(centres_world, dtype=float).reshape(-1, 2)
         half = size / 2.0
-        clear = np.ones(len(centres), dtype=bool)
-        if not self.obstacles:
-            return clear
+        squares = np.concatenate([centres - half, -(centres + half)], axis=1)
+        clear = ~_meets(squares, self._eroded_boxes)
+        near = clear & _meets(squares, self._other_boxes)
+        if np.count_nonzero(near):
+            low, high = centres[near] - half, centres[near] + half
+            shapes = shapely.box(low[:, 0], low[:, 1], high[:, 0], high[:, 1]) if half > 0.0 else shapely.points(low)
+            clear[near] = ~shapely.intersects(self._eroded, shapes)
+        return clear
         # Boxes as [xmin, ymin, -xmax, -ymax]: the elementwise max of two is their intersection, empty unless
         # its xmin <= xmax and ymin <= ymax.
         squares = np.concatenate([centres - half, -(centres + half)], axis=1)

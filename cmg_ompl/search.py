@@ -18,7 +18,7 @@ from typing import Callable
 import numpy as np
 
 from . import se2
-from .fingers import Finger, finger_arrays, fingers_ok, initial_fingers, sample_fingers
+from .fingers import Finger, FingerSampler, finger_arrays, fingers_ok, initial_fingers
 from .geometry import Contacts
 from .integrate import Segment, Stop, World, desired_twist, forward_integrate, steered_twist
 from .mechanics import DEFAULT_SOLVER, Physics, Solution, margin_reaches, mean_distance, stability_margin
@@ -107,6 +107,7 @@ class Search:
     def __init__(self, problem, settings: Settings, start=None):
         self.problem = problem
         self.settings = settings.validated()
+        self.sampler = FingerSampler(problem)
         self.world = World(problem.obj, problem.environment, Physics.from_problem(problem), problem)
         self.rng = np.random.default_rng(settings.seed)
         q0 = np.array(problem.start if start is None else start, dtype=float)
@@ -258,7 +259,7 @@ class Search:
             if not hold.feasible:
                 continue
             missing = [k for k in range(count) if k not in {f.index for f in kept_fingers}]
-            fresh = sample_fingers(self.problem, self.rng, missing)
+            fresh = self.sampler.sample(self.rng, missing)
             if not fingers_ok(self.problem, self.world.env, fresh, node.q):
                 continue
             fingers = tuple(sorted(kept_fingers + tuple(fresh), key=lambda f: f.index))

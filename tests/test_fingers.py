@@ -8,7 +8,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from cmg_ompl.fingers import Finger, allowed_edges, finger_arrays, finger_world_points, fingers_ok, sample_fingers
+from cmg_ompl.fingers import Finger, FingerSampler, allowed_edges, finger_arrays, finger_world_points, fingers_ok
 from cmg_ompl.geometry import Environment, Polygon
 
 T_SHAPE = [(-0.5, 0.0), (-0.5, 0.5), (0.5, 0.5), (0.5, 0.0), (0.25, 0.0), (0.25, -0.5), (-0.25, -0.5), (-0.25, 0.0)]
@@ -23,7 +23,7 @@ def stand_in(obj: Polygon, obstacles=(), size=0.2, forbidden=(), workspaces=None
 
 def test_sampling_is_uniform_by_edge_length():
     problem = stand_in(Polygon.box(2.0, 0.4))
-    fingers = sample_fingers(problem, np.random.default_rng(0), list(range(4000)))
+    fingers = FingerSampler(problem).sample(np.random.default_rng(0), list(range(4000)))
     edges = np.array([f.edge for f in fingers])
     assert np.mean((edges == 0) | (edges == 2)) == pytest.approx(2.0 / 2.4, abs=0.02)  # 3.4 sigma
     bottom = np.array([f.point[0] for f in fingers if f.edge == 0])
@@ -33,7 +33,7 @@ def test_sampling_is_uniform_by_edge_length():
 
 def test_samples_lie_on_their_edge_with_its_inward_normal():
     obj = Polygon(np.array(T_SHAPE))
-    fingers = sample_fingers(stand_in(obj), np.random.default_rng(3), list(range(500)))
+    fingers = FingerSampler(stand_in(obj)).sample(np.random.default_rng(3), list(range(500)))
     points, normals = finger_arrays(fingers)
     edges = np.array([f.edge for f in fingers])
     along = np.einsum("ij,ij->i", points - obj.edge_starts[edges], obj.edge_directions[edges])
@@ -47,23 +47,23 @@ def test_samples_lie_on_their_edge_with_its_inward_normal():
 def test_forbidden_edges_are_never_sampled():
     problem = stand_in(Polygon.box(2.0, 0.4), forbidden=(0, 2))
     np.testing.assert_array_equal(allowed_edges(problem), [1, 3])
-    edges = np.array([f.edge for f in sample_fingers(problem, np.random.default_rng(1), list(range(1000)))])
+    edges = np.array([f.edge for f in FingerSampler(problem).sample(np.random.default_rng(1), list(range(1000)))])
     assert set(edges.tolist()) == {1, 3}
     assert np.mean(edges == 1) == pytest.approx(0.5, abs=0.05)
 
 
 def test_every_edge_forbidden_is_an_error():
     with pytest.raises(ValueError, match="forbidden"):
-        sample_fingers(stand_in(Polygon.box(1.0, 1.0), forbidden=(0, 1, 2, 3)), np.random.default_rng(0), [0])
+        FingerSampler(stand_in(Polygon.box(1.0, 1.0), forbidden=(0, 1, 2, 3)))
 
 
 def test_sampling_is_deterministic_for_a_seed_and_keeps_the_indices():
     problem = stand_in(Polygon.box(1.0, 1.0))
-    first = sample_fingers(problem, np.random.default_rng(42), [1, 0])
-    assert first == sample_fingers(problem, np.random.default_rng(42), [1, 0])
-    assert first != sample_fingers(problem, np.random.default_rng(43), [1, 0])
+    first = FingerSampler(problem).sample(np.random.default_rng(42), [1, 0])
+    assert first == FingerSampler(problem).sample(np.random.default_rng(42), [1, 0])
+    assert first != FingerSampler(problem).sample(np.random.default_rng(43), [1, 0])
     assert [f.index for f in first] == [1, 0]
-    assert sample_fingers(problem, np.random.default_rng(0), []) == ()
+    assert FingerSampler(problem).sample(np.random.default_rng(0), []) == ()
 
 
 def test_world_points_move_with_the_object():

@@ -435,8 +435,11 @@ def test_square_clear_matches_shapely_on_every_square():
 
     rng = np.random.default_rng(5)
     checked = blocked = 0
-    for path in sorted((Path(__file__).parent.parent / "problems").glob("*.toml")):
-        env = load_problem(path).environment
+    mixed = Environment([Polygon.aabb(-1.0, -1.0, 1.0, 0.0), Polygon(np.array([[2.0, 0.0], [3.0, 0.0], [2.0, 1.5]])),
+                         Polygon(se2.to_world((0.0, 2.0, 0.5), Polygon.box(1.0, 0.6).vertices)),
+                         Polygon(np.array([[-3.0, 0.0], [-2.0, 0.0], [-2.0, 1.0], [-2.5, 0.4], [-3.0, 1.0]]))])
+    problems = sorted((Path(__file__).parent.parent / "problems").glob("*.toml"))
+    for name, env in [(p.name, load_problem(p).environment) for p in problems] + [("mixed", mixed)]:
         eroded = shapely.union_all([shapely.Polygon(o.vertices).buffer(-FINGER_CLEARANCE) for o in env.obstacles])
         corners = np.concatenate([o.vertices for o in env.obstacles])
         for size in (0.0, 0.15, 0.2, 0.5):
@@ -444,7 +447,7 @@ def test_square_clear_matches_shapely_on_every_square():
             half = size / 2.0
             shapes = (shapely.box(*(centres - half).T, *(centres + half).T) if half else shapely.points(centres))
             exact = ~shapely.intersects(eroded, shapes)
-            assert env.square_clear(centres, size).tolist() == exact.tolist(), (path.name, size)
+            assert env.square_clear(centres, size).tolist() == exact.tolist(), (name, size)
             checked += len(centres)
             blocked += int(np.count_nonzero(~exact))
     assert 0.2 * checked < blocked < 0.8 * checked
