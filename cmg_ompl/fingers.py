@@ -9,12 +9,12 @@ from __future__ import annotations
 
 import bisect
 import itertools
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from cmg_ompl import se2
 from cmg_ompl.geometry import Environment
 
 
@@ -73,9 +73,11 @@ def finger_arrays(fingers: Sequence[Finger]) -> tuple[np.ndarray, np.ndarray]:
     return points, normals
 
 
-def finger_world_points(fingers: Sequence[Finger], q) -> np.ndarray:
-    """The fingers' world points R(theta) p + t (k, 2) with the object at pose q."""
-    return se2.to_world(q, finger_arrays(fingers)[0])
+def finger_world_points(fingers: Sequence[Finger], q) -> list[tuple[float, float]]:
+    """The fingers' world points R(theta) p + t with the object at pose q (plain floats: a few fingers)."""
+    qx, qy, theta = (float(v) for v in q)
+    c, s = math.cos(theta), math.sin(theta)
+    return [(qx + c * px - s * py, qy + s * px + c * py) for px, py in (f.point for f in fingers)]
 
 
 def fingers_ok(problem, env: Environment, fingers: Sequence[Finger], q) -> bool:

@@ -426,19 +426,15 @@ class _Compiled:
 
 
 
+def _boxes_meet(a: tuple[float, float, float, float], b: tuple[float, float, float, float]) -> bool:
+    """Whether the closed boxes (xmin, ymin, xmax, ymax) a and b share a point."""
+    return a[0] <= b[2] and b[0] <= a[2] and a[1] <= b[3] and b[1] <= a[3]
+
+
 def _is_axis_aligned_box(polygon: Polygon) -> bool:
     """True when the polygon is a rectangle with edges along the world axes."""
     d = polygon.edge_directions
     return len(d) == 4 and bool(np.all(np.abs(d).min(axis=1) == 0.0))
-
-
-def _meets(boxes: np.ndarray, others: np.ndarray) -> np.ndarray:
-    """Per box, whether it meets (closed sets) any of `others`; all as rows [xmin, ymin, -xmax, -ymax], so that
-    the elementwise max of two is their intersection, empty unless its xmin <= xmax and ymin <= ymax."""
-    if not len(others) or not len(boxes):
-        return np.zeros(len(boxes), dtype=bool)
-    common = np.maximum(boxes[:, None, :], others[None, :, :])
-    return (common[:, :, :2] + common[:, :, 2:] <= 0.0).all(axis=2).any(axis=1)
 
 
 class Environment:
@@ -456,10 +452,12 @@ class Environment:
         self._compiled: weakref.WeakKeyDictionary[Polygon, _Compiled] = weakref.WeakKeyDictionary()
         self._last: tuple[Polygon, tuple[bytes, float], tuple[_Scene, _Pass] | None] | None = None
         self._covered = covered_edges(self.obstacles)
-        rectangles = np.array([_is_axis_aligned_box(o) for o in self.obstacles], dtype=bool)
-        clearance = np.array([FINGER_CLEARANCE, FINGER_CLEARANCE, FINGER_CLEARANCE, FINGER_CLEARANCE])
-        self._eroded_boxes = self._boxes[rectangles] + clearance if len(self.obstacles) else self._boxes
-        self._other_boxes = self._boxes[~rectangles] if len(self.obstacles) else self._boxes
+        rectangles = [_is_axis_aligned_box(o) for o in self.obstacles]
+        extents = [(*o.vertices.min(axis=0).tolist(), *o.vertices.max(axis=0).tolist()) for o in self.obstacles]
+        c = FINGER_CLEARANCE
+        self._eroded_boxes = [(x0 + c, y0 + c, x1 - c, y1 - c)
+                              for (x0, y0, x1, y1), box in zip(extents, rectangles) if box]
+        self._other_boxes = [extent for extent, box in zip(extents, rectangles) if not box]
         eroded = shapely.union_all([shapely.Polygon(o.vertices).buffer(-FINGER_CLEARANCE)
                                     for o, box in zip(self.obstacles, rectangles) if not box])
         shapely.prepare(eroded)
@@ -539,25 +537,17 @@ class Environment:
         """Per centre: the world axis-aligned square of side size (a point if 0) there reaches no point deeper
         than FINGER_CLEARANCE inside an obstacle (it misses every obstacle eroded by that clearance). An
         axis-aligned box obstacle eroded is the box shrunk by the clearance: closed intervals decide; only squares
-        that meet the bounding box of another obstacle go to shapely's exact test."""
-        centres = np.asarray(centres_world, dtype=float).reshape(-1, 2)
+        that meet the bounding box of another obstacle go to shapely's exact test. Plain floats: there are a few
+        fingers and obstacles."""
         half = size / 2.0
-        squares = np.concatenate([centres - half, -(centres + half)], axis=1)
-        clear = ~_meets(squares, self._eroded_boxes)
-        near = clear & _meets(squares, self._other_boxes)
-        if np.count_nonzero(near):
-            low, high = centres[near] - half, centres[near] + half
-            shapes = shapely.box(low[:, 0], low[:, 1], high[:, 0], high[:, 1]) if half > 0.0 else shapely.points(low)
-            clear[near] = ~shapely.intersects(self._eroded, shapes)
-        return clear
-        # Boxes as [xmin, ymin, -xmax, -ymax]: the elementwise max of two is their intersection, empty unless
-        # its xmin <= xmax and ymin <= ymax.
-        squares = np.concatenate([centres - half, -(centres + half)], axis=1)
-        common = np.maximum(squares[:, None, :], self._boxes[None, :, :])
-        near = (common[:, :, :2] + common[:, :, 2:] <= 0.0).all(axis=2).any(axis=1)
-        if not np.count_nonzero(near):
-            return clear
-        low, high = centres[near] - half, centres[near] + half
-        shapes = shapely.box(low[:, 0], low[:, 1], high[:, 0], high[:, 1]) if half > 0.0 else shapely.points(low)
-        clear[near] = ~shapely.intersects(self._eroded, shapes)
-        return clear
+        clear = []
+        for x, y in np.asarray(centres_world, dtype=float).reshape(-1, 2).tolist():
+            square = (x - half, y - half, x + half, y + half)
+            if any(_boxes_meet(square, box) for box in self._eroded_boxes):
+                clear.append(False)
+            elif any(_boxes_meet(square, box) for box in self._other_boxes):
+                shape = shapely.box(*square) if half > 0.0 else shapely.Point(x, y)
+                clear.append(not shapely.intersects(self._eroded, shape))
+            else:
+                clear.append(True)
+        return np.array(clear, dtype=bool)

@@ -132,11 +132,15 @@ def match_contacts(old: Contacts, q_old, new: Contacts, q_new) -> list[int]:
     match = [-1] * len(new)
     if len(old) == 0 or len(new) == 0:
         return match
-    turn = se2.rotation(float(q_new[2] - q_old[2])).T
-    moving_points = ((old.points - q_old[:2]) @ turn + q_new[:2]).tolist()
-    turned_normals = (old.normals @ turn).tolist()
-    old_points, old_normals = old.points.tolist(), old.normals.tolist()
-    predictions = list(zip(zip(moving_points, old_normals), zip(old_points, turned_normals)))
+    xo, yo, to = (float(v) for v in q_old)
+    xn, yn, tn = (float(v) for v in q_new)
+    c, s = math.cos(tn - to), math.sin(tn - to)
+    predictions = []
+    for (px, py), (nx, ny) in zip(old.points.tolist(), old.normals.tolist()):
+        dx, dy = px - xo, py - yo
+        moving = ((xn + c * dx - s * dy, yn + s * dx + c * dy), (nx, ny))
+        turned = ((px, py), (c * nx - s * ny, s * nx + c * ny))
+        predictions.append((moving, turned))
     best = []
     for (px, py), (nx, ny) in zip(new.points.tolist(), new.normals.tolist()):
         gaps = [math.inf] * len(old)

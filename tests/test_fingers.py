@@ -70,7 +70,7 @@ def test_world_points_move_with_the_object():
     fingers = (Finger(0, 1, (0.5, 0.0), (-1.0, 0.0)), Finger(1, 2, (0.0, 0.5), (0.0, -1.0)))
     world = finger_world_points(fingers, [1.0, 2.0, math.pi / 2])
     np.testing.assert_allclose(world, [[1.0, 2.5], [0.5, 2.0]], atol=1e-12)
-    assert finger_world_points((), [0.0, 0.0, 0.0]).shape == (0, 2)
+    assert finger_world_points((), [0.0, 0.0, 0.0]) == []
 
 
 def test_workspaces_confine_each_finger_to_its_own_box():
