@@ -1,13 +1,12 @@
 """Projected forward integration (paper Section IV-B).
 
 From pose q toward a desired pose q_d under an environment contact mode, with the fingers fixed on the object:
-each step steers the body twist toward q_d to length h, projects it on the mode's feasible motions with the
+each step steers the body twist toward q_d, projects it on the mode's feasible motions with the
 closest-feasible-velocity QP (eq. 5), moves by q <- q * exp(v) (eq. 7), re-detects contacts, and stops at the
 first event: q_d reached, zero velocity (q is the closest point of the mode's manifold), no feasible velocity,
-a finger colliding or leaving its workspace, or a contact appearing or being lost. Once the answers predict (|v| |remaining| / |v_desired|, exact for the
-mode's homogeneous constraints) that the projection of the whole remaining twist is shorter than h, a step projects
-the whole of it instead (see _step_solution): one step to the manifold's closest point in place of a geometric
-tail of steps, each h / |remaining| of the way. A QP twist longer than the
+a finger colliding or leaving its workspace, or a contact appearing or being lost. The desired twist is steered
+so that the answer, as the last answer predicts, is h long (see _step_solution): the mode may turn the motion away
+from q_d, and a desired twist of length h would then give ever shorter steps. A QP twist longer than the
 steered one plus two contact distances of depth correction counts as no feasible velocity: it arises only when the
 mode's gap-closing equalities a.v = -d nearly contradict each other (contacts almost in line), and would be a jump.
 """
@@ -172,15 +171,21 @@ def _back_off(world: World, q, v) -> np.ndarray | None:
 
 
 def _step_solution(world: World, q, fingers: Sequence[Finger], contacts: Contacts, modes: tuple[str, ...],
-                   remaining: np.ndarray, h: float, solver: str, whole: bool) -> Solution:
-    """Eq. 5 toward the remaining twist steered to length h; when `whole`, first toward the whole remaining twist,
-    whose answer is taken if it is no longer than h. Near the closest point of the mode's manifold the steered
-    answer is only h / |remaining| of the way there, so that point would take a long tail of shrinking steps."""
-    if whole and _length(remaining) > h:
-        solution = world.solve(q, fingers, contacts, modes, remaining, solver)
+                   remaining: np.ndarray, h: float, solver: str, reach: float) -> tuple[Solution, float]:
+    """Eq. 5 toward the remaining twist r shortened to the length whose answer should be h long, and that length.
+
+    reach predicts |P(r)|, the length of the answer toward the whole of r (exact for the mode's homogeneous
+    constraints: |P(v_d)| = |v_d| |P(r)| / |r|), so v_d = r shortened to h |r| / reach, clamped to [h, |r|], should
+    give a step of length h. The plain steered twist (length h) answers only h / |r| of |P(r)|: where the mode turns
+    the motion away from r that makes ever shorter steps (a geometric tail near the manifold's closest point, or a
+    crawl). If the answer is longer than h, the plain steered twist is solved instead."""
+    distance = _length(remaining)
+    length = max(h, min(distance, h * distance / reach))
+    if length > h:
+        solution = world.solve(q, fingers, contacts, modes, shortened(remaining, length), solver)
         if solution.feasible and _length(solution.v) <= h:
-            return solution
-    return world.solve(q, fingers, contacts, modes, shortened(remaining, h), solver)
+            return solution, length
+    return world.solve(q, fingers, contacts, modes, shortened(remaining, h), solver), min(distance, h)
 
 
 def forward_integrate(world: World, q_start, q_target, fingers: Sequence[Finger], contacts: Contacts,
@@ -205,13 +210,13 @@ def forward_integrate(world: World, q_start, q_target, fingers: Sequence[Finger]
         if distance < REACHED_DISTANCE:
             return finish(Stop.REACHED, contacts)
         if first is None:
-            solution = _step_solution(world, q, fingers, contacts, modes, remaining, h, solver, reach <= h)
+            solution, steered = _step_solution(world, q, fingers, contacts, modes, remaining, h, solver, reach)
         else:
-            solution, first = first, None
+            solution, steered, first = first, min(distance, h), None
         if not solution.feasible:
             return finish(Stop.INFEASIBLE, contacts)
         speed = _length(solution.v)
-        reach = speed * distance / min(distance, h)
+        reach = speed * distance / steered
         if speed < ZERO_VELOCITY:
             return finish(Stop.ZERO_VELOCITY, contacts)
         if speed > h + 2.0 * CONTACT_DISTANCE:
