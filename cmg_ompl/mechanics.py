@@ -520,6 +520,13 @@ def closest_feasible_velocity(physics: Physics, theta: float, finger_points, fin
     return Solution(True, v, *_split(forces, alpha.tolist(), n_fingers))
 
 
+def feasibility_depends_on_twist(physics: Physics) -> bool:
+    """Whether eq. 5 can be feasible for one desired twist and not for another. In the vertical plane it cannot:
+    v_d enters only the objective, and the force problem (balancing the weight) and the mode's velocity polyhedron
+    do not involve v. On the table the forces must match the friction wrench of the motion, so they do."""
+    return physics.plane == "tabletop"
+
+
 def static_equilibrium(physics: Physics, theta: float, finger_points, finger_normals, env_points, env_normals,
                        solver: str = DEFAULT_SOLVER) -> bool:
     """Whether the object can rest (v = 0) with env contacts sticking, fingers fixed and force limits on.

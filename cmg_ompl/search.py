@@ -21,7 +21,8 @@ from . import se2
 from .fingers import Finger, FingerSampler, finger_arrays, fingers_ok, initial_fingers
 from .geometry import Contacts
 from .integrate import Segment, Stop, World, desired_twist, forward_integrate, steered_twist
-from .mechanics import DEFAULT_SOLVER, Physics, Solution, margin_reaches, mean_distance, stability_margin
+from .mechanics import (DEFAULT_SOLVER, Physics, Solution, feasibility_depends_on_twist, margin_reaches,
+                         mean_distance, stability_margin)
 from .modes import enumerate_modes
 from .tolerances import ZERO_VELOCITY
 from .trajectory import Step, Trajectory, contacts_at, fingers_at
@@ -230,10 +231,13 @@ class Search:
 
     def _first_motion(self, node: Node, fingers, mode, targets) -> tuple[np.ndarray, Solution] | None:
         """The first target toward which CLOSEST-FEASIBLE-VEL is a nonzero feasible twist whose step is stable
-        enough (see _stable), with that solution; None if there is none."""
+        enough (see _stable), with that solution; None if there is none. Where feasibility does not depend on the
+        desired twist (mechanics.feasibility_depends_on_twist), an infeasible answer ends the search."""
         for target in targets:
             v_desired = steered_twist(node.q, target, self.settings.h)
             solution = self.world.solve(node.q, fingers, node.contacts, mode, v_desired, self.settings.solver)
+            if not solution.feasible and not feasibility_depends_on_twist(self.world.physics):
+                return None
             if (solution.feasible and float(np.linalg.norm(solution.v)) >= ZERO_VELOCITY
                     and self._stable(node.q, fingers, node.contacts, mode, solution.v)):
                 return target, solution

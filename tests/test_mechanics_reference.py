@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cmg_ompl.mechanics import Physics, closest_feasible_velocity, static_equilibrium
+from cmg_ompl.mechanics import Physics, closest_feasible_velocity, feasibility_depends_on_twist, static_equilibrium
 from cmg_ompl.modes import enumerate_modes
 
 BACKENDS = ("proxqp", "daqp", "quadprog")
@@ -116,6 +116,26 @@ def test_results_match_the_recorded_ones(solver):
 def test_the_recorded_cases_cover_both_outcomes_in_both_planes():
     seen = {(r["case"]["physics"]["plane"], r["outputs"]["daqp"]["feasible"]) for r in _load()}
     assert seen == {("vertical", True), ("vertical", False), ("tabletop", True), ("tabletop", False)}
+
+
+@pytest.mark.parametrize("solver", ["daqp", "quadprog"])
+def test_vertical_feasibility_does_not_depend_on_the_desired_twist(solver):
+    """feasibility_depends_on_twist is False in the vertical plane: every vertical case gives one verdict for its
+    own v_d and for five other desired twists (the planner stops trying targets after one infeasible answer)."""
+    rng = np.random.default_rng(7)
+    checked = {True: 0, False: 0}
+    for case in reference_cases(count=300, seed=99):
+        if case["physics"]["plane"] != "vertical":
+            continue
+        physics, *contacts = _arrays(case)
+        assert not feasibility_depends_on_twist(physics)
+        verdicts = {closest_feasible_velocity(physics, *contacts, np.array(case["env_distances"]),
+                                              tuple(case["modes"]), v_desired, solver=solver).feasible
+                    for v_desired in [np.array(case["v_desired"]), *(rng.normal(size=(5, 3)) * 0.5)]}
+        assert len(verdicts) == 1, case
+        checked[verdicts.pop()] += 1
+    assert min(checked.values()) > 20
+    assert feasibility_depends_on_twist(Physics("tabletop", 10.0, 0.3, 0.8, math.inf, 5.0, 3.0))
 
 
 def main() -> None:
