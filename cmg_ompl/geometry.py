@@ -245,7 +245,6 @@ class _Scene:
     for every other pair. `neighbours` is `next` followed by `prev`, for one gather of both neighbours' rows.
     """
 
-    size: int
     obstacle_points: np.ndarray
     basis: np.ndarray
     apart: np.ndarray
@@ -300,7 +299,6 @@ def _compile(obj: Polygon, obstacles: Sequence[Polygon], covered: Sequence[np.nd
     apart = np.where(on_object[:, None] == on_object[None, :], np.inf, 0.0)
     apart[:, n + np.flatnonzero(np.concatenate(covered))] = np.inf
     return _Scene(
-        size=n,
         obstacle_points=_homogeneous(np.concatenate([o.vertices for o in obstacles])),
         basis=basis,
         apart=apart,
