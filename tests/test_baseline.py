@@ -6,6 +6,7 @@ OMPL objects are created inside the test functions only (module globals make nan
 from __future__ import annotations
 
 import gc
+import json
 import math
 import sqlite3
 import subprocess
@@ -96,3 +97,15 @@ def test_benchmark_smoke_run_writes_a_log_and_a_database(tmp_path):
     assert planners == {"geometric_CMG", "geometric_RRT"}
     assert len(verified) == 1 and verified[0][0] is not None
     assert "| CMG | " in result.stdout and "| RRT | " in result.stdout
+
+
+def test_table1_smoke_run_prints_the_table_and_writes_the_records(tmp_path):
+    out = tmp_path / "runs.json"
+    command = [sys.executable, "-m", "benchmarks.table1", "--problems", "p1", "--seeds", "0-1", "--time-limit", "5",
+               "--jobs", "1", "--out", str(out)]
+    result = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert "| p1_move_pivot | 2/2 | 10/10 |" in result.stdout
+    runs = json.loads(out.read_text())["runs"]
+    assert [(r["problem"], r["seed"], r["solved"], r["verified"]) for r in runs] == [
+        ("p1_move_pivot", 0, True, True), ("p1_move_pivot", 1, True, True)]
