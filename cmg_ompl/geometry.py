@@ -450,7 +450,9 @@ class Environment:
         self._compiled: weakref.WeakKeyDictionary[Polygon, _Compiled] = weakref.WeakKeyDictionary()
         self._last: tuple[Polygon, tuple[bytes, float], tuple[_Scene, _Pass] | None] | None = None
         self._covered = covered_edges(self.obstacles)
-        rectangles = [_is_axis_aligned_box(o) for o in self.obstacles]
+        # A box thinner than 2 clearances erodes to nothing; near that, GEOS's rounding decides: shapely checks it.
+        rectangles = [_is_axis_aligned_box(o) and bool(np.ptp(o.vertices, axis=0).min() > 4.0 * FINGER_CLEARANCE)
+                      for o in self.obstacles]
         extents = [(*o.vertices.min(axis=0).tolist(), *o.vertices.max(axis=0).tolist()) for o in self.obstacles]
         c = FINGER_CLEARANCE
         self._eroded_boxes = [(x0 + c, y0 + c, x1 - c, y1 - c)

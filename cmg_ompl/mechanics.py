@@ -520,11 +520,13 @@ def closest_feasible_velocity(physics: Physics, theta: float, finger_points, fin
     return Solution(True, v, *_split(forces, alpha.tolist(), n_fingers))
 
 
-def feasibility_depends_on_twist(physics: Physics) -> bool:
-    """Whether eq. 5 can be feasible for one desired twist and not for another. In the vertical plane it cannot:
-    v_d enters only the objective, and the force problem (balancing the weight) and the mode's velocity polyhedron
-    do not involve v. On the table the forces must match the friction wrench of the motion, so they do."""
-    return physics.plane == "tabletop"
+def feasibility_depends_on_twist(physics: Physics, solver: str) -> bool:
+    """Whether eq. 5 solved by `solver` can be feasible for one desired twist and not for another. In the vertical
+    plane the exact answer cannot: v_d enters only the objective, and the force problem (balancing the weight) and
+    the mode's velocity polyhedron do not involve v; daqp and quadprog keep to that, but ProxQP's infeasibility test
+    misjudges about 1 in 100 problems, depending on v_d, and other backends are not known to be exact. On the table
+    the forces must match the friction wrench of the motion, so feasibility depends on it."""
+    return physics.plane == "tabletop" or solver not in ("daqp", "quadprog")
 
 
 def static_equilibrium(physics: Physics, theta: float, finger_points, finger_normals, env_points, env_normals,

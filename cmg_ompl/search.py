@@ -236,7 +236,7 @@ class Search:
         for target in targets:
             v_desired = steered_twist(node.q, target, self.settings.h)
             solution = self.world.solve(node.q, fingers, node.contacts, mode, v_desired, self.settings.solver)
-            if not solution.feasible and not feasibility_depends_on_twist(self.world.physics):
+            if not solution.feasible and not feasibility_depends_on_twist(self.world.physics, self.settings.solver):
                 return None
             if (solution.feasible and float(np.linalg.norm(solution.v)) >= ZERO_VELOCITY
                     and self._stable(node.q, fingers, node.contacts, mode, solution.v)):

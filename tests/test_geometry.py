@@ -451,3 +451,17 @@ def test_square_clear_matches_shapely_on_every_square():
             checked += len(centres)
             blocked += int(np.count_nonzero(~exact))
     assert 0.2 * checked < blocked < 0.8 * checked
+
+
+@pytest.mark.parametrize("width", [0.0015, 2 * FINGER_CLEARANCE, 2 * FINGER_CLEARANCE + 1e-7, 0.003, 0.0041, 0.01])
+def test_square_clear_on_boxes_about_as_thin_as_the_clearance(width):
+    """A box thinner than 2 clearances erodes to nothing, so no square reaches a clearance into it; thicker ones do.
+    Squares and points over the box's middle agree with shapely's eroded box."""
+    box = Polygon.aabb(0.0, 0.0, width, 1.0)
+    env = Environment([box])
+    eroded = shapely.Polygon(box.vertices).buffer(-FINGER_CLEARANCE)
+    centres = np.array([[width / 2.0, 0.5], [width / 2.0, 1.0], [-0.004, 0.5], [width + 0.004, 0.2]])
+    for size in (0.0, 0.01, 0.05):
+        half = size / 2.0
+        shapes = shapely.box(*(centres - half).T, *(centres + half).T) if half else shapely.points(centres)
+        assert env.square_clear(centres, size).tolist() == (~shapely.intersects(eroded, shapes)).tolist(), size

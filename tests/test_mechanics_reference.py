@@ -120,22 +120,24 @@ def test_the_recorded_cases_cover_both_outcomes_in_both_planes():
 
 @pytest.mark.parametrize("solver", ["daqp", "quadprog"])
 def test_vertical_feasibility_does_not_depend_on_the_desired_twist(solver):
-    """feasibility_depends_on_twist is False in the vertical plane: every vertical case gives one verdict for its
-    own v_d and for five other desired twists (the planner stops trying targets after one infeasible answer)."""
+    """feasibility_depends_on_twist is False in the vertical plane for daqp and quadprog: every vertical case gives
+    one verdict for its own v_d and for five other desired twists (the planner stops trying targets after one
+    infeasible answer). ProxQP's verdicts can depend on v_d, so for it (and any other backend) it is True."""
     rng = np.random.default_rng(7)
     checked = {True: 0, False: 0}
     for case in reference_cases(count=300, seed=99):
         if case["physics"]["plane"] != "vertical":
             continue
         physics, *contacts = _arrays(case)
-        assert not feasibility_depends_on_twist(physics)
+        assert not feasibility_depends_on_twist(physics, solver)
+        assert feasibility_depends_on_twist(physics, "proxqp")
         verdicts = {closest_feasible_velocity(physics, *contacts, np.array(case["env_distances"]),
                                               tuple(case["modes"]), v_desired, solver=solver).feasible
                     for v_desired in [np.array(case["v_desired"]), *(rng.normal(size=(5, 3)) * 0.5)]}
         assert len(verdicts) == 1, case
         checked[verdicts.pop()] += 1
     assert min(checked.values()) > 20
-    assert feasibility_depends_on_twist(Physics("tabletop", 10.0, 0.3, 0.8, math.inf, 5.0, 3.0))
+    assert feasibility_depends_on_twist(Physics("tabletop", 10.0, 0.3, 0.8, math.inf, 5.0, 3.0), solver)
 
 
 def main() -> None:
