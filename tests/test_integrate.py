@@ -420,3 +420,22 @@ def test_match_contacts_agrees_with_the_gap_table_reference(seed):
     order = rng.permutation(len(points))
     new = Contacts(points[order], new_normals[order], np.zeros(len(points)))
     assert match_contacts(old, q_old, new, q_new) == reference_match(old, q_old, new, q_new)
+
+
+def test_steering_for_h_long_answers_reaches_the_manifold_closest_point_in_few_steps(p1):
+    """Pushed along the floor toward a target 2 to the left and 2.5 up, the block can only slide: the mode keeps
+    the x part of the twist. A desired twist of length h gives x steps of h |dx| / |r|, shrinking as dx does: 63
+    steps, ending 0.012 short of x = 1 when the step falls below ZERO_VELOCITY. Steered so that each answer should
+    be h long (the last answer predicting the next), the steps stay between 0.6 h and h until the last two, and
+    the block stops at x = 1 exactly (the closest point of its manifold) after 13."""
+    world = world_of(p1)
+    q = np.array([3.0, 0.5, 0.0])
+    finger = (Finger(0, 1, (0.5, 0.0), RIGHT_FACE),)
+    contacts = world.contacts(q)
+    segment = forward_integrate(world, q, (1.0, 3.0, 0.0), finger, contacts, modes_by_x(contacts, "left", "left"))
+    assert segment.stop is Stop.ZERO_VELOCITY
+    lengths = np.array([np.linalg.norm(s.v) for s in segment.solutions])
+    assert np.all(lengths <= 0.2 + 1e-9)
+    assert np.all(lengths[:-2] >= 0.6 * 0.2)
+    assert len(lengths) <= 14
+    np.testing.assert_allclose(segment.poses[-1], (1.0, 0.5, 0.0), atol=1e-3)
