@@ -186,13 +186,18 @@ def test_fig2_goal2_stops_at_zero_velocity_at_the_top_of_the_pivot_manifold(fig2
 # A 1 x 1 block on P1's floor (top y = 0, wall face x = 0), friction 0.3, one finger.
 # ---------------------------------------------------------------------------------------------------------------
 
-def test_block_pushed_left_slides_to_the_target(p1):
-    world = world_of(p1)
+def slide_left(world, q_target):
+    """The block at (3, 0.5, 0) pushed by a finger at the middle of its right face, both floor contacts 'left'."""
     q = np.array([3.0, 0.5, 0.0])
-    finger = (Finger(0, 1, (0.5, 0.0), RIGHT_FACE),)
     contacts = world.contacts(q)
     # Sliding toward -x is 'left' for a floor contact: its tangent (n_y, -n_x) = (1, 0) is +x.
-    segment = forward_integrate(world, q, (2.0, 0.5, 0.0), finger, contacts, modes_by_x(contacts, "left", "left"))
+    return forward_integrate(world, q, q_target, (Finger(0, 1, (0.5, 0.0), RIGHT_FACE),), contacts,
+                             modes_by_x(contacts, "left", "left"))
+
+
+def test_block_pushed_left_slides_to_the_target(p1):
+    world = world_of(p1)
+    segment = slide_left(world, (2.0, 0.5, 0.0))
     assert segment.stop is Stop.REACHED
     # Reached: the remaining twist is shorter than REACHED_DISTANCE (1e-2).
     np.testing.assert_allclose(segment.poses[-1], (2.0, 0.5, 0.0), atol=1e-2)
@@ -428,11 +433,7 @@ def test_steering_for_h_long_answers_reaches_the_manifold_closest_point_in_few_s
     steps, ending 0.012 short of x = 1 when the step falls below ZERO_VELOCITY. Steered so that each answer should
     be h long (the last answer predicting the next), the steps stay between 0.6 h and h until the last two, and
     the block stops at x = 1 exactly (the closest point of its manifold) after 13."""
-    world = world_of(p1)
-    q = np.array([3.0, 0.5, 0.0])
-    finger = (Finger(0, 1, (0.5, 0.0), RIGHT_FACE),)
-    contacts = world.contacts(q)
-    segment = forward_integrate(world, q, (1.0, 3.0, 0.0), finger, contacts, modes_by_x(contacts, "left", "left"))
+    segment = slide_left(world_of(p1), (1.0, 3.0, 0.0))
     assert segment.stop is Stop.ZERO_VELOCITY
     lengths = np.array([np.linalg.norm(s.v) for s in segment.solutions])
     assert np.all(lengths <= 0.2 + 1e-9)
