@@ -186,13 +186,14 @@ def test_fig2_goal2_stops_at_zero_velocity_at_the_top_of_the_pivot_manifold(fig2
 # A 1 x 1 block on P1's floor (top y = 0, wall face x = 0), friction 0.3, one finger.
 # ---------------------------------------------------------------------------------------------------------------
 
-def slide_left(world, q_target):
-    """The block at (3, 0.5, 0) pushed by a finger at the middle of its right face, both floor contacts 'left'."""
-    q = np.array([3.0, 0.5, 0.0])
+def slide_left(world, q_target, q_start=(3.0, 0.5, 0.0), **options):
+    """The block at q_start pushed by a finger at the middle of its right face toward q_target, both floor contacts
+    'left'; options go to forward_integrate."""
+    q = np.array(q_start)
     contacts = world.contacts(q)
     # Sliding toward -x is 'left' for a floor contact: its tangent (n_y, -n_x) = (1, 0) is +x.
     return forward_integrate(world, q, q_target, (Finger(0, 1, (0.5, 0.0), RIGHT_FACE),), contacts,
-                             modes_by_x(contacts, "left", "left"))
+                             modes_by_x(contacts, "left", "left"), **options)
 
 
 def test_block_pushed_left_slides_to_the_target(p1):
@@ -241,6 +242,7 @@ def test_a_given_first_step_solution_is_used_as_the_first_step(p1):
     np.testing.assert_allclose(other.poses[1], se2.step(q, slower.v))
     assert other.stop is Stop.REACHED
 
+
 @pytest.mark.parametrize("left_to_right", [("right", "right"), ("fixed", "fixed"), ("fixed", "right"),
                                            ("right", "fixed"), ("separate", "right"), ("right", "separate")])
 def test_a_finger_cannot_pull_the_block(p1, left_to_right):
@@ -278,30 +280,20 @@ def test_block_pushed_at_the_top_pivots_about_its_bottom_right_corner(p1):
 
 
 def test_should_stop_interrupts_before_any_step(p1):
-    world = world_of(p1)
-    q = np.array([3.0, 0.5, 0.0])
-    finger = (Finger(0, 1, (0.5, 0.0), RIGHT_FACE),)
-    contacts = world.contacts(q)
-    segment = forward_integrate(world, q, (2.0, 0.5, 0.0), finger, contacts, modes_by_x(contacts, "left", "left"),
-                                should_stop=lambda: True)
+    segment = slide_left(world_of(p1), (2.0, 0.5, 0.0), should_stop=lambda: True)
     assert segment.stop is Stop.INTERRUPTED
     assert not segment.moved
-    np.testing.assert_array_equal(segment.poses, [q])
+    np.testing.assert_array_equal(segment.poses, [(3.0, 0.5, 0.0)])
 
 
 def test_should_stop_is_asked_before_every_step(p1):
-    world = world_of(p1)
-    q = np.array([3.0, 0.5, 0.0])
-    finger = (Finger(0, 1, (0.5, 0.0), RIGHT_FACE),)
-    contacts = world.contacts(q)
     calls = []
 
     def third_call():
         calls.append(None)
         return len(calls) >= 3
 
-    segment = forward_integrate(world, q, (2.0, 0.5, 0.0), finger, contacts, modes_by_x(contacts, "left", "left"),
-                                should_stop=third_call)
+    segment = slide_left(world_of(p1), (2.0, 0.5, 0.0), should_stop=third_call)
     assert segment.stop is Stop.INTERRUPTED
     assert len(segment.solutions) == 2 and len(segment.poses) == 3
     np.testing.assert_allclose(segment.poses[-1], (2.6, 0.5, 0.0), atol=1e-6)  # two steps of h = 0.2
@@ -309,10 +301,7 @@ def test_should_stop_is_asked_before_every_step(p1):
 
 def test_running_into_the_wall_backs_off_to_the_contact(p1):
     world = world_of(p1)
-    q = np.array([0.8, 0.5, 0.0])  # left face at x = 0.3, the wall's face at x = 0
-    finger = (Finger(0, 1, (0.5, 0.0), RIGHT_FACE),)
-    contacts = world.contacts(q)
-    segment = forward_integrate(world, q, (0.2, 0.5, 0.0), finger, contacts, modes_by_x(contacts, "left", "left"))
+    segment = slide_left(world, (0.2, 0.5, 0.0), q_start=(0.8, 0.5, 0.0))  # left face at x = 0.3, the wall at 0
     assert segment.stop is Stop.NEW_CONTACT
     assert segment.moved
     end = segment.poses[-1]
@@ -360,22 +349,14 @@ def test_finger_square_hitting_a_neighbour_stops_before_the_collision():
 
 
 def test_a_step_shorter_than_the_reached_distance_is_not_reached(p1):
-    world = world_of(p1)
-    q = np.array([3.0, 0.5, 0.0])
-    finger = (Finger(0, 1, (0.5, 0.0), RIGHT_FACE),)
-    contacts = world.contacts(q)
-    segment = forward_integrate(world, q, (2.0, 0.5, 0.0), finger, contacts, modes_by_x(contacts, "left", "left"),
-                                h=0.005, max_steps=400)  # 1.0 to go in steps of 0.005: 200 steps
+    segment = slide_left(world_of(p1), (2.0, 0.5, 0.0), h=0.005, max_steps=400)  # 1.0 in steps of 0.005: 200 steps
     assert segment.stop is Stop.REACHED and segment.moved
     np.testing.assert_allclose(segment.poses[-1], (2.0, 0.5, 0.0), atol=1e-2)  # REACHED_DISTANCE
 
 
 def test_the_back_off_pose_has_no_contact_pushing_the_box_into_the_floor(p1):
     world = world_of(p1)
-    q = np.array([0.8, 0.5, 0.0])
-    finger = (Finger(0, 1, (0.5, 0.0), RIGHT_FACE),)
-    contacts = world.contacts(q)
-    segment = forward_integrate(world, q, (0.2, 0.5, 0.0), finger, contacts, modes_by_x(contacts, "left", "left"))
+    segment = slide_left(world, (0.2, 0.5, 0.0), q_start=(0.8, 0.5, 0.0))
     assert segment.stop is Stop.NEW_CONTACT
     # The box sits on the floor against the wall: every contact pushes it up (floor) or right (wall), none down.
     normals = segment.end_contacts.normals
