@@ -21,7 +21,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from . import se2
-from .fingers import Finger, fingers_ok
+from .fingers import Finger, finger_arrays, fingers_ok
 from .geometry import Contacts, Environment, Polygon
 from .mechanics import DEFAULT_SOLVER, Physics, Solution, closest_feasible_velocity
 from .tolerances import CONTACT_DISTANCE, PENETRATION, ZERO_VELOCITY
@@ -64,8 +64,7 @@ class World:
               solver: str) -> Solution:
         """CLOSEST-FEASIBLE-VEL at pose q: eq. 5 with the fingers fixed and the contacts under `modes`."""
         local = contacts.in_object_frame(q)
-        points = np.array([f.point for f in fingers], dtype=float).reshape(-1, 2)
-        normals = np.array([f.normal for f in fingers], dtype=float).reshape(-1, 2)
+        points, normals = finger_arrays(fingers)
         return closest_feasible_velocity(self.physics, float(q[2]), points, normals, local.points, local.normals,
                                          local.distances, tuple(modes), np.asarray(v_desired, dtype=float),
                                          solver=solver)

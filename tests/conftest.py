@@ -1,4 +1,4 @@
-"""Fixtures shared by the test files: the seven benchmark problems, loaded once per session."""
+"""Fixtures shared by the test files: the benchmark problems they use, each loaded once per session."""
 
 from pathlib import Path
 
