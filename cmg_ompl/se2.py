@@ -35,15 +35,23 @@ def to_world(q, points) -> np.ndarray:
     return np.asarray(points, dtype=float) @ rotation(t).T + (x, y)
 
 
+def _turned(vectors, c: float, s: float, dx: float = 0.0, dy: float = 0.0) -> np.ndarray:
+    """R (v - d) for the vectors v (shape (..., 2)), R = [[c, -s], [s, c]], d = (dx, dy): in plain floats, faster
+    than numpy for the handful of contacts and twists it is used for."""
+    array = np.asarray(vectors, dtype=float)
+    rows = [(c * (vx - dx) - s * (vy - dy), s * (vx - dx) + c * (vy - dy)) for vx, vy in array.reshape(-1, 2).tolist()]
+    return np.array(rows, dtype=float).reshape(array.shape)
+
+
 def to_object(q, points) -> np.ndarray:
     """Object-frame coordinates R(theta)^T (p - t) of world points (shape (..., 2))."""
     x, y, t = _floats(q)
-    return (np.asarray(points, dtype=float) - (x, y)) @ rotation(t)
+    return _turned(points, math.cos(t), -math.sin(t), x, y)
 
 
 def rotate(theta: float, vectors) -> np.ndarray:
     """Rotate free vectors (shape (..., 2)) by theta."""
-    return np.asarray(vectors, dtype=float) @ rotation(theta).T
+    return _turned(vectors, math.cos(theta), math.sin(theta))
 
 
 def _exp(vx: float, vy: float, w: float) -> tuple[float, float]:
