@@ -155,6 +155,11 @@ class Problem:
         d = np.linalg.norm(delta[..., bounded] / self.goal_tolerance[bounded], axis=-1)
         return float(d) if d.ndim == 0 else d
 
+    def goal_for(self, q) -> np.ndarray:
+        """The goal pose with its free (inf-tolerance) axes taken from q: the point of the goal region the planner
+        steers q toward; broadcast over leading axes of q."""
+        return np.where(np.isfinite(self.goal_tolerance), self.goal, np.asarray(q, dtype=float))
+
     def in_goal(self, q):
         """True when q lies in the goal ellipse (goal_distance <= 1); broadcast like goal_distance."""
         return self.goal_distance(q) <= 1.0

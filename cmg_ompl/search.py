@@ -1,7 +1,7 @@
 """The contact-mode guided tree search (paper Algorithms 1 and 2), free of OMPL.
 
-Each iteration samples an object pose (the goal with probability `goal_bias`), picks tree nodes (Algorithm 1: one,
-the nearest; Algorithm 2: all of them), enumerates each node's environment contact modes and EXTENDs under each:
+Each iteration samples an object pose (the goal with probability `goal_bias`; on the goal's free axes each node is
+steered to keep its own value), picks tree nodes (Algorithm 1: one, the nearest; Algorithm 2: all of them), enumerates each node's environment contact modes and EXTENDs under each:
 CLOSEST-FEASIBLE-VEL with the node's fingers; when that is zero (or there are no fingers, or they collided)
 CHANGE-MANIP-CONTACT relocates fingers; FORWARD-INTEGRATE projects the sample on the mode's manifold and the end
 pose becomes a new node. With `stability_margin_min` set (paper Section V-A), a motion step whose stability margin
@@ -125,6 +125,11 @@ class Search:
         """Eq. 8 distance from every node to q."""
         return se2.distance(np.array(self._poses), q, self.settings.w_r)
 
+    def goal_region_distances(self) -> np.ndarray:
+        """Eq. 8 distance from every node to its goal point (problem.goal_for: free goal axes cost nothing)."""
+        poses = np.array(self._poses)
+        return se2.distance(poses, self.problem.goal_for(poses), self.settings.w_r)
+
     def goal_distances(self) -> np.ndarray:
         """Goal-ellipse distance of every node (<= 1 inside the goal)."""
         return np.array(self._goal_distances)
@@ -169,9 +174,17 @@ class Search:
         if open_nodes:
             index = open_nodes[int(np.argmin(self.goal_distances()[open_nodes]))]
             self.nodes[index].expanded = True
+        elif to_goal:
+            index = int(np.argmin(self.goal_region_distances()))
         else:
             index = int(np.argmin(self.distances(q_rand)))
-        self._expand(index, q_rand, should_stop)
+        self._expand(index, self._target(index, q_rand, to_goal), should_stop)
+
+    def _target(self, index: int, q_rand, to_goal: bool) -> np.ndarray:
+        """The pose EXTEND steers node `index` toward: q_rand, or for a goal sample the goal pose with the node's own
+        values on the goal's free axes (problem.goal_for). A free theta thus asks for no turn: steering to the
+        goal's nominal theta would turn the object for nothing, and away from where it can stay."""
+        return self.problem.goal_for(self.nodes[index].q) if to_goal else q_rand
 
     def _sample_pose(self) -> tuple[np.ndarray, bool]:
         """SAMPLE-OBJECT-CONFIG: (the goal, True) with probability goal_bias, else (a uniform pose in the bounds,
@@ -398,4 +411,4 @@ class RandomTreeSearch(Search):
                 return
             if to_goal:
                 self.nodes[index].expanded = True
-            self._expand(index, q_rand, should_stop)
+            self._expand(index, self._target(index, q_rand, to_goal), should_stop)

@@ -5,6 +5,7 @@ OMPL objects are created inside the test functions only (module globals make nan
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import time
@@ -120,7 +121,9 @@ def test_tiny_time_limit_times_out_quickly(p5):
 
 
 def test_time_limit_is_honoured(p5):
-    ss, planner = setup_with_planner(p5, seed=0)
+    # in the air: the fingers can pinch at most 2 * 0.8 * 6.15 = 9.84 < the weight 10, so no plan reaches it
+    unreachable = dataclasses.replace(p5, goal=np.array([2.5, 3.5, 0.0]))
+    ss, planner = setup_with_planner(unreachable, seed=0)
     started = time.perf_counter()
     status = ss.solve(0.3)
     elapsed = time.perf_counter() - started
@@ -336,6 +339,15 @@ def test_search_solves_p2_with_finger_relocations(p2):
     assert relocations
     assert trajectory.finger_relocations == len(relocations)
     assert trajectory.path_nodes == len(search.path_indices())
+
+
+def test_goal_samples_keep_the_free_theta_of_the_node(p5):
+    start = np.array([-2.5, 1.5, 0.7])            # P5's goal leaves theta free
+    search = Search(p5, Settings(seed=0, goal_bias=1.0), start=start)
+    asked = []
+    search.extend = lambda index, q_rand, mode, should_stop=None: asked.append(np.array(q_rand))
+    search.run(should_stop=lambda: len(asked) > 0)
+    np.testing.assert_array_equal(asked[0], [*p5.goal[:2], 0.7])
 
 
 def test_search_stops_when_asked(p5):

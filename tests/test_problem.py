@@ -343,6 +343,16 @@ def test_a_free_axis_is_ignored(tmp_path):
     assert problem.goal_distance([1.0, 0.6, 1.0]) == pytest.approx(0.5)
 
 
+def test_goal_for_takes_the_free_axes_from_the_pose(tmp_path):
+    free_theta = load_text(tmp_path, edited(("tolerance = [0.2, 0.2, 0.2]", "tolerance = [0.2, 0.2, inf]")))
+    np.testing.assert_array_equal(free_theta.goal_for([3.0, 2.0, 1.5]), [1.0, 0.5, 1.5])
+    poses = np.array([[[3.0, 2.0, 1.5], [0.0, 0.0, -2.0]]])
+    np.testing.assert_array_equal(free_theta.goal_for(poses), [[[1.0, 0.5, 1.5], [1.0, 0.5, -2.0]]])
+    assert free_theta.goal_distance(free_theta.goal_for(poses)).tolist() == [[0.0, 0.0]]
+    bounded = load_text(tmp_path, BASE)
+    np.testing.assert_array_equal(bounded.goal_for([3.0, 2.0, 1.5]), bounded.goal)
+
+
 def test_load_accepts_str_and_path(tmp_path):
     path = write(tmp_path, BASE)
     assert load_problem(str(path)).source == load_problem(path).source == str(path)
