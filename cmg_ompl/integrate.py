@@ -23,7 +23,7 @@ import numpy as np
 from . import se2
 from .fingers import Finger, finger_arrays, fingers_ok
 from .geometry import Contacts, Environment, Polygon
-from .mechanics import DEFAULT_SOLVER, Physics, Solution, closest_feasible_velocity
+from .mechanics import DEFAULT_SOLVER, Physics, Solution, closest_feasible_velocity, mode_velocity
 from .tolerances import CONTACT_DISTANCE, PENETRATION, ZERO_VELOCITY
 
 REACHED_DISTANCE = 1e-2
@@ -68,6 +68,11 @@ class World:
         return closest_feasible_velocity(self.physics, float(q[2]), points, normals, local.points, local.normals,
                                          local.distances, tuple(modes), np.asarray(v_desired, dtype=float),
                                          solver=solver)
+
+    def mode_velocity(self, q, contacts: Contacts, modes: Sequence[str], v_desired, solver: str) -> np.ndarray | None:
+        """mechanics.mode_velocity at pose q: the desired twist projected on the mode's velocity constraints."""
+        local = contacts.in_object_frame(q)
+        return mode_velocity(local.points, local.normals, local.distances, tuple(modes), v_desired, solver)
 
     def hold(self, q, fingers: Sequence[Finger], contacts: Contacts, solver: str) -> Solution:
         """Static equilibrium at q with forces: every contact sticking (gaps ignored), the fingers fixed, v = 0."""

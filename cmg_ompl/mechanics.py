@@ -520,6 +520,17 @@ def closest_feasible_velocity(physics: Physics, theta: float, finger_points, fin
     return Solution(True, v, *_split(forces, alpha.tolist(), n_fingers))
 
 
+def mode_velocity(env_points, env_normals, env_distances, modes, v_desired, solver: str = DEFAULT_SOLVER
+                  ) -> np.ndarray | None:
+    """The projection of v_d onto the mode's velocity constraints alone (eq. 2: A v = b, G v <= h), None if they
+    admit no twist. In the vertical plane it is the twist of closest_feasible_velocity whenever that is feasible,
+    whatever the fingers."""
+    env = _contacts(env_points, env_normals)
+    _check_modes(env, modes)
+    velocity = _velocity_rows(env, np.asarray(env_distances, dtype=float).reshape(-1).tolist(), modes)
+    return _project_velocity(np.asarray(v_desired, dtype=float), velocity, solver)
+
+
 def feasibility_depends_on_twist(physics: Physics, solver: str) -> bool:
     """Whether eq. 5 solved by `solver` can be feasible for one desired twist and not for another. In the vertical
     plane the exact answer cannot: v_d enters only the objective, and the force problem (balancing the weight) and

@@ -263,6 +263,8 @@ class Search:
         Within relocation_attempts tries, the first candidate, or of the first relocation_candidates candidates the
         one whose first motion step has the largest stability margin (the earliest among equals). Returns the
         fingers, the forces holding the object while they change, the target and the first step's solution."""
+        if not self._fingers_can_move(node, mode, targets):
+            return None
         count = self.problem.fingers.count
         candidates = []
         for _ in range(self.settings.relocation_attempts):
@@ -291,6 +293,19 @@ class Search:
         if len(candidates) == 1:
             return candidates[0]
         return max(candidates, key=lambda c: self.step_margin(node.q, c[0], node.contacts, mode, c[3].v))
+
+    def _fingers_can_move(self, node: Node, mode, targets) -> bool:
+        """False when no finger placement can move the object under the mode toward a target: in the vertical plane
+        the twist of eq. 5 is the desired twist projected on the mode's velocity constraints, whatever the fingers,
+        so a projection shorter than ZERO_VELOCITY toward every target makes relocating them futile."""
+        if self.world.physics.plane != "vertical":
+            return True
+        for target in targets:
+            v = self.world.mode_velocity(node.q, node.contacts, mode, steered_twist(node.q, target, self.settings.h),
+                                         self.settings.solver)
+            if v is not None and float(np.linalg.norm(v)) >= ZERO_VELOCITY:
+                return True
+        return False
 
     def _relocation_forces(self, node: Node, kept: tuple[Finger, ...], hold: Solution) -> Solution:
         """The equilibrium forces during a relocation, listed for the node's old fingers (released ones: zero)."""

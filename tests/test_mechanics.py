@@ -285,6 +285,29 @@ def test_velocity_is_the_projection_onto_the_mode(solver):
     np.testing.assert_allclose(blocked.v, (0.0, 0.0, 0.0), atol=1e-6)  # zero is feasible; the caller decides
 
 
+@pytest.mark.parametrize("solver", ("daqp", "quadprog"))
+def test_mode_velocity_is_the_vertical_twist_whatever_the_fingers(solver):
+    """Random fingers on the block on the floor against the wall, every mode, random twists: where the QP is feasible
+    its twist is mode_velocity's, which sees no fingers."""
+    rng = np.random.default_rng(7)
+    env = BLOCK_IN_CORNER
+    points, normals = np.array([p for p, _, _ in env]), np.array([n for _, n, _ in env])
+    distances = rng.uniform(-0.005, 0.005, len(env))
+    sides = [((0.5, 0.0), FROM_RIGHT), ((0.0, 0.2), FROM_ABOVE), ((-0.5, 0.0), FROM_LEFT)]
+    compared = 0
+    for mode in enumerate_modes(points, normals):
+        for _ in range(12):
+            fingers = [sides[k] for k in rng.choice(3, size=int(rng.integers(1, 3)), replace=False)]
+            v_d = rng.normal(size=3) * 0.2
+            result = solve(vertical(100), fingers, [(p, n, d) for (p, n, _), d in zip(env, distances)], mode, v_d,
+                           solver)
+            alone = m.mode_velocity(points, normals, distances, mode, v_d, solver)
+            if result.feasible:
+                compared += 1
+                np.testing.assert_array_equal(result.v, alone)
+    assert compared > 20
+
+
 @pytest.mark.parametrize("solver", BACKENDS)
 def test_free_object_held_by_fingers_moves_as_desired(solver):
     result = solve(vertical(10), PINCH, [], [], (0.1, -0.2, 0.3), solver)

@@ -17,7 +17,7 @@ from ompl import geometric as og
 
 from cmg_ompl.planner import CMGPlanner
 from cmg_ompl.problem import Problem
-from cmg_ompl.search import Search, Settings
+from cmg_ompl.search import Search, Settings, turn_targets
 from cmg_ompl.setup import EllipseGoal, PoseProjection, make_setup, pose_of
 
 SOLVE_TIME = 20.0          # P1 and P2 solve in well under a second; this is only a safety net
@@ -348,6 +348,25 @@ def test_goal_samples_keep_the_free_theta_of_the_node(p5):
     search.extend = lambda index, q_rand, mode, should_stop=None: asked.append(np.array(q_rand))
     search.run(should_stop=lambda: len(asked) > 0)
     np.testing.assert_array_equal(asked[0], [*p5.goal[:2], 0.7])
+
+
+def test_relocation_is_skipped_only_where_no_fingers_can_move_the_object(p1, p3):
+    rng = np.random.default_rng(3)
+    skipped = 0
+    for problem in (p1, p3):
+        tree = Search(problem, Settings(seed=0))
+        tree.run()
+        probe = Search(problem, Settings(seed=1, relocation_attempts=40))
+        probe._fingers_can_move = lambda node, mode, targets: True
+        bounds = np.asarray(problem.bounds)
+        for index, node in enumerate(tree.nodes):
+            q_rand = rng.uniform(bounds[:, 0], bounds[:, 1])
+            for mode in tree.modes_of(index):
+                targets = turn_targets(node.q, q_rand)
+                if not tree._fingers_can_move(node, mode, targets):
+                    skipped += 1
+                    assert probe.change_fingers(node, mode, targets) is None
+    assert skipped > 10
 
 
 def test_search_stops_when_asked(p5):
