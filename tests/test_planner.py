@@ -17,7 +17,7 @@ from ompl import geometric as og
 
 from cmg_ompl.planner import CMGPlanner
 from cmg_ompl.problem import Problem
-from cmg_ompl.search import Search, Settings, turn_targets
+from cmg_ompl.search import Node, RandomTreeSearch, Search, Settings, turn_targets
 from cmg_ompl.setup import EllipseGoal, PoseProjection, make_setup, pose_of
 
 SOLVE_TIME = 20.0          # P1 and P2 solve in well under a second; this is only a safety net
@@ -121,8 +121,8 @@ def test_tiny_time_limit_times_out_quickly(p5):
 
 
 def test_time_limit_is_honoured(p5):
-    # in the air: the fingers can pinch at most 2 * 0.8 * 6.15 = 9.84 < the weight 10, so no plan reaches it
-    unreachable = dataclasses.replace(p5, goal=np.array([2.5, 3.5, 0.0]))
+    # inside the floor (top y = 1): every pose within the goal's y tolerance 0.447 penetrates it by more than 0.5
+    unreachable = dataclasses.replace(p5, goal=np.array([2.5, 0.0, 0.0]))
     ss, planner = setup_with_planner(unreachable, seed=0)
     started = time.perf_counter()
     status = ss.solve(0.3)
@@ -341,13 +341,42 @@ def test_search_solves_p2_with_finger_relocations(p2):
     assert trajectory.path_nodes == len(search.path_indices())
 
 
+def spy_on_extend(search: Search) -> list[tuple[int, np.ndarray]]:
+    """Replace search.extend by a recorder of (node index, q_rand); the tree does not grow."""
+    asked = []
+    search.extend = lambda index, q_rand, mode, should_stop=None: asked.append((index, np.array(q_rand)))
+    return asked
+
+
 def test_goal_samples_keep_the_free_theta_of_the_node(p5):
     start = np.array([-2.5, 1.5, 0.7])            # P5's goal leaves theta free
     search = Search(p5, Settings(seed=0, goal_bias=1.0), start=start)
-    asked = []
-    search.extend = lambda index, q_rand, mode, should_stop=None: asked.append(np.array(q_rand))
+    asked = spy_on_extend(search)
     search.run(should_stop=lambda: len(asked) > 0)
-    np.testing.assert_array_equal(asked[0], [*p5.goal[:2], 0.7])
+    np.testing.assert_array_equal(asked[0][1], [*p5.goal[:2], 0.7])
+
+
+def test_nearest_goal_expansion_measures_to_the_goal_region(p5):
+    """Node 1 is farther from the goal's nominal pose (theta 0) than node 0 but nearer its region (theta free)."""
+    search = Search(p5, Settings(seed=0, goal_bias=1.0, goal_expansion="nearest"), start=np.array([0.0, 1.5, 0.0]))
+    q = np.array([1.5, 1.5, 3.0])
+    search._add_node(Node(q, search.nodes[0].fingers, search.world.contacts(q), parent=0))
+    asked = spy_on_extend(search)
+    search.run(should_stop=lambda: len(asked) > 0)
+    assert asked[0][0] == 1
+    np.testing.assert_array_equal(asked[0][1], [*p5.goal[:2], 3.0])
+
+
+def test_algorithm_2_steers_every_node_to_its_own_goal_point(p5):
+    search = RandomTreeSearch(p5, Settings(seed=0, goal_bias=1.0), start=np.array([0.0, 3.0, 0.0]))
+    for q in ([1.0, 3.0, 1.0], [-1.0, 3.0, -2.0]):     # in the air, like the start: one mode each, all separate
+        q = np.array(q)
+        search._add_node(Node(q, search.nodes[0].fingers, search.world.contacts(q), parent=0))
+    asked = spy_on_extend(search)
+    search.run(should_stop=lambda: len(asked) >= 3)
+    assert {index for index, _ in asked} == {0, 1, 2}
+    for index, q_rand in asked:
+        np.testing.assert_array_equal(q_rand, [*p5.goal[:2], search.nodes[index].q[2]])
 
 
 def test_relocation_is_skipped_only_where_no_fingers_can_move_the_object(p1, p3):
