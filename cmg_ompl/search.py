@@ -1,10 +1,11 @@
 """The contact-mode guided tree search (paper Algorithms 1 and 2), free of OMPL.
 
 Each iteration samples an object pose (the goal with probability `goal_bias`; on the goal's free axes each node is
-steered to keep its own value), picks tree nodes (Algorithm 1: one, the nearest; Algorithm 2: all of them), enumerates each node's environment contact modes and EXTENDs under each:
-CLOSEST-FEASIBLE-VEL with the node's fingers; when that is zero (or there are no fingers, or they collided)
-CHANGE-MANIP-CONTACT relocates fingers; FORWARD-INTEGRATE projects the sample on the mode's manifold and the end
-pose becomes a new node. With `stability_margin_min` set (paper Section V-A), a motion step whose stability margin
+steered to keep its own value), picks tree nodes (Algorithm 1: one, the nearest; Algorithm 2: all of them),
+enumerates each node's environment contact modes and EXTENDs under each: CLOSEST-FEASIBLE-VEL with the node's
+fingers; when that is zero, or strays from the motion the mode allows (min_tracking), or there are no fingers, or
+they collided, CHANGE-MANIP-CONTACT relocates fingers; FORWARD-INTEGRATE projects the sample on the mode's
+manifold and the end pose becomes a new node. With `stability_margin_min` set (paper Section V-A), a motion step whose stability margin
 (mechanics.stability_margin) is below it counts as infeasible, and a new edge keeps only its leading waypoint pieces
 whose every step reaches it.
 """
@@ -49,6 +50,7 @@ class Settings:
     solver: str = DEFAULT_SOLVER       # QP backend: "daqp", "proxqp", "quadprog" or any qpsolvers name
     stability_margin_min: float | None = None  # >= 0: margin every motion step must reach (0: report only)
     relocation_candidates: int = 1     # >= 1: finger relocations compared by their first step's margin
+    min_tracking: float = 0.9          # [-1, 1]: cos(first step, the mode's motion) below which fingers relocate
 
     def validated(self) -> "Settings":
         """Self, or ValueError naming the parameter that is out of range."""
@@ -63,6 +65,7 @@ class Settings:
             "waypoints": self.waypoints >= 0,
             "stability_margin_min": self.stability_margin_min is None or 0.0 <= self.stability_margin_min < math.inf,
             "relocation_candidates": self.relocation_candidates >= 1,
+            "min_tracking": -1.0 <= self.min_tracking <= 1.0,
         }
         bad = [name for name, ok in checks.items() if not ok]
         if bad:
@@ -243,18 +246,32 @@ class Search:
         return self._add_pieces(index, fingers, relocation, pieces)
 
     def _first_motion(self, node: Node, fingers, mode, targets) -> tuple[np.ndarray, Solution] | None:
-        """The first target toward which CLOSEST-FEASIBLE-VEL is a nonzero feasible twist whose step is stable
-        enough (see _stable), with that solution; None if there is none. Where feasibility does not depend on the
-        desired twist (mechanics.feasibility_depends_on_twist), an infeasible answer ends the search."""
+        """The first target toward which CLOSEST-FEASIBLE-VEL is a nonzero feasible twist that follows the mode's
+        motion (see _tracks_mode) and whose step is stable enough (see _stable), with that solution; None if there
+        is none. Where feasibility does not depend on the desired twist (mechanics.feasibility_depends_on_twist), an
+        infeasible answer ends the search."""
         for target in targets:
             v_desired = steered_twist(node.q, target, self.settings.h)
             solution = self.world.solve(node.q, fingers, node.contacts, mode, v_desired, self.settings.solver)
             if not solution.feasible and not feasibility_depends_on_twist(self.world.physics, self.settings.solver):
                 return None
             if (solution.feasible and float(np.linalg.norm(solution.v)) >= ZERO_VELOCITY
+                    and self._tracks_mode(node, mode, v_desired, solution.v)
                     and self._stable(node.q, fingers, node.contacts, mode, solution.v)):
                 return target, solution
         return None
+
+    def _tracks_mode(self, node: Node, mode, v_desired, v) -> bool:
+        """cos(v, p) >= min_tracking, p = the desired twist projected on the mode's velocity constraints (the motion
+        the mode allows toward the target): fingers that can push the object only well away from p count as not
+        moving it, and CHANGE-MANIP-CONTACT looks for better ones. Always true in the vertical plane, where v is p
+        (mechanics.mode_velocity), and with min_tracking -1 (the paper: relocate only at zero velocity)."""
+        if self.settings.min_tracking <= -1.0 or self.world.physics.plane == "vertical":
+            return True
+        p = self.world.mode_velocity(node.q, node.contacts, mode, v_desired, self.settings.solver)
+        if p is None:
+            return False
+        return float(v @ p) >= self.settings.min_tracking * float(np.linalg.norm(v) * np.linalg.norm(p))
 
     def change_fingers(self, node: Node, mode, targets
                        ) -> tuple[tuple[Finger, ...], Solution, np.ndarray, Solution] | None:

@@ -9,17 +9,21 @@ import dataclasses
 import json
 import math
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
 from ompl import base as ob
 from ompl import geometric as og
 
+from cmg_ompl.fingers import Finger
+from cmg_ompl.integrate import steered_twist
 from cmg_ompl.planner import CMGPlanner
-from cmg_ompl.problem import Problem
+from cmg_ompl.problem import Problem, load_problem
 from cmg_ompl.search import Node, RandomTreeSearch, Search, Settings, turn_targets
 from cmg_ompl.setup import EllipseGoal, PoseProjection, make_setup, pose_of
 
+PROBLEMS_DIR = Path(__file__).resolve().parent.parent / "problems"
 SOLVE_TIME = 20.0          # P1 and P2 solve in well under a second; this is only a safety net
 
 
@@ -255,7 +259,8 @@ def test_unknown_parameter_raises(p1):
 
 
 @pytest.mark.parametrize("params", [{"goal_bias": 2.0}, {"goal_bias": -0.1}, {"h": 0.0}, {"max_nodes": 0},
-                                    {"w_r": math.nan}, {"goal_expansion": "random"}])
+                                    {"w_r": math.nan}, {"goal_expansion": "random"}, {"min_tracking": 1.5},
+                                    {"min_tracking": -2.0}])
 def test_out_of_range_parameter_raises(p1, params):
     ss = make_setup(p1)
     with pytest.raises(ValueError, match=next(iter(params))):
@@ -396,6 +401,27 @@ def test_relocation_is_skipped_only_where_no_fingers_can_move_the_object(p1, p3)
                     skipped += 1
                     assert probe.change_fingers(node, mode, targets) is None
     assert skipped > 10
+
+
+def test_fingers_that_push_the_object_astray_are_relocated():
+    """P7's block free on the table, the finger pushing at the middle of its right side, asked to move along its long
+    axis: the finger's friction cone lets it only push up and left while turning the block (cos 0.47 with the
+    asked motion), so with min_tracking 0.9 the fingers are changed and the first step follows the asked motion."""
+    problem = load_problem(PROBLEMS_DIR / "p7_planar_passage.toml")
+    pusher = (Finger(0, 1, (0.5, 0.0), (-1.0, 0.0)),)
+    target = np.array([-2.0, -0.5, 0.0])
+    moved = {}
+    for min_tracking in (-1.0, 0.9):
+        search = Search(problem, Settings(seed=0, min_tracking=min_tracking))
+        search.nodes[0].fingers = pusher
+        assert search.modes_of(0) == [()]                # free: the mode allows any motion
+        index = search.extend(0, target, ())
+        node = search.nodes[index]
+        v = node.segment.solutions[0].v
+        asked = steered_twist(problem.start, target, search.settings.h)
+        moved[min_tracking] = (node.fingers, float(v @ asked / np.linalg.norm(v) / np.linalg.norm(asked)))
+    assert moved[-1.0][0] == pusher and moved[-1.0][1] < 0.6
+    assert moved[0.9][0] != pusher and moved[0.9][1] >= 0.9
 
 
 def test_search_stops_when_asked(p5):
