@@ -181,9 +181,10 @@ def _step_solution(world: World, q, fingers: Sequence[Finger], contacts: Contact
     reach predicts |P(r)|, the length of the answer toward the whole of r (exact for the mode's homogeneous
     constraints: |P(v_d)| = |v_d| |P(r)| / |r|), so v_d = r shortened to h |r| / reach, clamped to [h, |r|], should
     give a step of length h (a little less as |P(r)| shrinks: the estimate is a step old; subtracting the step,
-    exact for a fixed projection, lengthened the steps along a pivot until its corner lost contact). The plain steered twist (length h) answers only h / |r| of |P(r)|: where the mode turns
-    the motion away from r that makes ever shorter steps (a geometric tail near the manifold's closest point, or a
-    crawl). If the answer is longer than h, the plain steered twist is solved instead."""
+    exact for a fixed projection, lengthened the steps along a pivot until its corner lost contact). The plain
+    steered twist (length h) answers only h / |r| of |P(r)|: where the mode turns the motion away from r that makes
+    ever shorter steps (a geometric tail near the manifold's closest point, or a crawl). If the answer is longer
+    than h, the plain steered twist is solved instead."""
     distance = _length(remaining)
     length = max(h, min(distance, h * distance / reach))
     if length > h:

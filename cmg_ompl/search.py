@@ -5,9 +5,9 @@ steered to keep its own value), picks tree nodes (Algorithm 1: one, the nearest;
 enumerates each node's environment contact modes and EXTENDs under each: CLOSEST-FEASIBLE-VEL with the node's
 fingers; when that is zero, or strays from the motion the mode allows (min_tracking), or there are no fingers, or
 they collided, CHANGE-MANIP-CONTACT relocates fingers; FORWARD-INTEGRATE projects the sample on the mode's
-manifold and the end pose becomes a new node. With `stability_margin_min` set (paper Section V-A), a motion step whose stability margin
-(mechanics.stability_margin) is below it counts as infeasible, and a new edge keeps only its leading waypoint pieces
-whose every step reaches it.
+manifold and the end pose becomes a new node. With `stability_margin_min` set (paper Section V-A), a motion step
+whose stability margin (mechanics.stability_margin) is below it counts as infeasible, and a new edge keeps only its
+leading waypoint pieces whose every step reaches it.
 """
 
 from __future__ import annotations
