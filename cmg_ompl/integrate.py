@@ -4,7 +4,8 @@ From pose q toward a desired pose q_d under an environment contact mode, with th
 each step steers the body twist toward q_d, projects it on the mode's feasible motions with the
 closest-feasible-velocity QP (eq. 5), moves by q <- q * exp(v) (eq. 7), re-detects contacts, and stops at the
 first event: q_d reached, zero velocity (q is the closest point of the mode's manifold), no feasible velocity,
-a finger colliding or leaving its workspace, or a contact appearing or being lost. The desired twist is steered
+the fingers pushing the object astray of the mode's motion (with min_tracking), a finger colliding or leaving its
+workspace, or a contact appearing or being lost. The desired twist is steered
 so that the answer, as the last answer predicts, is h long (see _step_solution): the mode may turn the motion away
 from q_d, and a desired twist of length h would then give ever shorter steps. A QP twist longer than the
 steered one plus two contact distances of depth correction counts as no feasible velocity: it arises only when the
@@ -40,6 +41,7 @@ class Stop(str, Enum):
     REACHED = "reached"
     ZERO_VELOCITY = "zero velocity"
     INFEASIBLE = "no feasible velocity"
+    ASTRAY = "fingers astray"
     FINGER_COLLISION = "finger collision"
     NEW_CONTACT = "new contact"
     CONTACT_LOST = "contact lost"
@@ -73,6 +75,18 @@ class World:
         """mechanics.mode_velocity at pose q: the desired twist projected on the mode's velocity constraints."""
         local = contacts.in_object_frame(q)
         return mode_velocity(local.points, local.normals, local.distances, tuple(modes), v_desired, solver)
+
+    def follows_mode(self, q, contacts: Contacts, modes: Sequence[str], v_desired, v, min_tracking: float,
+                     solver: str) -> bool:
+        """cos(v, p) >= min_tracking, p = mode_velocity(v_desired): the twist v follows the motion the mode allows
+        toward the target. Always true with min_tracking -1, and in the vertical plane, where eq. 5's twist is p
+        whatever the fingers."""
+        if min_tracking <= -1.0 or self.physics.plane == "vertical":
+            return True
+        p = self.mode_velocity(q, contacts, modes, v_desired, solver)
+        if p is None:
+            return False
+        return float(v @ p) >= min_tracking * float(np.linalg.norm(v) * np.linalg.norm(p))
 
     def hold(self, q, fingers: Sequence[Finger], contacts: Contacts, solver: str) -> Solution:
         """Static equilibrium at q with forces: every contact sticking (gaps ignored), the fingers fixed, v = 0."""
@@ -196,9 +210,12 @@ def _step_solution(world: World, q, fingers: Sequence[Finger], contacts: Contact
 
 def forward_integrate(world: World, q_start, q_target, fingers: Sequence[Finger], contacts: Contacts,
                       modes: Sequence[str], *, h: float = 0.2, max_steps: int = 50, solver: str = DEFAULT_SOLVER,
-                      should_stop: Callable[[], bool] = lambda: False, first: Solution | None = None) -> Segment:
+                      should_stop: Callable[[], bool] = lambda: False, first: Solution | None = None,
+                      min_tracking: float = -1.0) -> Segment:
     """FORWARD-INTEGRATE(q_start, q_target, fingers, mode): the dense path and the reason it ended. `first`, when
-    given, is the caller's solution of the first step's QP (the steered twist toward q_target at q_start)."""
+    given, is the caller's solution of the first step's QP (the steered twist toward q_target at q_start), already
+    checked by the caller. A step whose twist no longer follows the mode's motion (World.follows_mode with
+    min_tracking) ends the path before it, as the fingers pushing the object astray."""
     q = np.asarray(q_start, dtype=float)
     modes = tuple(modes)
     poses, used_contacts, used_modes, solutions = [q], [], [], []
@@ -215,6 +232,7 @@ def forward_integrate(world: World, q_start, q_target, fingers: Sequence[Finger]
         distance = _length(remaining)
         if distance < REACHED_DISTANCE:
             return finish(Stop.REACHED, contacts)
+        checked = first is not None
         if first is None:
             solution, steered = _step_solution(world, q, fingers, contacts, modes, remaining, h, solver, reach)
         else:
@@ -225,6 +243,9 @@ def forward_integrate(world: World, q_start, q_target, fingers: Sequence[Finger]
         reach = speed * distance / steered
         if speed < ZERO_VELOCITY:
             return finish(Stop.ZERO_VELOCITY, contacts)
+        if not checked and not world.follows_mode(q, contacts, modes, shortened(remaining, steered), solution.v,
+                                                  min_tracking, solver):
+            return finish(Stop.ASTRAY, contacts)
         if speed > h + 2.0 * CONTACT_DISTANCE:
             return finish(Stop.INFEASIBLE, contacts)
         q_next = se2.step(q, solution.v)

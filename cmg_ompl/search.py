@@ -235,7 +235,7 @@ class Search:
         max_steps = self.settings.max_steps_factor * max(1, math.ceil(distance / self.settings.h))
         segment = forward_integrate(self.world, node.q, target, fingers, node.contacts, mode, h=self.settings.h,
                                     max_steps=max_steps, solver=self.settings.solver, should_stop=should_stop,
-                                    first=first)
+                                    first=first, min_tracking=self.settings.min_tracking)
         segment = self._cut_at_goal(segment)
         if not segment.moved:
             return None
@@ -262,16 +262,12 @@ class Search:
         return None
 
     def _tracks_mode(self, node: Node, mode, v_desired, v) -> bool:
-        """cos(v, p) >= min_tracking, p = the desired twist projected on the mode's velocity constraints (the motion
-        the mode allows toward the target): fingers that can push the object only well away from p count as not
-        moving it, and CHANGE-MANIP-CONTACT looks for better ones. Always true in the vertical plane, where v is p
-        (mechanics.mode_velocity), and with min_tracking -1 (the paper: relocate only at zero velocity)."""
-        if self.settings.min_tracking <= -1.0 or self.world.physics.plane == "vertical":
-            return True
-        p = self.world.mode_velocity(node.q, node.contacts, mode, v_desired, self.settings.solver)
-        if p is None:
-            return False
-        return float(v @ p) >= self.settings.min_tracking * float(np.linalg.norm(v) * np.linalg.norm(p))
+        """Whether the twist follows the motion the mode allows toward the target (World.follows_mode with
+        min_tracking): fingers that can push the object only well away from it count as not moving it, and
+        CHANGE-MANIP-CONTACT looks for better ones. min_tracking -1 is the paper's rule (relocate only at zero
+        velocity)."""
+        return self.world.follows_mode(node.q, node.contacts, mode, v_desired, v, self.settings.min_tracking,
+                                       self.settings.solver)
 
     def change_fingers(self, node: Node, mode, targets
                        ) -> tuple[tuple[Finger, ...], Solution, np.ndarray, Solution] | None:

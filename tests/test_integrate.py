@@ -421,3 +421,21 @@ def test_steering_for_h_long_answers_reaches_the_manifold_closest_point_in_few_s
     assert np.all(lengths[:-2] >= 0.6 * 0.2)
     assert len(lengths) <= 14
     np.testing.assert_allclose(segment.poses[-1], (1.0, 0.5, 0.0), atol=1e-3)
+
+
+def test_fingers_pushing_astray_end_the_integration():
+    """P7's block free on the table, one finger at the middle of its right side, the target straight along the
+    block's long axis: the finger can push it only up and left while turning it (cos 0.47 with the asked motion).
+    With min_tracking 0.9 the integration stops before that step; with -1 (the paper) it moves."""
+    problem = load_problem(PROBLEMS / "p7_planar_passage.toml")
+    world = world_of(problem)
+    start, target = np.array(problem.start), np.array([-2.0, -0.5, 0.0])
+    pusher = [Finger(0, 1, (0.5, 0.0), (-1.0, 0.0))]
+    contacts = world.contacts(start)
+    assert len(contacts) == 0
+    astray = forward_integrate(world, start, target, pusher, contacts, (), min_tracking=0.9)
+    assert astray.stop is Stop.ASTRAY and not astray.moved
+    pushed = forward_integrate(world, start, target, pusher, contacts, (), min_tracking=-1.0)
+    assert pushed.stop is not Stop.ASTRAY and pushed.moved
+    v = pushed.solutions[0].v
+    assert float(v @ [0.0, 1.0, 0.0]) / float(np.linalg.norm(v)) < 0.6
