@@ -243,11 +243,11 @@ def forward_integrate(world: World, q_start, q_target, fingers: Sequence[Finger]
         reach = speed * distance / steered
         if speed < ZERO_VELOCITY:
             return finish(Stop.ZERO_VELOCITY, contacts)
+        if speed > h + 2.0 * CONTACT_DISTANCE:
+            return finish(Stop.INFEASIBLE, contacts)
         if not checked and not world.follows_mode(q, contacts, modes, shortened(remaining, steered), solution.v,
                                                   min_tracking, solver):
             return finish(Stop.ASTRAY, contacts)
-        if speed > h + 2.0 * CONTACT_DISTANCE:
-            return finish(Stop.INFEASIBLE, contacts)
         q_next = se2.step(q, solution.v)
         stop = None
         if world.env.penetration(world.obj, q_next) > PENETRATION:

@@ -50,7 +50,7 @@ class Settings:
     solver: str = DEFAULT_SOLVER       # QP backend: "daqp", "proxqp", "quadprog" or any qpsolvers name
     stability_margin_min: float | None = None  # >= 0: margin every motion step must reach (0: report only)
     relocation_candidates: int = 1     # >= 1: finger relocations compared by their first step's margin
-    min_tracking: float = 0.9          # [-1, 1]: cos(first step, the mode's motion) below which fingers relocate
+    min_tracking: float = 0.9          # [-1, 1]: cos(step, the mode's motion) below which fingers are astray
 
     def validated(self) -> "Settings":
         """Self, or ValueError naming the parameter that is out of range."""
