@@ -79,14 +79,15 @@ class World:
     def follows_mode(self, q, contacts: Contacts, modes: Sequence[str], v_desired, v, min_tracking: float,
                      solver: str) -> bool:
         """cos(v, p) >= min_tracking, p = mode_velocity(v_desired): the twist v follows the motion the mode allows
-        toward the target. Always true with min_tracking -1, and in the vertical plane, where eq. 5's twist is p
-        whatever the fingers."""
+        toward the target; false when that motion is shorter than ZERO_VELOCITY (its direction is then noise).
+        Always true with min_tracking -1, and in the vertical plane, where eq. 5's twist is p whatever the fingers."""
         if min_tracking <= -1.0 or self.physics.plane == "vertical":
             return True
         p = self.mode_velocity(q, contacts, modes, v_desired, solver)
         if p is None:
             return False
-        return float(v @ p) >= min_tracking * float(np.linalg.norm(v) * np.linalg.norm(p))
+        length = float(np.linalg.norm(p))
+        return length >= ZERO_VELOCITY and float(v @ p) >= min_tracking * float(np.linalg.norm(v)) * length
 
     def hold(self, q, fingers: Sequence[Finger], contacts: Contacts, solver: str) -> Solution:
         """Static equilibrium at q with forces: every contact sticking (gaps ignored), the fingers fixed, v = 0."""

@@ -310,8 +310,9 @@ class Search:
     def _fingers_can_move(self, node: Node, mode, targets) -> bool:
         """False when no finger placement can move the object under the mode toward a target: in the vertical plane
         the twist of eq. 5 is the desired twist projected on the mode's velocity constraints, whatever the fingers,
-        so a projection shorter than ZERO_VELOCITY toward every target makes relocating them futile."""
-        if self.world.physics.plane != "vertical":
+        and on the table with min_tracking a motion must follow that projection (World.follows_mode), so either way
+        a projection shorter than ZERO_VELOCITY toward every target makes relocating them futile."""
+        if self.world.physics.plane != "vertical" and self.settings.min_tracking <= -1.0:
             return True
         for target in targets:
             v = self.world.mode_velocity(node.q, node.contacts, mode, steered_twist(node.q, target, self.settings.h),

@@ -439,3 +439,18 @@ def test_fingers_pushing_astray_end_the_integration():
     assert pushed.stop is not Stop.ASTRAY and pushed.moved
     v = pushed.solutions[0].v
     assert float(v @ [0.0, 1.0, 0.0]) / float(np.linalg.norm(v)) < 0.6
+
+
+def test_no_twist_follows_a_mode_that_allows_no_motion_toward_the_target():
+    """The block resting on a separating contact below it, asked to move straight down: the mode's motion toward the
+    target is zero, whose direction is noise, so no twist follows it (with min_tracking) and every twist does
+    without."""
+    problem = load_problem(PROBLEMS / "p7_planar_passage.toml")
+    world = world_of(problem)
+    q = np.array(problem.start)
+    below = Contacts(np.array([[q[0], q[1] - 1.0]]), np.array([[0.0, 1.0]]), np.zeros(1))
+    down = np.array([0.0, -0.2, 0.0])
+    np.testing.assert_allclose(world.mode_velocity(q, below, ("separate",), down, "daqp"), 0.0, atol=1e-9)
+    for v in ([0.1, 0.0, 0.0], [0.0, 0.1, 0.0], [0.0, 0.0, 0.1]):
+        assert not world.follows_mode(q, below, ("separate",), down, np.array(v), 0.9, "daqp")
+        assert world.follows_mode(q, below, ("separate",), down, np.array(v), -1.0, "daqp")

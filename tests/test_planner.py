@@ -387,8 +387,9 @@ def test_algorithm_2_steers_every_node_to_its_own_goal_point(p5):
 def test_relocation_is_skipped_only_where_no_fingers_can_move_the_object(p1, p3):
     rng = np.random.default_rng(3)
     skipped = 0
-    for problem in (p1, p3):
-        tree = Search(problem, Settings(seed=0))
+    p7 = load_problem(PROBLEMS_DIR / "p7_planar_passage.toml")   # on the table, through min_tracking
+    for problem in (p1, p3, p7):
+        tree = Search(problem, Settings(seed=0, max_nodes=40))
         tree.run()
         probe = Search(problem, Settings(seed=1, relocation_attempts=40))
         probe._fingers_can_move = lambda node, mode, targets: True
