@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cmg_ompl import se2
 from cmg_ompl.geometry import Environment
 
 
@@ -75,7 +76,7 @@ def finger_arrays(fingers: Sequence[Finger]) -> tuple[np.ndarray, np.ndarray]:
 
 def finger_world_points(fingers: Sequence[Finger], q) -> list[tuple[float, float]]:
     """The fingers' world points R(theta) p + t with the object at pose q (plain floats: a few fingers)."""
-    qx, qy, theta = (float(v) for v in q)
+    qx, qy, theta = se2.floats(q)
     c, s = math.cos(theta), math.sin(theta)
     return [(qx + c * px - s * py, qy + s * px + c * py) for px, py in (f.point for f in fingers)]
 
@@ -91,7 +92,7 @@ def fingers_ok(problem, env: Environment, fingers: Sequence[Finger], q) -> bool:
             box = workspaces[finger.index]
             if box is not None and not (box[0] <= x <= box[2] and box[1] <= y <= box[3]):
                 return False
-    return bool(np.all(env.square_clear(world, problem.fingers.size)))
+    return all([env.square_clear_at(x, y, problem.fingers.size) for x, y in world])
 
 
 def initial_fingers(problem) -> tuple[Finger, ...]:

@@ -202,6 +202,11 @@ class Contacts:
         q = np.asarray(q, dtype=float)
         return Contacts(se2.to_object(q, self.points), se2.rotate(-q[2], self.normals), self.distances)
 
+    def object_frame_pairs(self, q) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+        """(point, normal) per contact as in_object_frame has them, in plain floats."""
+        return list(zip(se2.to_object_rows(q, self.points.tolist()),
+                        se2.rotate_rows(-float(q[2]), self.normals.tolist())))
+
 
 
 def _corners(polygon: Polygon) -> np.ndarray:
@@ -528,26 +533,30 @@ class Environment:
         scene, p = posed
         start, end = p.offset, p.offset[scene.next]  # the ends of edge k (rows) against each edge's line
         straddles = start * end < 0.0
-        shallow = np.minimum(np.abs(start), np.abs(end))
-        shallowest = np.minimum(shallow, shallow.T)
-        crossing = straddles & straddles.T & (shallowest > GEOMETRY_EPS)
-        return float(np.concatenate([p.nearest[p.inside], shallowest[crossing]]).max(initial=0.0))
+        crossing = straddles & straddles.T
+        depths = p.nearest[p.inside]
+        if crossing.any():
+            shallow = np.minimum(np.abs(start), np.abs(end))
+            shallowest = np.minimum(shallow, shallow.T)[crossing]
+            depths = np.concatenate([depths, shallowest[shallowest > GEOMETRY_EPS]])
+        return float(depths.max(initial=0.0))
 
     def square_clear(self, centres_world, size: float) -> np.ndarray:
         """Per centre: the world axis-aligned square of side size (a point if 0) there reaches no point deeper
-        than FINGER_CLEARANCE inside an obstacle (it misses every obstacle eroded by that clearance). An
-        axis-aligned box obstacle eroded is the box shrunk by the clearance: closed intervals decide; only squares
-        that meet the bounding box of another obstacle go to shapely's exact test. Plain floats: there are a few
-        fingers and obstacles."""
+        than FINGER_CLEARANCE inside an obstacle (square_clear_at)."""
+        return np.array([self.square_clear_at(x, y, size)
+                         for x, y in np.asarray(centres_world, dtype=float).reshape(-1, 2).tolist()], dtype=bool)
+
+    def square_clear_at(self, x: float, y: float, size: float) -> bool:
+        """Whether the world axis-aligned square of side size (a point if 0) centred on (x, y) misses every
+        obstacle eroded by FINGER_CLEARANCE. An axis-aligned box obstacle eroded is the box shrunk by the
+        clearance: closed intervals decide; only a square that meets the bounding box of another obstacle goes to
+        shapely's exact test. Plain floats: there are a few fingers and obstacles."""
         half = size / 2.0
-        clear = []
-        for x, y in np.asarray(centres_world, dtype=float).reshape(-1, 2).tolist():
-            square = (x - half, y - half, x + half, y + half)
-            if any(_boxes_meet(square, box) for box in self._eroded_boxes):
-                clear.append(False)
-            elif any(_boxes_meet(square, box) for box in self._other_boxes):
-                shape = shapely.box(*square) if half > 0.0 else shapely.Point(x, y)
-                clear.append(not shapely.intersects(self._eroded, shape))
-            else:
-                clear.append(True)
-        return np.array(clear, dtype=bool)
+        square = (x - half, y - half, x + half, y + half)
+        if any(_boxes_meet(square, box) for box in self._eroded_boxes):
+            return False
+        if any(_boxes_meet(square, box) for box in self._other_boxes):
+            shape = shapely.box(*square) if half > 0.0 else shapely.Point(x, y)
+            return not shapely.intersects(self._eroded, shape)
+        return True

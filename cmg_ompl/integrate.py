@@ -22,9 +22,9 @@ from typing import Callable, Sequence
 import numpy as np
 
 from . import se2
-from .fingers import Finger, finger_arrays, fingers_ok
+from .fingers import Finger, fingers_ok
 from .geometry import Contacts, Environment, Polygon
-from .mechanics import DEFAULT_SOLVER, Physics, Solution, closest_feasible_velocity, mode_velocity
+from .mechanics import DEFAULT_SOLVER, Physics, Solution, closest_feasible_velocity_pairs, mode_velocity
 from .tolerances import CONTACT_DISTANCE, PENETRATION, ZERO_VELOCITY
 
 REACHED_DISTANCE = 1e-2
@@ -65,11 +65,9 @@ class World:
     def solve(self, q, fingers: Sequence[Finger], contacts: Contacts, modes: Sequence[str], v_desired,
               solver: str) -> Solution:
         """CLOSEST-FEASIBLE-VEL at pose q: eq. 5 with the fingers fixed and the contacts under `modes`."""
-        local = contacts.in_object_frame(q)
-        points, normals = finger_arrays(fingers)
-        return closest_feasible_velocity(self.physics, float(q[2]), points, normals, local.points, local.normals,
-                                         local.distances, tuple(modes), np.asarray(v_desired, dtype=float),
-                                         solver=solver)
+        return closest_feasible_velocity_pairs(self.physics, float(q[2]), [(f.point, f.normal) for f in fingers],
+                                               contacts.object_frame_pairs(q), contacts.distances.tolist(),
+                                               tuple(modes), v_desired, solver)
 
     def mode_velocity(self, q, contacts: Contacts, modes: Sequence[str], v_desired, solver: str) -> np.ndarray | None:
         """mechanics.mode_velocity at pose q: the desired twist projected on the mode's velocity constraints."""
@@ -150,8 +148,8 @@ def match_contacts(old: Contacts, q_old, new: Contacts, q_new) -> list[int]:
     match = [-1] * len(new)
     if len(old) == 0 or len(new) == 0:
         return match
-    xo, yo, to = (float(v) for v in q_old)
-    xn, yn, tn = (float(v) for v in q_new)
+    xo, yo, to = se2.floats(q_old)
+    xn, yn, tn = se2.floats(q_new)
     c, s = math.cos(tn - to), math.sin(tn - to)
     predictions = []
     for (px, py), (nx, ny) in zip(old.points.tolist(), old.normals.tolist()):
@@ -161,15 +159,18 @@ def match_contacts(old: Contacts, q_old, new: Contacts, q_new) -> list[int]:
         predictions.append((moving, turned))
     best = []
     for (px, py), (nx, ny) in zip(new.points.tolist(), new.normals.tolist()):
-        gaps = [math.inf] * len(old)
-        for j, pair in enumerate(predictions):
+        gaps = []
+        for pair in predictions:
+            least = math.inf
             for (ox, oy), (mx, my) in pair:
-                gap = math.hypot(px - ox, py - oy)
-                if nx * mx + ny * my > 1.0 - _MATCH_NORMAL and gap < _MATCH_DISTANCE:
-                    gaps[j] = min(gaps[j], gap)
+                if nx * mx + ny * my > 1.0 - _MATCH_NORMAL:
+                    gap = math.hypot(px - ox, py - oy)
+                    if gap < _MATCH_DISTANCE and gap < least:
+                        least = gap
+            gaps.append(least)
         best.append(gaps)
     taken = set()
-    for i in sorted(range(len(new)), key=lambda i: min(best[i])):
+    for i in sorted(range(len(new)), key=[min(gaps) for gaps in best].__getitem__):
         free = [(gap, j) for j, gap in enumerate(best[i]) if j not in taken and gap < math.inf]
         if free:
             match[i] = min(free)[1]

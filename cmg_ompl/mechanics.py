@@ -503,11 +503,19 @@ def _breaks_a_limit(forces: _Forces, alpha: list[float]) -> bool:
 def closest_feasible_velocity(physics: Physics, theta: float, finger_points, finger_normals, env_points,
                               env_normals, env_distances, modes, v_desired, solver: str = DEFAULT_SOLVER) -> Solution:
     """Eq. 5: the twist closest to v_desired that the contact mode and quasistatic equilibrium allow."""
-    fingers, env = _contacts(finger_points, finger_normals), _contacts(env_points, env_normals)
+    return closest_feasible_velocity_pairs(physics, theta, _contacts(finger_points, finger_normals),
+                                           _contacts(env_points, env_normals),
+                                           np.asarray(env_distances, dtype=float).reshape(-1).tolist(), modes,
+                                           v_desired, solver)
+
+
+def closest_feasible_velocity_pairs(physics: Physics, theta: float, fingers, env, env_distances: list[float], modes,
+                                    v_desired, solver: str = DEFAULT_SOLVER) -> Solution:
+    """closest_feasible_velocity with the contacts as (point, normal) pairs of plain floats, the distances a list."""
     _check_modes(env, modes)
     v_desired = np.asarray(v_desired, dtype=float)
     forces = _force_model(physics, fingers, env, modes)
-    velocity = _velocity_rows(env, np.asarray(env_distances, dtype=float).reshape(-1).tolist(), modes)
+    velocity = _velocity_rows(env, env_distances, modes)
     n_fingers = len(fingers)
     if physics.plane == "tabletop":
         return _tabletop(physics, forces, v_desired, velocity, n_fingers, solver)

@@ -13,7 +13,7 @@ import numpy as np
 _SMALL_ANGLE = 1e-9
 
 
-def _floats(q) -> list[float]:
+def floats(q) -> list[float]:
     """The components of a pose or twist as Python floats (scalar maths on them beats numpy on 3 numbers)."""
     return q.tolist() if isinstance(q, np.ndarray) else [float(v) for v in q]
 
@@ -31,27 +31,41 @@ def rotation(theta: float) -> np.ndarray:
 
 def to_world(q, points) -> np.ndarray:
     """World coordinates R(theta) p + t of object-frame points (shape (..., 2))."""
-    x, y, t = _floats(q)
+    x, y, t = floats(q)
     return np.asarray(points, dtype=float) @ rotation(t).T + (x, y)
 
 
-def _turned(vectors, c: float, s: float, dx: float = 0.0, dy: float = 0.0) -> np.ndarray:
-    """R (v - d) for the vectors v (shape (..., 2)), R = [[c, -s], [s, c]], d = (dx, dy): in plain floats, faster
-    than numpy for the handful of contacts and twists it is used for."""
+def _turned_rows(rows, c: float, s: float, dx: float = 0.0, dy: float = 0.0) -> list[tuple[float, float]]:
+    """R (v - d) for the (vx, vy) rows v, R = [[c, -s], [s, c]], d = (dx, dy), in plain floats: faster than numpy
+    for the handful of contacts and twists it is used for."""
+    return [(c * (vx - dx) - s * (vy - dy), s * (vx - dx) + c * (vy - dy)) for vx, vy in rows]
+
+
+def _shaped(vectors, turn) -> np.ndarray:
+    """turn, a map of (x, y) rows, applied to the vectors of an array of shape (..., 2), keeping the shape."""
     array = np.asarray(vectors, dtype=float)
-    rows = [(c * (vx - dx) - s * (vy - dy), s * (vx - dx) + c * (vy - dy)) for vx, vy in array.reshape(-1, 2).tolist()]
-    return np.array(rows, dtype=float).reshape(array.shape)
+    return np.array(turn(array.reshape(-1, 2).tolist()), dtype=float).reshape(array.shape)
+
+
+def to_object_rows(q, rows) -> list[tuple[float, float]]:
+    """Object-frame coordinates R(theta)^T (p - t) of the world points p, given and returned as (x, y) rows."""
+    x, y, t = floats(q)
+    return _turned_rows(rows, math.cos(t), -math.sin(t), x, y)
 
 
 def to_object(q, points) -> np.ndarray:
     """Object-frame coordinates R(theta)^T (p - t) of world points (shape (..., 2))."""
-    x, y, t = _floats(q)
-    return _turned(points, math.cos(t), -math.sin(t), x, y)
+    return _shaped(points, lambda rows: to_object_rows(q, rows))
+
+
+def rotate_rows(theta: float, rows) -> list[tuple[float, float]]:
+    """The free vectors, given and returned as (x, y) rows, rotated by theta."""
+    return _turned_rows(rows, math.cos(theta), math.sin(theta))
 
 
 def rotate(theta: float, vectors) -> np.ndarray:
     """Rotate free vectors (shape (..., 2)) by theta."""
-    return _turned(vectors, math.cos(theta), math.sin(theta))
+    return _shaped(vectors, lambda rows: rotate_rows(theta, rows))
 
 
 def _exp(vx: float, vy: float, w: float) -> tuple[float, float]:
@@ -73,15 +87,15 @@ def _log(x: float, y: float, t: float, wrap: bool) -> np.ndarray:
 
 def compose(q1, q2) -> np.ndarray:
     """The pose q1 * q2: first q1, then q2 expressed in q1's frame."""
-    x1, y1, t1 = _floats(q1)
-    x2, y2, t2 = _floats(q2)
+    x1, y1, t1 = floats(q1)
+    x2, y2, t2 = floats(q2)
     c, s = math.cos(t1), math.sin(t1)
     return np.array([x1 + c * x2 - s * y2, y1 + s * x2 + c * y2, t1 + t2])
 
 
 def inverse(q) -> np.ndarray:
     """The pose q^-1 with q * q^-1 = identity."""
-    x, y, t = _floats(q)
+    x, y, t = floats(q)
     c, s = math.cos(t), math.sin(t)
     return np.array([-c * x - s * y, s * x - c * y, -t])
 
@@ -89,21 +103,21 @@ def inverse(q) -> np.ndarray:
 def exp(xi) -> np.ndarray:
     """The pose reached from the identity by the body twist xi in unit time: translation V(w) (vx, vy) with
     V(w) = [[sin w, cos w - 1], [1 - cos w, sin w]] / w."""
-    vx, vy, w = _floats(xi)
+    vx, vy, w = floats(xi)
     return np.array([*_exp(vx, vy, w), w])
 
 
 def log(q, wrap: bool = True) -> np.ndarray:
     """The twist xi with exp(xi) = q (the inverse of exp): V(w)^-1 = [[a, w/2], [-w/2, a]], a = (w/2) cot(w/2);
     omega = wrap(theta) in [-pi, pi), or theta itself when wrap is False (then not a nonzero multiple of 2 pi)."""
-    return _log(*_floats(q), wrap)
+    return _log(*floats(q), wrap)
 
 
 def body_twist(q_from, q_to, wrap: bool = True) -> np.ndarray:
     """The body twist xi with q_from * exp(xi) = q_to, rotating the short way (or by theta_to - theta_from
     exactly when wrap is False): log(q_from^-1 q_to), q_from^-1 q_to = (R(theta_from)^T dp, dtheta)."""
-    x1, y1, t1 = _floats(q_from)
-    x2, y2, t2 = _floats(q_to)
+    x1, y1, t1 = floats(q_from)
+    x2, y2, t2 = floats(q_to)
     c, s = math.cos(t1), math.sin(t1)
     dx, dy = x2 - x1, y2 - y1
     return _log(c * dx + s * dy, -s * dx + c * dy, t2 - t1, wrap)
@@ -111,8 +125,8 @@ def body_twist(q_from, q_to, wrap: bool = True) -> np.ndarray:
 
 def step(q, xi) -> np.ndarray:
     """Integrate the body twist xi from q for unit time: q * exp(xi)."""
-    x, y, t = _floats(q)
-    vx, vy, w = _floats(xi)
+    x, y, t = floats(q)
+    vx, vy, w = floats(xi)
     dx, dy = _exp(vx, vy, w)
     c, s = math.cos(t), math.sin(t)
     return np.array([x + c * dx - s * dy, y + s * dx + c * dy, t + w])
