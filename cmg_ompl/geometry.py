@@ -450,7 +450,7 @@ class Environment:
 
     def __init__(self, obstacles: Sequence[Polygon]) -> None:
         self.obstacles = tuple(obstacles)
-        self._boxes = np.array([[*o.vertices.min(axis=0), *-o.vertices.max(axis=0)] for o in self.obstacles])
+        self._boxes = [(*o.vertices.min(axis=0).tolist(), *(-o.vertices.max(axis=0)).tolist()) for o in self.obstacles]
         self._none_near = np.zeros(len(self.obstacles), dtype=bool).tobytes()
         self._compiled: weakref.WeakKeyDictionary[Polygon, _Compiled] = weakref.WeakKeyDictionary()
         self._last: tuple[Polygon, tuple[bytes, float], tuple[_Scene, _Pass] | None] | None = None
@@ -496,7 +496,8 @@ class Environment:
         posed = compiled.points @ np.array([[cos, sin, 0.0, cos, sin, -cos, -sin],
                                             [-sin, cos, 0.0, -sin, cos, sin, -cos],
                                             [x, y, 1.0, x + margin, y + margin, margin - x, margin - y]])
-        subset = (self._boxes < posed[:, 3:].max(axis=0)).all(axis=1).tobytes()
+        ux, uy, uz, uw = posed[:, 3:].max(axis=0).tolist()
+        subset = bytes([bx < ux and by < uy and bz < uz and bw < uw for bx, by, bz, bw in self._boxes])
         if subset == self._none_near:
             return None
         scene = compiled.scenes.get(subset)

@@ -171,10 +171,11 @@ def match_contacts(old: Contacts, q_old, new: Contacts, q_new) -> list[int]:
         best.append(gaps)
     taken = set()
     for i in sorted(range(len(new)), key=[min(gaps) for gaps in best].__getitem__):
-        free = [(gap, j) for j, gap in enumerate(best[i]) if j not in taken and gap < math.inf]
-        if free:
-            match[i] = min(free)[1]
-            taken.add(match[i])
+        least = math.inf
+        for j, gap in enumerate(best[i]):
+            if gap < least and j not in taken:
+                least, match[i] = gap, j
+        taken.add(match[i])
     return match
 
 
@@ -261,10 +262,9 @@ def forward_integrate(world: World, q_start, q_target, fingers: Sequence[Finger]
             return finish(Stop.FINGER_COLLISION, contacts)
         next_contacts = world.contacts(q_next)
         match = match_contacts(contacts, q, next_contacts, q_next)
-        held = {i for i, m in enumerate(modes) if m != "separate"}
         if stop is None and -1 in match:
             stop = Stop.NEW_CONTACT
-        if stop is None and not held <= set(match):
+        if stop is None and any([m != "separate" and i not in match for i, m in enumerate(modes)]):
             stop = Stop.CONTACT_LOST
         poses.append(q_next)
         used_contacts.append(contacts)
@@ -272,6 +272,6 @@ def forward_integrate(world: World, q_start, q_target, fingers: Sequence[Finger]
         solutions.append(solution)
         if stop is not None:
             return finish(stop, next_contacts)
-        modes = tuple(modes[j] for j in match)
+        modes = tuple([modes[j] for j in match])
         contacts, q = next_contacts, q_next
     return finish(Stop.MAX_STEPS, contacts)
