@@ -175,7 +175,7 @@ def match_contacts(old: Contacts, q_old, new: Contacts, q_new) -> list[int]:
         for j, gap in enumerate(best[i]):
             if gap < least and j not in taken:
                 least, match[i] = gap, j
-        taken.add(match[i])
+        taken.add(match[i])  # -1 when none is free: no old contact's index
     return match
 
 
