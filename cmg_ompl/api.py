@@ -20,7 +20,7 @@ PLANNERS = {"rrt": CMGPlanner, "random-tree": CMGRandomTree}
 
 @dataclass(frozen=True, eq=False)
 class PlanResult:
-    """The trajectory, OMPL's status string, and the explored tree."""
+    """The trajectory, OMPL's status string, the explored tree, and for an unsolved run the limit that stopped it."""
 
     trajectory: Trajectory
     status: str
@@ -28,6 +28,7 @@ class PlanResult:
     parents: np.ndarray        # (N,) parent index, -1 for the root
     path_indices: tuple[int, ...]
     settings: dict
+    stopped_by: str | None = None  # unsolved: "max_nodes" (the node cap) or "time_limit"; solved: None
 
 
 def plan(problem: Problem, *, seed: int = 0, time_limit: float = 60.0, max_nodes: int | None = None,
@@ -48,5 +49,6 @@ def plan(problem: Problem, *, seed: int = 0, time_limit: float = 60.0, max_nodes
     nodes = cmg.search.nodes
     poses = np.array([n.q for n in nodes])
     parents = np.array([-1 if n.parent is None else n.parent for n in nodes])
+    stopped_by = None if cmg.search.solved else "max_nodes" if cmg.search.exhausted else "time_limit"
     return PlanResult(cmg.trajectory(), str(status), poses, parents, tuple(cmg.search.path_indices()),
-                      cmg.settings())
+                      cmg.settings(), stopped_by)

@@ -191,6 +191,10 @@ def _plan(args) -> int:
           f" | tree nodes {stats['tree_nodes']} | path nodes {stats['path_nodes']}"
           f" | contact modes {stats['contact_modes_in_path']} | relocations {stats['finger_relocations']}"
           f"{margin_text} | status {result.status}")
+    if result.stopped_by == "max_nodes":
+        print(f"stopped at the node cap ({result.settings['max_nodes']} extensions); --max-nodes raises it")
+    elif result.stopped_by == "time_limit":
+        print(f"stopped at the time limit ({time_limit:g} s); --time-limit raises it")
     report = verify(problem, trajectory)
     print(f"verifier: {'valid' if report.valid else 'INVALID'} ({report.steps_checked} steps checked)")
     if not report.valid:

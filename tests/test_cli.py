@@ -169,7 +169,9 @@ def test_plan_p1_writes_trajectory_and_picture(tmp_path, capsys):
 def test_plan_node_cap_exits_one_and_still_writes(tmp_path, capsys):
     out = tmp_path / "p3.json"
     assert main(["plan", P3, "--max-nodes", "1", "--out", str(out)]) == 1
-    assert "NOT solved" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "NOT solved" in printed
+    assert "stopped at the node cap (1 extensions); --max-nodes raises it" in printed
     data = json.loads(out.read_text())
     assert data["solved"] is False
     assert data["format"] == FORMAT

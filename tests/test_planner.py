@@ -16,6 +16,7 @@ import pytest
 from ompl import base as ob
 from ompl import geometric as og
 
+from cmg_ompl.api import plan
 from cmg_ompl.fingers import Finger
 from cmg_ompl.integrate import steered_twist
 from cmg_ompl.planner import CMGPlanner
@@ -146,6 +147,13 @@ def test_node_cap_gives_an_unsolved_trajectory(p3):
     trajectory = planner.trajectory()
     assert not trajectory.solved
     np.testing.assert_allclose(trajectory.steps[0].q, p3.start)
+
+
+def test_plan_names_the_limit_that_stopped_it(p1, p3, p5):
+    assert plan(p1, seed=0, time_limit=SOLVE_TIME).stopped_by is None
+    assert plan(p3, seed=0, time_limit=SOLVE_TIME, max_nodes=1).stopped_by == "max_nodes"
+    unreachable = dataclasses.replace(p5, goal=np.array([2.5, 0.0, 0.0]))  # inside the floor, as above
+    assert plan(unreachable, seed=0, time_limit=0.2).stopped_by == "time_limit"
 
 
 # -- OMPL's planners on the same setup ------------------------------------------------------------------------
