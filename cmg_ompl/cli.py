@@ -192,9 +192,9 @@ def _plan(args) -> int:
           f" | contact modes {stats['contact_modes_in_path']} | relocations {stats['finger_relocations']}"
           f"{margin_text} | status {result.status}")
     if result.stopped_by == "max_nodes":
-        print(f"stopped at the node cap ({result.settings['max_nodes']} extensions); --max-nodes raises it")
+        print(f"stopped at the node cap (--max-nodes {result.settings['max_nodes']}); a larger one searches further")
     elif result.stopped_by == "time_limit":
-        print(f"stopped at the time limit ({time_limit:g} s); --time-limit raises it")
+        print(f"stopped at the time limit (--time-limit {time_limit:g}); a larger one searches further")
     report = verify(problem, trajectory)
     print(f"verifier: {'valid' if report.valid else 'INVALID'} ({report.steps_checked} steps checked)")
     if not report.valid:

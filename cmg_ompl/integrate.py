@@ -24,7 +24,8 @@ import numpy as np
 from . import se2
 from .fingers import Finger, fingers_ok
 from .geometry import Contacts, Environment, Polygon
-from .mechanics import DEFAULT_SOLVER, Physics, Solution, closest_feasible_velocity_pairs, mode_velocity
+from .mechanics import (DEFAULT_SOLVER, Physics, Solution, closest_feasible_velocity_pairs,
+                         mode_velocity_pairs)
 from .tolerances import CONTACT_DISTANCE, PENETRATION, ZERO_VELOCITY
 
 REACHED_DISTANCE = 1e-2
@@ -71,8 +72,8 @@ class World:
 
     def mode_velocity(self, q, contacts: Contacts, modes: Sequence[str], v_desired, solver: str) -> np.ndarray | None:
         """mechanics.mode_velocity at pose q: the desired twist projected on the mode's velocity constraints."""
-        local = contacts.in_object_frame(q)
-        return mode_velocity(local.points, local.normals, local.distances, tuple(modes), v_desired, solver)
+        return mode_velocity_pairs(contacts.object_frame_pairs(q), contacts.distances.tolist(), tuple(modes),
+                                   v_desired, solver)
 
     def follows_mode(self, q, contacts: Contacts, modes: Sequence[str], v_desired, v, min_tracking: float,
                      solver: str) -> bool:

@@ -533,10 +533,15 @@ def mode_velocity(env_points, env_normals, env_distances, modes, v_desired, solv
     """The projection of v_d onto the mode's velocity constraints alone (eq. 2: A v = b, G v <= h), None if they
     admit no twist. In the vertical plane it is the twist of closest_feasible_velocity whenever that is feasible,
     whatever the fingers."""
-    env = _contacts(env_points, env_normals)
+    return mode_velocity_pairs(_contacts(env_points, env_normals),
+                               np.asarray(env_distances, dtype=float).reshape(-1).tolist(), modes, v_desired, solver)
+
+
+def mode_velocity_pairs(env, env_distances: list[float], modes, v_desired, solver: str = DEFAULT_SOLVER
+                        ) -> np.ndarray | None:
+    """mode_velocity with the contacts as (point, normal) pairs of plain floats, the distances a list."""
     _check_modes(env, modes)
-    velocity = _velocity_rows(env, np.asarray(env_distances, dtype=float).reshape(-1).tolist(), modes)
-    return _project_velocity(np.asarray(v_desired, dtype=float), velocity, solver)
+    return _project_velocity(np.asarray(v_desired, dtype=float), _velocity_rows(env, env_distances, modes), solver)
 
 
 def feasibility_depends_on_twist(physics: Physics, solver: str) -> bool:

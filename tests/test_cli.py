@@ -171,7 +171,7 @@ def test_plan_node_cap_exits_one_and_still_writes(tmp_path, capsys):
     assert main(["plan", P3, "--max-nodes", "1", "--out", str(out)]) == 1
     printed = capsys.readouterr().out
     assert "NOT solved" in printed
-    assert "stopped at the node cap (1 extensions); --max-nodes raises it" in printed
+    assert "stopped at the node cap (--max-nodes 1); a larger one searches further" in printed
     data = json.loads(out.read_text())
     assert data["solved"] is False
     assert data["format"] == FORMAT
