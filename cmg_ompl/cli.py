@@ -95,8 +95,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     verify = commands.add_parser("verify", help="check a plan file's physics independently of the planner",
                                  description="Recompute contacts from geometry and check every step: start and "
-                                 "goal, penetration, jumps, finger placements, fixed fingers, relocation "
-                                 "equilibrium and quasistatic feasibility. Exit 0 valid, 1 invalid, 2 bad input.")
+                                 "goal, equilibrium at the first and the last pose (and at rest, where the goal "
+                                 "says so), penetration, jumps, finger placements, fixed fingers, relocation "
+                                 "equilibrium and quasistatic feasibility. Exit 0 valid and reaching the goal, 1 "
+                                 "invalid or stopping short of the goal, 2 bad input.")
     verify.add_argument("problem", metavar="PROBLEM.toml")
     verify.add_argument("trajectory", metavar="PLAN.json")
 
@@ -191,12 +193,10 @@ def _plan(args) -> int:
           f" | tree nodes {stats['tree_nodes']} | path nodes {stats['path_nodes']}"
           f" | contact modes {stats['contact_modes_in_path']} | relocations {stats['finger_relocations']}"
           f"{margin_text} | status {result.status}")
-    if result.stopped_by == "max_nodes":
-        print(f"stopped at the node cap (--max-nodes {result.settings['max_nodes']}); a larger one searches further")
-    elif result.stopped_by == "time_limit":
-        print(f"stopped at the time limit (--time-limit {time_limit:g}); a larger one searches further")
+    if result.stopped_by is not None:
+        print(_stop_text(result, time_limit))
     report = verify(problem, trajectory)
-    print(f"verifier: {'valid' if report.valid else 'INVALID'} ({report.steps_checked} steps checked)")
+    print(f"verifier: {report.verdict} ({report.steps_checked} steps checked)")
     if not report.valid:
         print(report.summary())
     if args.out:
@@ -204,6 +204,17 @@ def _plan(args) -> int:
         print(f"wrote {args.out}")
     _draw(problem, trajectory, args, result)
     return 0 if trajectory.solved and report.valid else 1
+
+
+def _stop_text(result, time_limit: float) -> str:
+    """Which limit stopped an unsolved run, and whether a larger one can help: not when nothing ever moved the
+    object from the start (the tree is the start alone), which more time or nodes would only repeat."""
+    limit = (f"the node cap (--max-nodes {result.settings['max_nodes']})" if result.stopped_by == "max_nodes"
+             else f"the time limit (--time-limit {time_limit:g})")
+    if len(result.poses) == 1:
+        return (f"stopped at {limit}: no extension moved the object from the start; check the fingers' count, "
+                f"friction and force limit against the weight")
+    return f"stopped at {limit}; a larger one searches further"
 
 
 def _draw(problem, trajectory, args, result) -> None:
@@ -229,7 +240,7 @@ def _verify(args) -> int:
     check_matches(problem, trajectory, args.trajectory)
     report = verify(problem, trajectory)
     print(report.summary())
-    return 0 if report.valid else 1
+    return 0 if report.complete else 1
 
 
 def check_matches(problem, trajectory: Trajectory, source: str) -> None:

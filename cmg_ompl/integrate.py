@@ -5,7 +5,8 @@ each step steers the body twist toward q_d, projects it on the mode's feasible m
 closest-feasible-velocity QP (eq. 5), moves by q <- q * exp(v) (eq. 7), re-detects contacts, and stops at the
 first event: q_d reached, zero velocity (q is the closest point of the mode's manifold), no feasible velocity,
 the fingers pushing the object astray of the mode's motion (with min_tracking), a finger colliding or leaving its
-workspace, or a contact appearing or being lost. The desired twist is steered
+workspace, or a contact appearing or being lost. A step that would penetrate, or lose a contact the mode keeps, is
+cut by bisection at the event: it ends touching, as a contact's support holds only while the contact lasts. The desired twist is steered
 so that the answer, as the last answer predicts, is h long (see _step_solution): the mode may turn the motion away
 from q_d, and a desired twist of length h would then give ever shorter steps. A QP twist longer than the
 steered one plus two contact distances of depth correction counts as no feasible velocity: it arises only when the
@@ -192,6 +193,29 @@ def _back_off(world: World, q, v) -> np.ndarray | None:
     return se2.step(q, lo * v) if lo > 0.0 else None
 
 
+def _supported(modes: tuple[str, ...], match: list[int]) -> bool:
+    """Whether every contact the mode keeps (not "separate") is continued by a new one (match_contacts)."""
+    return all([m == "separate" or i in match for i, m in enumerate(modes)])
+
+
+def _keeps_support(world: World, q, contacts: Contacts, modes: tuple[str, ...], q_next) -> bool:
+    """_supported for the move from q to q_next."""
+    return _supported(modes, match_contacts(contacts, q, world.contacts(q_next), q_next))
+
+
+def _before_loss(world: World, q, v, contacts: Contacts, modes: tuple[str, ...]) -> np.ndarray | None:
+    """The pose q * exp(t v), t in (0, 1), nearest the event where a contact the mode keeps is lost, still touching
+    it (bisection); None when it is lost at once."""
+    lo, hi = 0.0, 1.0
+    for _ in range(_BISECTION_STEPS):
+        mid = 0.5 * (lo + hi)
+        if _keeps_support(world, q, contacts, modes, se2.step(q, mid * v)):
+            lo = mid
+        else:
+            hi = mid
+    return se2.step(q, lo * v) if lo > 0.0 else None
+
+
 def _step_solution(world: World, q, fingers: Sequence[Finger], contacts: Contacts, modes: tuple[str, ...],
                    remaining: np.ndarray, h: float, solver: str, reach: float) -> tuple[Solution, float]:
     """Eq. 5 toward the remaining twist r shortened to the length whose answer should be h long, and that length.
@@ -259,14 +283,17 @@ def forward_integrate(world: World, q_start, q_target, fingers: Sequence[Finger]
             if q_next is None:
                 return finish(Stop.NEW_CONTACT, contacts)
             stop = Stop.NEW_CONTACT
-        if not fingers_ok(world.problem, world.env, fingers, q_next):
-            return finish(Stop.FINGER_COLLISION, contacts)
         next_contacts = world.contacts(q_next)
         match = match_contacts(contacts, q, next_contacts, q_next)
-        if stop is None and -1 in match:
+        if not _supported(modes, match):
+            q_next = _before_loss(world, q, se2.body_twist(q, q_next), contacts, modes)
+            if q_next is None:
+                return finish(Stop.CONTACT_LOST, contacts)
+            next_contacts, stop = world.contacts(q_next), Stop.CONTACT_LOST
+        elif stop is None and -1 in match:
             stop = Stop.NEW_CONTACT
-        if stop is None and any([m != "separate" and i not in match for i, m in enumerate(modes)]):
-            stop = Stop.CONTACT_LOST
+        if not fingers_ok(world.problem, world.env, fingers, q_next):
+            return finish(Stop.FINGER_COLLISION, contacts)
         poses.append(q_next)
         used_contacts.append(contacts)
         used_modes.append(modes)

@@ -38,13 +38,17 @@ Top level
   ``vertices``        ``[[x, y], ...]``: a simple polygon in the world frame.
 
 ``[start]``
-  ``q``               ``[x, y, theta]``, required: inside the bounds and not penetrating the obstacles.
+  ``q``               ``[x, y, theta]``, required: inside the bounds, not penetrating the obstacles, and at rest:
+                      held against gravity by the start fingers and the environment (any pose on the table).
   ``fingers``         ``[[x, y], ...]``, optional (default none): object-frame points of the fingers already on
                       the object at the start, finger k first; each inside an allowed edge (not at a vertex).
 ``[goal]``
   ``q``               ``[x, y, theta]``, required: inside the bounds.
   ``tolerance``       ``[tx, ty, ttheta]``, each > 0 (``inf`` frees the axis), required: the goal region is
-                      (dx/tx)^2 + (dy/ty)^2 + (wrap(dtheta)/ttheta)^2 <= 1.
+                      (dx/tx)^2 + (dy/ty)^2 + (wrap(dtheta)/ttheta)^2 <= 1; it must hold a pose free of
+                      penetration.
+  ``at_rest``         boolean, optional (default false): the object must end held by the environment alone, as
+                      if the fingers let go.
 
 ``[bounds]``          the sampling box; each is ``[min, max]`` with min < max.
   ``x``, ``y``        required.
@@ -68,7 +72,7 @@ from typing import Any
 
 import numpy as np
 
-from cmg_ompl import se2
+from cmg_ompl import admissible, se2
 from cmg_ompl.errors import ProblemError
 from cmg_ompl.geometry import Environment, Polygon, aabb_vertices, box_vertices, polygon_problems
 from cmg_ompl.tolerances import PENETRATION
@@ -89,7 +93,7 @@ _OBJECT_KEYS = ("box", "vertices", "mu", "support_mu")
 _FINGER_KEYS = ("count", "mu", "max_normal_force", "size", "forbidden_edges", "workspaces")
 _SHAPE_KEYS = ("box", "vertices")
 _START_KEYS = ("q", "fingers")
-_GOAL_KEYS = ("q", "tolerance")
+_GOAL_KEYS = ("q", "tolerance", "at_rest")
 _BOUNDS_KEYS = ("x", "y", "theta")
 _PLANNER_KEYS = ("max_nodes", "time_limit")
 _AXES = ("x", "y", "theta")
@@ -119,7 +123,8 @@ class Problem:
     """A validated planning problem; `environment` is built once from the obstacles.
 
     `support_mu` is 0 for a vertical problem (there is no table). `bounds` has rows x, y, theta of [min, max].
-    `goal_tolerance` holds the goal ellipse's semi-axes; inf frees an axis.
+    `goal_tolerance` holds the goal ellipse's semi-axes; inf frees an axis. `goal_at_rest`: the object must end held
+    by the environment alone.
     """
 
     name: str
@@ -139,6 +144,7 @@ class Problem:
     max_nodes: int | None
     time_limit: float | None
     source: str
+    goal_at_rest: bool = False
     environment: Environment = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -194,6 +200,7 @@ def parse_problem(data: dict, source: str) -> Problem:
     try:
         problem = _build(data, source)
         _check_start_clear(problem)
+        _check_ends(problem)
     except _Fault as fault:
         raise ProblemError(f"{source}: {fault.key}: {fault.text}") from None
     return problem
@@ -216,13 +223,15 @@ def _build(data: dict, source: str) -> Problem:
     obstacles = _parse_obstacles(top.get("obstacles", []))
     bounds = _parse_bounds(_as_table(_require(top, "", "bounds"), "bounds"))
     start, start_fingers = _parse_start(_as_table(_require(top, "", "start"), "start"), bounds, obj, fingers)
-    goal, tolerance = _parse_goal(_as_table(_require(top, "", "goal"), "goal"), bounds)
+    goal_table = _as_table(_require(top, "", "goal"), "goal")
+    goal, tolerance = _parse_goal(goal_table, bounds)
+    at_rest = _as_bool(goal_table.get("at_rest", False), "goal.at_rest")
     max_nodes, time_limit = _parse_planner(_as_table(top.get("planner", {}), "planner"))
     return Problem(name=name, description=description, plane=plane, gravity=gravity, obj=obj, mu=mu,
                    support_mu=support_mu, fingers=fingers, obstacles=obstacles, start=start,
                    start_fingers=start_fingers, goal=goal,
                    goal_tolerance=tolerance, bounds=bounds, max_nodes=max_nodes, time_limit=time_limit,
-                   source=source)
+                   source=source, goal_at_rest=at_rest)
 
 
 def _check_start_clear(problem: Problem) -> None:
@@ -230,6 +239,14 @@ def _check_start_clear(problem: Problem) -> None:
     depth = problem.environment.penetration(problem.obj, problem.start)
     if depth > PENETRATION:
         raise _Fault("start.q", f"the object penetrates an obstacle by {depth:.3g} (> {PENETRATION:g})")
+
+
+def _check_ends(problem: Problem) -> None:
+    """Raise a fault when the object cannot rest at the start or the goal region holds no penetration-free pose."""
+    for key, fault in (("start.q", admissible.start_fault), ("goal.q", admissible.goal_fault)):
+        text = fault(problem)
+        if text is not None:
+            raise _Fault(key, text)
 
 
 def _parse_object(table: dict, plane: str) -> tuple[Polygon, float, float]:
@@ -489,6 +506,13 @@ def _as_string(value: Any, key: str) -> str:
     """value, which must be a string."""
     if not isinstance(value, str):
         raise _Fault(key, f"expected a string, got {_type_name(value)}")
+    return value
+
+
+def _as_bool(value: Any, key: str) -> bool:
+    """value, which must be a boolean."""
+    if not isinstance(value, bool):
+        raise _Fault(key, f"expected a boolean (true or false), got {_type_name(value)}")
     return value
 
 

@@ -20,6 +20,7 @@ import numpy as np
 
 from . import se2
 from .fingers import Finger, FingerSampler, finger_arrays, fingers_ok, initial_fingers
+from .equilibrium import held
 from .geometry import Contacts
 from .integrate import Segment, Stop, World, desired_twist, forward_integrate, steered_twist
 from .mechanics import (DEFAULT_SOLVER, Physics, Solution, feasibility_depends_on_twist, margin_reaches,
@@ -88,6 +89,7 @@ class Node:
     modes: list[tuple[str, ...]] | None = field(default=None, repr=False)
     holds: dict[tuple[int, ...], Solution] = field(default_factory=dict, repr=False)  # by kept finger positions
     margins: tuple[float, ...] | None = field(default=None, repr=False)  # of the segment's steps, when computed
+    rests: bool | None = field(default=None, repr=False)  # whether the object can stay at q (see Search.rests)
 
 
 def turn_targets(q_near, q_rand) -> tuple[np.ndarray, ...]:
@@ -119,7 +121,7 @@ class Search:
         self._poses = [q0]
         self._goal_distances = [problem.goal_distance(q0)]
         self.extensions = 0
-        self.goal_index: int | None = 0 if problem.in_goal(q0) else None
+        self.goal_index: int | None = 0 if self._goal_reached(0) else None
         self.margin_length = mean_distance(problem.obj.vertices)
 
     # -- tree queries ------------------------------------------------------------------------------------------
@@ -138,8 +140,31 @@ class Search:
         return np.array(self._goal_distances)
 
     def best_index(self) -> int:
-        """The goal node if one was reached, else the node closest to the goal."""
-        return self.goal_index if self.goal_index is not None else int(np.argmin(self.goal_distances()))
+        """The goal node if one was reached, else the node closest to the goal where the object can stay (the start
+        if none is: a plan must end at rest)."""
+        if self.goal_index is not None:
+            return self.goal_index
+        order = np.argsort(self.goal_distances(), kind="stable").tolist()
+        return next((i for i in order if self.rests(i)), 0)
+
+    def rests(self, index: int) -> bool:
+        """Whether the object can stay at the node: its fingers and the environment contacts, all sticking, hold it
+        (equilibrium.held, the verifier's test); with the goal's at_rest in the goal region, the environment alone.
+        Computed once per node."""
+        node = self.nodes[index]
+        if node.rests is None:
+            node.rests = self.holds_at(node.q, node.fingers)
+        return node.rests
+
+    def holds_at(self, q, fingers: tuple[Finger, ...]) -> bool:
+        """equilibrium.held at q under the fingers, or with none where the goal says at_rest and q is in it."""
+        if self.problem.goal_at_rest and self.problem.in_goal(q):
+            fingers = ()
+        return held(self.problem, self.world.physics, q, *finger_arrays(fingers))
+
+    def _goal_reached(self, index: int) -> bool:
+        """The goal test: the node lies in the goal region and the object can stay there (rests)."""
+        return self._goal_distances[index] <= 1.0 and self.rests(index)
 
     def path_indices(self, index: int | None = None) -> list[int]:
         """Node indices from the start to `index` (default: the best node)."""
@@ -236,7 +261,7 @@ class Search:
         segment = forward_integrate(self.world, node.q, target, fingers, node.contacts, mode, h=self.settings.h,
                                     max_steps=max_steps, solver=self.settings.solver, should_stop=should_stop,
                                     first=first, min_tracking=self.settings.min_tracking)
-        segment = self._cut_at_goal(segment)
+        segment = self._cut_at_goal(segment, fingers)
         if not segment.moved:
             return None
         pieces = self._stable_prefix(fingers, self._pieces(segment))
@@ -327,12 +352,13 @@ class Search:
         forces = np.array([kept_forces.get(f.index, np.zeros(2)) for f in node.fingers]).reshape(-1, 2)
         return replace(hold, finger_forces=forces)
 
-    def _cut_at_goal(self, segment: Segment) -> Segment:
-        """The segment up to its first pose inside the goal region (the whole segment if none is)."""
-        inside = np.flatnonzero(self.problem.in_goal(segment.poses[1:]))
-        if not len(inside):
+    def _cut_at_goal(self, segment: Segment, fingers: tuple[Finger, ...]) -> Segment:
+        """The segment up to its first pose that passes the goal test (in the goal region, and the fingers and the
+        environment hold the object there: holds_at); the whole segment if none does."""
+        inside = np.flatnonzero(self.problem.in_goal(segment.poses[1:])) + 1
+        k = next((int(k) for k in inside if self.holds_at(segment.poses[k], fingers)), None)
+        if k is None:
             return segment
-        k = int(inside[0]) + 1
         end_contacts = self.world.contacts(segment.poses[k])
         return Segment(segment.poses[:k + 1], segment.contacts[:k], segment.modes[:k], segment.solutions[:k],
                        end_contacts, Stop.REACHED)
@@ -370,7 +396,7 @@ class Search:
         self._poses.append(node.q)
         self._goal_distances.append(self.problem.goal_distance(node.q))
         index = len(self.nodes) - 1
-        if self.goal_index is None and self._goal_distances[-1] <= 1.0:
+        if self.goal_index is None and self._goal_reached(index):
             self.goal_index = index
         return index
 

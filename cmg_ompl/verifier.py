@@ -1,16 +1,18 @@
 """An independent plan checker: does a trajectory obey the geometry and quasistatic mechanics of its problem?
 
 It reads only the Problem and the Trajectory (see cmg_ompl.trajectory for the step semantics), recomputes the
-environment contacts from the geometry and solves its own linear programs (scipy's HiGHS); it shares no code with
-the planner's integration, search or QP solvers, and ignores the forces and contact modes recorded in the file
-(they appear in failure messages only).
+environment contacts from the geometry and solves its own linear programs (cmg_ompl.equilibrium, scipy's HiGHS); it
+shares no code with the planner's integration or QP solvers, and ignores the forces and contact modes recorded in
+the file (they appear in failure messages only). The search's goal test uses the same equilibrium LP, so a plan the
+planner calls solved rests at its end by the verifier's own measure.
 
 Checks, each failure named by a stable code:
 
 - ``problem``: the trajectory names this problem.
 - ``start``: the first pose is the problem's start within SAME_POSE (per coordinate, angles wrapped).
 - ``goal``: a plan marked solved ends inside the goal ellipse (Problem.in_goal). An unsolved plan, the path to the
-  node closest to the goal, is checked in every other respect.
+  node closest to the goal, is checked in every other respect: valid, it is executable but stops short of the goal
+  (Report.complete is False).
 - ``penetration``: every pose penetrates the obstacles by at most tolerances.PENETRATION.
 - ``jump``: consecutive poses are one integration step apart: the body twist xi = log(q_k^-1 q_k+1) has Euclidean
   length |xi| <= max_step (MAX_STEP = 0.25: the planner's steered twist has length h = 0.2, plus the QP's depth
@@ -28,6 +30,11 @@ Checks, each failure named by a stable code:
   (Environment.square_clear).
 - ``finger-moved``: between two steps with different poses the fingers (index, point, normal) are the same, within
   SAME_POSE per coordinate: fingers stay fixed on the moving object.
+- ``start-equilibrium`` and ``final-equilibrium``: the object rests at the first and at the last pose: the fingers
+  of that step and every environment contact detected there, all sticking, balance the load at rest
+  (equilibrium.rest_residual: gravity in the vertical plane; on the table the zero wrench, so any pose rests).
+- ``at-rest``: a solved plan whose goal says ``at_rest`` ends held by the environment alone, as if the fingers let
+  go: the same balance at the last pose with no fingers.
 - ``relocation-equilibrium``: at a relocation (the same pose, different fingers) the fingers that stay (the same
   index, point and normal in both steps) and every environment contact detected at the pose, all sticking, hold
   the object: vertical plane, they balance gravity; tabletop, the table can hold any wrench inside its limit
@@ -50,12 +57,13 @@ contains both of its sliding edges. Force is still only allowed where the geomet
 not separate it. A contact moving into the environment, vn < -max(d, 0) - tol (deeper than its gap, or deeper into
 a penetration), is a ``penetrating-motion`` failure.
 
-Then a linear program (balance_residual) asks for forces: fingers in their friction cones (mu_finger,
+Then a linear program (equilibrium.balance_residual) asks for forces: fingers in their friction cones (mu_finger,
 0 <= f_n <= finger_fn_max), sticking contacts in their cones (mu_env), sliding ones on the cone's edge against the
 slip (sliding right: f_t = -mu_env f_n), separating ones none, supplying the wrench (body frame, about the object's
 origin) that the load asks for: vertical, R(theta)^T (0, weight) against gravity; tabletop, the limit-surface wrench
 A^-1 xi / sqrt(xi^T A^-1 xi), A = diag(1/f_max^2, 1/f_max^2, 1/m_max^2), f_max = ls_force, m_max = ls_moment. The
-step passes when the best forces leave a wrench residual (max norm) of at most EQUILIBRIUM_SLACK (1 + weight).
+step passes when the best forces leave a wrench residual (max norm) of at most equilibrium.slack: EQUILIBRIUM_SLACK
+(1 + weight).
 The fingers of motion k are those of step k.
 """
 
@@ -66,9 +74,9 @@ from collections import Counter
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import linprog
 
 from . import se2
+from .equilibrium import balance_residual, load_wrench, rest_residual, slack
 from .mechanics import Physics
 from .problem import Problem
 from .tolerances import GEOMETRY_EPS, PENETRATION, PENETRATION_INTERPOLATED
@@ -96,12 +104,6 @@ VELOCITY_ABSOLUTE = 1e-5
 VELOCITY_RELATIVE = 1e-3
 """Part of the contact-velocity tolerance proportional to the step's twist length |xi|."""
 
-EQUILIBRIUM_SLACK = 1e-4
-"""Largest wrench residual of a balance, relative to 1 + weight: 1e-3 for a weight of 10. The planner accepts QP
-residuals of 1e-6 relative to 1 + its largest bound (up to 1e-4 with a finger limit of 100), and its tabletop forces
-are rescaled after the solve, which scales the residual too; a real violation (a finger pulling, a force limit or
-friction cone exceeded by 1 %) leaves a residual of 1e-2 of the load or more."""
-
 SUMMARY_LINES = 20
 """Failures listed by Report.summary before the rest are only counted."""
 
@@ -121,7 +123,8 @@ class Failure:
 
 @dataclass(frozen=True)
 class Report:
-    """The verdict on a plan: valid when no check failed."""
+    """The verdict on a plan: valid when no check failed; complete when it is valid and reaches the goal (solved).
+    A valid unsolved plan is executable but stops short of the goal."""
 
     problem: str
     solved: bool
@@ -129,11 +132,22 @@ class Report:
     failures: tuple[Failure, ...]
     steps_checked: int
 
+    @property
+    def complete(self) -> bool:
+        """Valid and solved: the plan can be executed and ends in the goal."""
+        return self.valid and self.solved
+
+    @property
+    def verdict(self) -> str:
+        """One phrase: "VALID", "valid, but it stops short of the goal", or "INVALID, n failure(s)"."""
+        if not self.valid:
+            return f"INVALID, {len(self.failures)} failure(s)"
+        return "VALID" if self.solved else "valid, but it stops short of the goal"
+
     def summary(self) -> str:
         """A readable multi-line account: the verdict, the failures counted by check, the first failures."""
-        kind = "solved plan" if self.solved else "unsolved plan (path to the closest node, goal not required)"
-        verdict = "VALID" if self.valid else f"INVALID, {len(self.failures)} failure(s)"
-        lines = [f"{self.problem}: {kind}, {self.steps_checked} steps checked: {verdict}"]
+        kind = "solved plan" if self.solved else "unsolved plan (path to the closest node)"
+        lines = [f"{self.problem}: {kind}, {self.steps_checked} steps checked: {self.verdict}"]
         if self.failures:
             counts = Counter(f.check for f in self.failures)
             lines.append("  by check: " + ", ".join(f"{check} {n}" for check, n in counts.items()))
@@ -147,7 +161,7 @@ def verify(problem: Problem, trajectory: Trajectory, max_step: float = MAX_STEP)
     """Check every step and every transition of the trajectory against the problem (module docstring)."""
     physics = Physics.from_problem(problem)
     steps = trajectory.steps
-    failures = list(_check_plan(problem, trajectory))
+    failures = list(_check_plan(problem, trajectory)) + _check_ends(problem, physics, trajectory)
     for k, step in enumerate(steps):
         failures.extend(_check_pose(problem, k, step))
         failures.extend(_check_fingers(problem, k, step))
@@ -350,72 +364,6 @@ def velocity_tolerance(xi: np.ndarray) -> float:
     return VELOCITY_ABSOLUTE + VELOCITY_RELATIVE * float(np.linalg.norm(xi))
 
 
-def load_wrench(physics: Physics, theta: float, xi: np.ndarray | None) -> np.ndarray:
-    """The body-frame wrench the contacts must supply: vertical, (R(theta)^T (0, weight), 0); tabletop at twist xi,
-    A^-1 xi / sqrt(xi^T A^-1 xi) with A^-1 = diag(f_max^2, f_max^2, m_max^2); tabletop at rest (xi None) or on a
-    frictionless table, zero."""
-    if physics.plane == "vertical":
-        return np.array([physics.weight * math.sin(theta), physics.weight * math.cos(theta), 0.0])
-    if xi is None:
-        return np.zeros(3)
-    scaled = np.array([physics.ls_force ** 2, physics.ls_force ** 2, physics.ls_moment ** 2]) * xi
-    norm = math.sqrt(float(xi @ scaled))
-    return scaled / norm if norm > 0.0 else np.zeros(3)
-
-
-def _force_directions(normals: np.ndarray, mu: float, modes: tuple[str, ...]) -> tuple[list[int], np.ndarray]:
-    """The cone generators each contact's force is a nonnegative combination of, and the contact of each:
-    fixed n + mu t and n - mu t, right n - mu t (friction against +t), left n + mu t, separate none."""
-    signs = {"fixed": (1.0, -1.0), "right": (-1.0,), "left": (1.0,), "separate": ()}
-    owners, directions = [], []
-    for i, (n, mode) in enumerate(zip(np.asarray(normals, dtype=float).reshape(-1, 2), modes)):
-        t = np.array([n[1], -n[0]])
-        for sign in signs[mode]:
-            owners.append(i)
-            directions.append(n + sign * mu * t)
-    return owners, np.array(directions).reshape(-1, 2)
-
-
-def _wrench_columns(points: np.ndarray, directions: np.ndarray) -> np.ndarray:
-    """(3, m): the wrench (f_x, f_y, p_x f_y - p_y f_x) of each unit generator f applied at its point p."""
-    moments = points[:, 0] * directions[:, 1] - points[:, 1] * directions[:, 0]
-    return np.vstack([directions.T, moments])
-
-
-def balance_residual(physics: Physics, finger_points, finger_normals, env_points, env_normals,
-                     env_modes: tuple[str, ...], wrench: np.ndarray) -> float:
-    """min ||sum of contact wrenches - wrench||_inf over admissible forces, by linear programming (inf if HiGHS
-    fails).
-
-    Forces are nonnegative amounts of cone generators (_force_directions): fingers sticking with mu_finger and
-    f_n (the sum of a finger's two amounts) <= finger_fn_max, environment contacts by env_modes with mu_env.
-    Object frame; wrenches about the object's origin.
-    """
-    finger_points = np.asarray(finger_points, dtype=float).reshape(-1, 2)
-    env_points = np.asarray(env_points, dtype=float).reshape(-1, 2)
-    finger_owners, finger_dirs = _force_directions(finger_normals, physics.mu_finger, ("fixed",) * len(finger_points))
-    env_owners, env_dirs = _force_directions(env_normals, physics.mu_env, env_modes)
-    columns = np.hstack([_wrench_columns(finger_points[finger_owners], finger_dirs),
-                         _wrench_columns(env_points[env_owners], env_dirs)])
-    m = columns.shape[1]
-    residual = -np.ones((3, 1))
-    a_ub = [np.hstack([columns, residual]), np.hstack([-columns, residual])]
-    b_ub = [wrench, -wrench]
-    if math.isfinite(physics.finger_fn_max):
-        limits = np.zeros((len(finger_points), m + 1))
-        limits[finger_owners, np.arange(len(finger_owners))] = 1.0
-        a_ub.append(limits)
-        b_ub.append(np.full(len(finger_points), physics.finger_fn_max))
-    cost = np.zeros(m + 1)
-    cost[-1] = 1.0
-    result = linprog(cost, A_ub=np.vstack(a_ub), b_ub=np.concatenate(b_ub), bounds=(0.0, None), method="highs")
-    return float(result.fun) if result.status == 0 else math.inf
-
-
-def _slack(physics: Physics) -> float:
-    return EQUILIBRIUM_SLACK * (1.0 + physics.weight)
-
-
 def _finger_arrays(step: Step, positions=None) -> tuple[np.ndarray, np.ndarray]:
     fingers = step.fingers if positions is None else [step.fingers[i] for i in positions]
     return (np.array([f.p for f in fingers], dtype=float).reshape(-1, 2),
@@ -429,18 +377,36 @@ def _mode_text(modes) -> str:
 
 def _check_relocation(problem: Problem, physics: Physics, k: int, a: Step, b: Step) -> list[Failure]:
     """The fingers that stay and every detected contact, sticking, hold the object still while the others move."""
-    contacts = problem.environment.contacts(problem.obj, a.q).in_object_frame(a.q)
     kept = kept_fingers(a, b)
-    points, normals = _finger_arrays(a, kept)
-    residual = balance_residual(physics, points, normals, contacts.points, contacts.normals,
-                                ("fixed",) * len(contacts), load_wrench(physics, a.q[2], None))
-    if residual > _slack(physics):
+    residual = rest_residual(problem, physics, a.q, *_finger_arrays(a, kept))
+    if residual > slack(physics):
         indices = ", ".join(str(a.fingers[i].finger) for i in kept) or "none"
         return [Failure(k, "relocation-equilibrium", f"while fingers relocate, the fingers that stay (index {indices}) "
-                                                     f"and {len(contacts)} sticking environment contact(s) cannot "
-                                                     f"hold the object: best wrench residual {residual:.4g} "
-                                                     f"(> {_slack(physics):.3g})")]
+                                                     f"and the sticking environment contacts cannot hold the object: "
+                                                     f"best wrench residual {residual:.4g} (> {slack(physics):.3g})")]
     return []
+
+
+def _check_ends(problem: Problem, physics: Physics, trajectory: Trajectory) -> list[Failure]:
+    """The object rests at the first and the last pose under that step's fingers and the sticking environment
+    contacts; a solved plan whose goal says at_rest, under the environment alone at the last pose."""
+    steps = trajectory.steps
+    if not steps:
+        return []
+    last = len(steps) - 1
+    ends = [(0, "start-equilibrium", "first", steps[0], True), (last, "final-equilibrium", "last", steps[-1], True)]
+    if trajectory.solved and problem.goal_at_rest:
+        ends.append((last, "at-rest", "last", steps[-1], False))
+    failures = []
+    for k, check, which, step, with_fingers in ends:
+        points, normals = _finger_arrays(step) if with_fingers else (np.zeros((0, 2)), np.zeros((0, 2)))
+        residual = rest_residual(problem, physics, step.q, points, normals)
+        if residual > slack(physics):
+            holders = f"its {len(step.fingers)} finger(s) and" if with_fingers else "the fingers let go:"
+            failures.append(Failure(k, check, f"the object is not in static equilibrium at the {which} pose "
+                                              f"{_fmt(step.q)}: {holders} the sticking environment contacts leave a "
+                                              f"best wrench residual of {residual:.4g} (> {slack(physics):.3g})"))
+    return failures
 
 
 def _check_motion(problem: Problem, physics: Physics, k: int, step: Step, xi: np.ndarray) -> list[Failure]:
@@ -460,10 +426,10 @@ def _check_motion(problem: Problem, physics: Physics, k: int, step: Step, xi: np
     points, normals = _finger_arrays(step)
     wrench = load_wrench(physics, float(q[2]), xi)
     residual = balance_residual(physics, points, normals, contacts.points, contacts.normals, modes, wrench)
-    if residual > _slack(physics):
+    if residual > slack(physics):
         listed = f"; the plan lists {_mode_text(c.mode for c in step.env_contacts)}" if step.env_contacts else ""
         failures.append(Failure(k, "quasistatic",
                                 f"no forces of {len(step.fingers)} finger(s) and the environment contacts "
                                 f"({_mode_text(modes)}{listed}) produce the motion {_fmt(xi)}: best wrench residual "
-                                f"{residual:.4g} (> {_slack(physics):.3g})"))
+                                f"{residual:.4g} (> {slack(physics):.3g})"))
     return failures

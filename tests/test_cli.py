@@ -259,3 +259,25 @@ def test_plot_bad_problem_exits_two(p2_plan, tmp_path, capsys):
     path, key = bad_problem(tmp_path, "syntax")
     assert main(["plot", str(path), str(p2_plan), "-o", str(tmp_path / "out.png")]) == 2
     assert error_line(capsys).startswith(f"error: {path}: {key}: ")
+
+
+def test_verify_exit_status_tells_a_complete_plan_from_one_that_stops_short(p2_plan, tmp_path, capsys):
+    assert main(["verify", P2, str(p2_plan)]) == 0
+    assert "VALID" in capsys.readouterr().out
+    short = tmp_path / "p3.json"
+    assert main(["plan", P3, "--max-nodes", "1", "--out", str(short)]) == 1
+    capsys.readouterr()
+    assert main(["verify", P3, str(short)]) == 1
+    assert "valid, but it stops short of the goal" in capsys.readouterr().out
+
+
+def test_plan_from_a_start_nothing_can_move_does_not_ask_for_more_time(tmp_path, capsys):
+    # one finger of 0.01 against a weight of 1000: the tree stays the start alone
+    task = Path(P1).read_text().replace("gravity = 10.0", "gravity = 1000.0")
+    task = re.sub(r"max_normal_force = [0-9.]+", "max_normal_force = 0.01", task)
+    path = tmp_path / "stuck.toml"
+    path.write_text(task)
+    assert main(["plan", str(path), "--time-limit", "0.5"]) == 1
+    printed = capsys.readouterr().out
+    assert "no extension moved the object from the start" in printed
+    assert "a larger one searches further" not in printed

@@ -165,6 +165,18 @@ ERROR_CASES = [
     ("bounds-length", edited(("x = [-2.0, 2.0]", "x = [-2.0, 0.0, 2.0]")), "bounds.x", "expected 2 numbers, got 3"),
     ("start-penetrates", edited(("q = [0.0, 0.5, 0.0]", "q = [0.0, 0.3, 0.0]")), "start.q",
      "penetrates an obstacle"),
+    ("start-floating", edited(("q = [0.0, 0.5, 0.0]", "q = [0.0, 0.53, 0.0]")), "start.q",
+     "the object is not at rest at the start: nothing holds it against gravity"),
+    ("start-tipping", edited(("box = [-2.0, -1.0, 2.0, 0.0]", "box = [-2.0, -1.0, -0.3, 0.0]")), "start.q",
+     "nothing holds it against gravity"),
+    ("start-fingers-too-weak", edited(("count = 2", "count = 2\nmax_normal_force = 6.0"),
+                                      ("q = [0.0, 0.5, 0.0]", "q = [0.0, 1.0, 0.0]\nfingers = [[0.5, 0.0], "
+                                                              "[-0.5, 0.0]]")),
+     "start.q", "its 2 start finger(s) and the environment cannot hold it"),
+    ("goal-in-the-floor", edited(("q = [1.0, 0.5, 0.0]", "q = [1.0, 0.0, 0.0]")), "goal.q",
+     "the goal region holds no pose free of penetration"),
+    ("goal-at-rest-not-bool", edited(("tolerance = [0.2, 0.2, 0.2]", "tolerance = [0.2, 0.2, 0.2]\nat_rest = 1")),
+     "goal.at_rest", "expected a boolean"),
     ("zero-tolerance", edited(("tolerance = [0.2, 0.2, 0.2]", "tolerance = [0.2, 0.0, 0.2]")), "goal.tolerance",
      "the y tolerance must be > 0"),
     ("negative-tolerance", edited(("tolerance = [0.2, 0.2, 0.2]", "tolerance = [0.2, 0.2, -inf]")),
@@ -304,7 +316,8 @@ def test_object_vertices_are_kept_as_given(tmp_path, vertices):
 
 
 def test_box_vertex_order_and_edge_numbering(tmp_path):
-    problem = load_text(tmp_path, edited(("box = [1.0, 1.0]", "box = [2.0, 0.4]")))
+    problem = load_text(tmp_path, edited(("box = [1.0, 1.0]", "box = [2.0, 0.4]"),
+                                         ("q = [0.0, 0.5, 0.0]", "q = [0.0, 0.2, 0.0]")))
     vertices = np.asarray(problem.obj.vertices)
     np.testing.assert_array_equal(vertices, [[-1.0, -0.2], [1.0, -0.2], [1.0, 0.2], [-1.0, 0.2]])
     midpoints = (vertices + np.roll(vertices, -1, axis=0)) / 2.0
@@ -415,3 +428,22 @@ def test_single_finger_problems(name, plane):
     assert problem.plane == plane
     assert problem.fingers.count == 1
     assert problem.fingers.size == 0.15
+
+
+def test_goal_inside_a_wall_is_accepted_when_its_tolerance_reaches_a_free_pose(tmp_path):
+    # the nominal goal sinks 0.3 into the floor; the free y axis (and a generous y tolerance) reach above it
+    for tolerance in ("[0.2, inf, 0.2]", "[0.2, 0.6, 0.2]"):
+        problem = load_text(tmp_path, edited(("q = [1.0, 0.5, 0.0]", "q = [1.0, 0.2, 0.0]"),
+                                             ("tolerance = [0.2, 0.2, 0.2]", f"tolerance = {tolerance}")))
+        assert problem.environment.penetration(problem.obj, problem.goal) > PENETRATION
+
+
+def test_tabletop_start_is_at_rest_anywhere(tmp_path):
+    problem = load_text(tmp_path, edited(('plane = "vertical"', TABLETOP), ("q = [0.0, 0.5, 0.0]", "q = [0.0, 1.2, 0.0]")))
+    assert problem.plane == "tabletop"
+
+
+def test_goal_at_rest_is_read(tmp_path):
+    assert not load_text(tmp_path, BASE).goal_at_rest
+    text = edited(("tolerance = [0.2, 0.2, 0.2]", "tolerance = [0.2, 0.2, 0.2]\nat_rest = true"))
+    assert load_text(tmp_path, text).goal_at_rest

@@ -315,8 +315,6 @@ STEP_DOWN = ((-5.0, -1.0, 0.0, 0.0), (0.0, -2.0, 5.0, -1.0))    # upper floor en
                  id="a 2 x 0.01 blade on the floor"),
     pytest.param(vertical_task("corner", (1.0, 1.0), STEP_DOWN, (-0.5, 0.5, 0.0), (1.5, -0.5, 0.0)),
                  id="a box whose corner is exactly on the step corner"),
-    pytest.param(vertical_task("balanced", (1.0, 1.0), STEP_DOWN, (0.5, 0.5, 0.0), (1.5, -0.5, 0.0)),
-                 id="a box standing on the step corner by its own corner"),
     pytest.param(vertical_task("slot", (1.0, 1.0), [FLOOR, (-3.0, 0.0, -0.5, 3.0), (0.5, 0.0, 3.0, 3.0)],
                                (0.0, 0.5, 0.0), (0.0, 2.5, 0.0)),
                  id="a box between two walls with no gap"),

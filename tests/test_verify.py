@@ -15,14 +15,13 @@ from cmg_ompl import se2
 from cmg_ompl.mechanics import Physics
 from cmg_ompl.problem import load_problem
 from cmg_ompl.trajectory import EnvContact, FingerContact, Step, Trajectory
+from cmg_ompl.equilibrium import balance_residual, load_wrench
 from cmg_ompl.verifier import (
     MIN_INTERPOLATION_SAMPLES,
     SUMMARY_LINES,
-    balance_residual,
     contact_velocities,
     infer_modes,
     interpolation_times,
-    load_wrench,
     verify,
 )
 
@@ -192,7 +191,7 @@ def test_box_pushed_down_into_the_floor():
 
 def test_box_rising_without_support():
     report = verify(P1, plan(P1, [(3.0, 0.5, 0.0), (3.0, 0.6, 0.0)], ()))
-    assert codes(report) == {"quasistatic"}
+    assert codes(report) == {"quasistatic", "final-equilibrium"}
     assert "2 separate" in report.failures[0].reason
 
 
@@ -201,8 +200,9 @@ def test_lift_beyond_the_finger_force_limit():
     poses = [(3.0, 0.5 + 0.1 * k, 0.0) for k in range(3)]
     pinch = (finger(0, RIGHT_SIDE), finger(1, LEFT_SIDE))
     report = verify(P1, plan(P1, poses, pinch))
-    assert codes(report) == {"quasistatic"}
+    assert codes(report) == {"quasistatic", "final-equilibrium"}
     assert at(report, "quasistatic") == [0, 1]
+    assert at(report, "final-equilibrium") == [2]
 
 
 @pytest.mark.parametrize("f_max, lifts", [(6.24, False), (6.26, True)])
@@ -254,7 +254,7 @@ def test_relocation_in_the_air_holds_only_with_the_finger_below(released, holds)
     after = tuple(f if f.finger != released else finger(released, ((0.5, 0.2), (0.0, -1.0))) for f in both)
     report = verify(problem, plan(problem, [q, q], [both, after]))
     assert report.valid is holds
-    assert codes(report) == (set() if holds else {"relocation-equilibrium"})
+    assert codes(report) == (set() if holds else {"relocation-equilibrium", "final-equilibrium"})
 
 
 def test_finger_inside_the_object():
@@ -283,9 +283,11 @@ def test_finger_with_the_wrong_normal():
 
 def test_finger_outside_its_workspace():
     # finger 0 owns the left half of the hand; the bar's right side is at world x = 0.5
-    report = verify(P6, plan(P6, [P6.start], (finger(0, ((0.5, 0.25), (-1.0, 0.0))),)))
+    right, left = ((0.5, 0.25), (-1.0, 0.0)), ((-0.5, 0.25), (1.0, 0.0))
+    report = verify(P6, plan(P6, [P6.start], (finger(0, right), finger(1, left))))
     assert codes(report) == {"finger-workspace"}
-    assert verify(P6, plan(P6, [P6.start], (finger(1, ((0.5, 0.25), (-1.0, 0.0))),))).valid
+    assert at(report, "finger-workspace") == [0, 0]
+    assert verify(P6, plan(P6, [P6.start], (finger(0, left), finger(1, right)))).valid
 
 
 def test_finger_square_in_the_floor():
@@ -361,7 +363,8 @@ def test_interpolation_sampling():
 
 def test_summary_reads_well():
     assert verify(P1, plan(P1, push_poses(2), (finger(0, RIGHT_SIDE),))).summary() == (
-        "p1_move_pivot: unsolved plan (path to the closest node, goal not required), 3 steps checked: VALID")
+        "p1_move_pivot: unsolved plan (path to the closest node), 3 steps checked: valid, but it stops short of the "
+        "goal")
     report = verify(P1, plan(P1, push_poses(20), (finger(0, ((0.4, 0.0), (-1.0, 0.0))),), solved=True))
     lines = report.summary().splitlines()
     assert lines[0] == "p1_move_pivot: solved plan, 21 steps checked: INVALID, 22 failure(s)"

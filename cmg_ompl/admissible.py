@@ -1,0 +1,66 @@
+"""Tasks that cannot start or cannot end: the physical checks a task file must pass after its schema.
+
+- The start must be at rest: the start fingers and the environment hold the object (equilibrium.held). On the
+  table every pose is at rest.
+- The goal region must hold a pose free of penetration: the nominal goal, then a grid over the ellipse (GRID values
+  per bounded axis, FREE_GRID over the sampling bounds on each free axis), within the bounds.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+
+from .equilibrium import held, rest_residual, slack
+from .mechanics import Physics
+from .tolerances import PENETRATION
+
+GRID = 5
+"""Values per bounded goal axis in the goal-region test: the nominal value and +-1/2, +-1 semi-axis."""
+
+FREE_GRID = 24
+"""Values per free (inf-tolerance) goal axis, evenly spaced over the sampling bounds."""
+
+
+def start_fault(problem) -> str | None:
+    """Why the object cannot rest at the start under its start fingers, or None when it can."""
+    if problem.plane == "tabletop":
+        return None
+    physics = Physics.from_problem(problem)
+    normals = problem.obj.inward_normals
+    points = np.array([(x, y) for _, x, y in problem.start_fingers], dtype=float).reshape(-1, 2)
+    directions = np.array([normals[edge] for edge, _, _ in problem.start_fingers], dtype=float).reshape(-1, 2)
+    if held(problem, physics, problem.start, points, directions):
+        return None
+    residual = rest_residual(problem, physics, problem.start, points, directions)
+    holders = (f"its {len(points)} start finger(s) and the environment cannot hold it against gravity" if len(points)
+               else "nothing holds it against gravity (no start fingers, and the environment alone cannot)")
+    return f"the object is not at rest at the start: {holders} (best wrench residual {residual:.3g} > " \
+           f"{slack(physics):.3g})"
+
+
+def goal_poses(problem):
+    """The goal poses tried by goal_fault: the nominal goal first, then the grid (module docstring)."""
+    yield np.asarray(problem.goal, dtype=float)
+    axes = []
+    for axis, (value, tolerance) in enumerate(zip(problem.goal, problem.goal_tolerance)):
+        if np.isfinite(tolerance):
+            axes.append(value + tolerance * np.linspace(-1.0, 1.0, GRID))
+        else:
+            axes.append(np.linspace(*problem.bounds[axis], FREE_GRID))
+    bounds = np.asarray(problem.bounds, dtype=float)
+    for q in itertools.product(*axes):
+        q = np.array(q)
+        if problem.in_goal(q) and np.all((bounds[:, 0] <= q) & (q <= bounds[:, 1])):
+            yield q
+
+
+def goal_fault(problem) -> str | None:
+    """Why no goal pose is free of penetration, or None when one is."""
+    for q in goal_poses(problem):
+        if problem.environment.penetration(problem.obj, q) <= PENETRATION:
+            return None
+    depth = problem.environment.penetration(problem.obj, problem.goal)
+    return (f"the goal region holds no pose free of penetration: the goal pose penetrates an obstacle by {depth:.3g} "
+            f"(> {PENETRATION:g}), and so does every pose tried across the goal tolerance")

@@ -1,0 +1,106 @@
+"""Static equilibrium by linear programming: can admissible contact forces supply a wrench?
+
+One piece of physics serves three callers, so that they cannot disagree: the verifier (every motion step, every
+relocation, the first and the last pose), task validation (a start nothing holds is refused) and the search's goal
+test (a node reaches the goal only if it is held there). It uses scipy's HiGHS and shares nothing with the
+planner's QPs.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.optimize import linprog
+
+from .mechanics import Physics
+
+EQUILIBRIUM_SLACK = 1e-4
+"""Largest wrench residual of a balance, relative to 1 + weight: 1e-3 for a weight of 10. The planner accepts QP
+residuals of 1e-6 relative to 1 + its largest bound (up to 1e-4 with a finger limit of 100), and its tabletop forces
+are rescaled after the solve, which scales the residual too; a real violation (a finger pulling, a force limit or
+friction cone exceeded by 1 %) leaves a residual of 1e-2 of the load or more."""
+
+_GENERATOR_SIGNS = {"fixed": (1.0, -1.0), "right": (-1.0,), "left": (1.0,), "separate": ()}
+"""The friction-cone edges n + s mu t a contact's force may combine, by mode: sliding right (+t) pushes back along
+-t, so its force lies on the edge n - mu t."""
+
+
+def load_wrench(physics: Physics, theta: float, xi: np.ndarray | None) -> np.ndarray:
+    """The body-frame wrench the contacts must supply: vertical, (R(theta)^T (0, weight), 0); tabletop at twist xi,
+    A^-1 xi / sqrt(xi^T A^-1 xi) with A^-1 = diag(f_max^2, f_max^2, m_max^2); tabletop at rest (xi None) or on a
+    frictionless table, zero."""
+    if physics.plane == "vertical":
+        return np.array([physics.weight * math.sin(theta), physics.weight * math.cos(theta), 0.0])
+    if xi is None:
+        return np.zeros(3)
+    scaled = np.array([physics.ls_force ** 2, physics.ls_force ** 2, physics.ls_moment ** 2]) * xi
+    norm = math.sqrt(float(xi @ scaled))
+    return scaled / norm if norm > 0.0 else np.zeros(3)
+
+
+def _force_directions(normals: np.ndarray, mu: float, modes: tuple[str, ...]) -> tuple[list[int], np.ndarray]:
+    """The cone generators each contact's force is a nonnegative combination of (_GENERATOR_SIGNS), and the contact
+    each belongs to."""
+    owners, directions = [], []
+    for i, (n, mode) in enumerate(zip(np.asarray(normals, dtype=float).reshape(-1, 2), modes)):
+        t = np.array([n[1], -n[0]])
+        for sign in _GENERATOR_SIGNS[mode]:
+            owners.append(i)
+            directions.append(n + sign * mu * t)
+    return owners, np.array(directions).reshape(-1, 2)
+
+
+def _wrench_columns(points: np.ndarray, directions: np.ndarray) -> np.ndarray:
+    """(3, m): the wrench (f_x, f_y, p_x f_y - p_y f_x) of each unit generator f applied at its point p."""
+    moments = points[:, 0] * directions[:, 1] - points[:, 1] * directions[:, 0]
+    return np.vstack([directions.T, moments])
+
+
+def balance_residual(physics: Physics, finger_points, finger_normals, env_points, env_normals,
+                     env_modes: tuple[str, ...], wrench: np.ndarray) -> float:
+    """min ||sum of contact wrenches - wrench||_inf over admissible forces, by linear programming (inf if HiGHS
+    fails).
+
+    Forces are nonnegative amounts of cone generators (_force_directions): fingers sticking with mu_finger and
+    f_n (the sum of a finger's two amounts) <= finger_fn_max, environment contacts by env_modes with mu_env.
+    Object frame; wrenches about the object's origin.
+    """
+    finger_points = np.asarray(finger_points, dtype=float).reshape(-1, 2)
+    env_points = np.asarray(env_points, dtype=float).reshape(-1, 2)
+    finger_owners, finger_dirs = _force_directions(finger_normals, physics.mu_finger, ("fixed",) * len(finger_points))
+    env_owners, env_dirs = _force_directions(env_normals, physics.mu_env, env_modes)
+    columns = np.hstack([_wrench_columns(finger_points[finger_owners], finger_dirs),
+                         _wrench_columns(env_points[env_owners], env_dirs)])
+    m = columns.shape[1]
+    residual = -np.ones((3, 1))
+    a_ub = [np.hstack([columns, residual]), np.hstack([-columns, residual])]
+    b_ub = [wrench, -wrench]
+    if math.isfinite(physics.finger_fn_max):
+        limits = np.zeros((len(finger_points), m + 1))
+        limits[finger_owners, np.arange(len(finger_owners))] = 1.0
+        a_ub.append(limits)
+        b_ub.append(np.full(len(finger_points), physics.finger_fn_max))
+    cost = np.zeros(m + 1)
+    cost[-1] = 1.0
+    result = linprog(cost, A_ub=np.vstack(a_ub), b_ub=np.concatenate(b_ub), bounds=(0.0, None), method="highs")
+    return float(result.fun) if result.status == 0 else math.inf
+
+
+def slack(physics: Physics) -> float:
+    """The residual a balance may leave: EQUILIBRIUM_SLACK (1 + weight)."""
+    return EQUILIBRIUM_SLACK * (1.0 + physics.weight)
+
+
+def rest_residual(problem, physics: Physics, q, finger_points, finger_normals) -> float:
+    """balance_residual of the object at rest at pose q: the given fingers (object frame) and every environment
+    contact the geometry detects at q, all sticking, against the load at rest (gravity; on the table, nothing)."""
+    q = np.asarray(q, dtype=float)
+    contacts = problem.environment.contacts(problem.obj, q).in_object_frame(q)
+    return balance_residual(physics, finger_points, finger_normals, contacts.points, contacts.normals,
+                            ("fixed",) * len(contacts), load_wrench(physics, float(q[2]), None))
+
+
+def held(problem, physics: Physics, q, finger_points, finger_normals) -> bool:
+    """Whether the object can rest at q under these fingers and the environment (rest_residual within slack)."""
+    return rest_residual(problem, physics, q, finger_points, finger_normals) <= slack(physics)
