@@ -1,6 +1,6 @@
 """Polygons, environment contacts, penetration depth and finger clearance in the plane.
 
-Conventions (docs/interfaces.md): edge k of a polygon joins vertex k and vertex k+1 (mod N); a contact normal is a
+Conventions (docs/design.md): edge k of a polygon joins vertex k and vertex k+1 (mod N); a contact normal is a
 unit vector from the environment into the object; a signed distance is negative when the features penetrate.
 
 Contacts are vertex-edge pairs, found both ways: an object vertex against an obstacle edge (normal: the obstacle

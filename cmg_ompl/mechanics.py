@@ -1,12 +1,12 @@
 """Quasistatic contact mechanics of a planar rigid object (paper Section IV, eq. 5 and 6).
 
-Conventions (docs/interfaces.md): contact points p and unit normals n are in the OBJECT frame, n points into the
+Conventions (docs/design.md): contact points p and unit normals n are in the OBJECT frame, n points into the
 object, the tangent is t = (n_y, -n_x). The body twist is v = (vx, vy, omega). Contact i receives the force
 f = f_n n + (f_t+ - f_t-) t and so applies the wrench (f_x, f_y, p_x f_y - p_y f_x) to the object, about its origin.
 Its normal velocity is a.v with a = (n_x, n_y, p_x n_y - p_y n_x), its tangential velocity b.v with
 b = (t_x, t_y, p_x t_y - p_y t_x).
 
-Mode constraints (facts §2.3), d the signed distance of an environment contact:
+Mode constraints (docs/original_code.md §2.3), d the signed distance of an environment contact:
 
     separate:  no force,                          a.v >= -d
     fixed:     f_t+ + f_t- <= mu f_n,             a.v = -d,  b.v = 0
@@ -15,7 +15,7 @@ Mode constraints (facts §2.3), d the signed distance of an environment contact:
     finger:    fixed friction cone, f_n <= finger_fn_max, no velocity constraint (it follows the object)
 
 all forces >= 0. The finger normal-force limit applies in BOTH planes (the original applied it only in the vertical
-plane, facts §1.0). The forces are solved for as nonnegative amounts of force "columns": fixed contacts have the
+plane, docs/original_code.md §1.0). The forces are solved for as nonnegative amounts of force "columns": fixed contacts have the
 columns f_n, f_t+, f_t-; a sliding contact has one column, f_n with its friction mu f_n attached; a separating contact
 has none. This is the variable vector of eq. 5 with the mode's equalities eliminated.
 
@@ -39,7 +39,7 @@ and equilibrium only lambda, so the QP separates: v is the Euclidean projection 
 polyhedron, and the forces are the least-norm solution of the force constraints (EPS then does not matter). In the
 tabletop plane the parts are coupled and the force term is EPS |beta|^2 (beta, unlike lambda, scales with the speed,
 and a push through the centre has |beta| = |v|): that push yields v = v_d / (1 + EPS), as the original did
-(facts §3.3: -0.19980 for -0.2). The original weighted f_n, f_t+ by 0.001 and f_t- by 0.005 (facts §2.3); we use a
+(docs/original_code.md §3.3: -0.19980 for -0.2). The original weighted f_n, f_t+ by 0.001 and f_t- by 0.005 (docs/original_code.md §2.3); we use a
 symmetric EPS = 1e-3, which reproduces every reference value.
 
 Every QP is checked: a solver that gives up, raises a solver error, or returns a point violating the constraints by

@@ -1,4 +1,4 @@
-"""Contact-mode enumeration for planar quasistatic contact (facts §2.5).
+"""Contact-mode enumeration for planar quasistatic contact (docs/original_code.md §2.5).
 
 A body twist v = (vx, vy, w) moves a point p with velocity (vx - w p_y, vy + w p_x). At a contact with point p
 and unit normal n (into the object), tangent t = (n_y, -n_x), the normal and tangential velocities are

@@ -30,7 +30,7 @@ from .trajectory import Step, Trajectory, contacts_at, fingers_at
 
 TRAPPED_DISTANCE = 0.03
 """An extension that moves the object less than this (eq. 8 metric) adds no node, nor does one this close to a node:
-the original's threshold 1e-3 on its squared metric (facts §2.10), about 0.03 as a length. Tiny moves would otherwise
+the original's threshold 1e-3 on its squared metric (docs/original_code.md §2.10), about 0.03 as a length. Tiny moves would otherwise
 spend the node budget where the tree is stuck (with 1e-3, P7 solved 4 of 10 seeds; with 0.03, 7; with 0.05, 6)."""
 
 

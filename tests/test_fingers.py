@@ -74,7 +74,7 @@ def test_world_points_move_with_the_object():
 
 
 def test_workspaces_confine_each_finger_to_its_own_box():
-    # P6: finger 0 owns the left half of the hand, finger 1 the right half (facts §1.8).
+    # P6: finger 0 owns the left half of the hand, finger 1 the right half (docs/original_code.md §1.8).
     problem = stand_in(Polygon(np.array(T_SHAPE)), workspaces=((-1.5, -1.5, 0.0, 1.5), (0.0, -1.5, 1.5, 1.5)))
     left, right = Finger(0, 0, (-0.5, 0.25), (1.0, 0.0)), Finger(1, 2, (0.5, 0.25), (-1.0, 0.0))
     env = problem.environment

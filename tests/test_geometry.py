@@ -19,7 +19,7 @@ T_SHAPE = [(-0.5, 0.0), (-0.5, 0.5), (0.5, 0.5), (0.5, 0.0), (0.25, 0.0), (0.25,
 U_CUP = [(-0.6, -1.0), (0.6, -1.0), (0.6, 0.0), (0.3, 0.0), (0.3, -0.6), (-0.3, -0.6), (-0.3, 0.0), (-0.6, 0.0)]
 P1_FLOOR, P1_WALL = Polygon.aabb(-1.0, -1.0, 4.0, 0.0), Polygon.aabb(-1.0, 0.0, 0.0, 4.0)  # problems/p1_move_pivot
 P7_BOXES = [(-4.5, -4.0, 4.5, -2.5), (-4.5, -2.5, -3.0, 4.0), (-1.0, -2.5, 3.0, 0.0), (3.0, -2.5, 4.5, 4.0),
-            (-1.2, 1.3, 1.2, 4.0), (-4.5, 4.0, 4.5, 5.5)]  # facts §1.9
+            (-1.2, 1.3, 1.2, 4.0), (-4.5, 4.0, 4.5, 5.5)]  # docs/original_code.md §1.9
 FLOOR = Polygon.aabb(-5.0, -1.0, 5.0, 0.0)
 UNIT = Polygon.box(1.0, 1.0)
 
@@ -128,7 +128,7 @@ def test_box_tilted_into_the_corner_touches_floor_and_wall():
 
 
 def test_box_in_the_corner_matches_the_original_contact_set():
-    # facts §3.2: floor (-0.5, -0.5), (0.5, -0.5) with n = (0, 1); wall (-0.5, -0.5), (-0.5, 0.5) with n = (1, 0).
+    # docs/original_code.md §3.2: floor (-0.5, -0.5), (0.5, -0.5) with n = (0, 1); wall (-0.5, -0.5), (-0.5, 0.5) with n = (1, 0).
     q = np.array([0.5, 0.5, 0.0])
     local = Environment([P1_FLOOR, P1_WALL]).contacts(UNIT, q).in_object_frame(q)
     assert_contacts(local, [(-0.5, -0.5, 0, 1, 0), (0.5, -0.5, 0, 1, 0), (-0.5, -0.5, 1, 0, 0),
@@ -149,7 +149,7 @@ def test_lifted_box_has_no_contacts():
 def test_contact_threshold_includes_slightly_separated_points():
     env = Environment([FLOOR])
     assert_contacts(env.contacts(UNIT, [0.0, 0.51, 0.0]), [(-0.5, 0.01, 0, 1, 0.01), (0.5, 0.01, 0, 1, 0.01)])
-    assert CONTACT_DISTANCE == 0.015  # facts §2.6
+    assert CONTACT_DISTANCE == 0.015  # docs/original_code.md §2.6
     assert len(env.contacts(UNIT, [0.0, 0.52, 0.0])) == 0
     assert len(env.contacts(UNIT, [0.0, 0.51, 0.0], threshold=0.005)) == 0
 

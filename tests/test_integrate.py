@@ -1,7 +1,7 @@
 """Projected forward integration (cmg_ompl.integrate): the paper's Fig. 2 example and small floor-block cases.
 
-The Fig. 2 reference (facts §3.4) was made by the original's Euler integrator with the steered v* = R^T (q_rand - q)
-(facts §2.4); ours steers with the SE(2) logarithm and moves by the exponential map, so the points differ. Where
+The Fig. 2 reference (docs/original_code.md §3.4) was made by the original's Euler integrator with the steered v* = R^T (q_rand - q)
+(docs/original_code.md §2.4); ours steers with the SE(2) logarithm and moves by the exponential map, so the points differ. Where
 they do, the tests compare what the contact mode fixes regardless of the integrator (the pivot stays on the table,
 the height y as a function of theta, where the motion ends) and each tolerance says why it is what it is.
 """
@@ -25,7 +25,7 @@ from cmg_ompl.tolerances import CONTACT_DISTANCE, PENETRATION
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
 
-# Facts §3.4, goal 1 (the two points appended by hand are left out) and goal 2: (x, y, theta).
+# docs/original_code.md §3.4, goal 1 (the two points appended by hand are left out) and goal 2: (x, y, theta).
 FIG2_GOAL1 = np.array([
     (-2.3, 2.2, 0), (-2.3127, 2.2998, -0.0998), (-2.3153, 2.3942, -0.1978), (-2.3087, 2.4825, -0.2933),
     (-2.2941, 2.564, -0.3861), (-2.2725, 2.6382, -0.4758), (-2.245, 2.7047, -0.5622), (-2.2129, 2.7636, -0.6452),
@@ -65,14 +65,14 @@ def world_point(q, point) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------------------------------------------------
-# Fig. 2 (facts §3.4): the blade overhanging the table edge, pinched by two fingers, pivots about its bottom-right
+# Fig. 2 (docs/original_code.md §3.4): the blade overhanging the table edge, pinched by two fingers, pivots about its bottom-right
 # corner while that corner slides left, and the table-edge contact separates.
 # ---------------------------------------------------------------------------------------------------------------
 
 @pytest.fixture(scope="module")
 def fig2():
     problem = load_problem(PROBLEMS / "p2_pick_blade.toml")
-    # The Fig. 2 run had no finger force limit (facts §3.4: f_max None). P2's forbidden edges do not matter: the
+    # The Fig. 2 run had no finger force limit (docs/original_code.md §3.4: f_max None). P2's forbidden edges do not matter: the
     # fingers are given.
     world = world_of(problem, dataclasses.replace(Physics.from_problem(problem), finger_fn_max=math.inf))
     q = np.array([-2.3, 2.2, 0.0])
@@ -120,7 +120,7 @@ def check_pivot_on_table(world, segment):
 def check_height_matches_reference(segment, reference):
     """With the pivot on the table top, y = 2 - sin(theta) + 0.2 cos(theta) whatever the sliding, so the
     reference's (theta, y) must lie on ours: interpolating our y at each reference theta, the gap is at most our
-    pivot's rise (~0.013, above) + the reference's (<= 0.0025, facts §3.4 points) + the chord error of linear
+    pivot's rise (~0.013, above) + the reference's (<= 0.0025, docs/original_code.md §3.4 points) + the chord error of linear
     interpolation, |y''| dtheta^2 / 8 <= 1.02 * 0.2^2 / 8 = 0.005: 0.02."""
     poses = segment.poses
     assert poses[-1, 2] <= reference[-1, 2]  # ours turns at least as far: every reference theta is covered
@@ -172,7 +172,7 @@ def test_fig2_goal2_stops_at_zero_velocity_at_the_top_of_the_pivot_manifold(fig2
     assert abs(end[0] - q_target[0]) <= 0.03
     # The recorded end's x (-2.3719) is NOT a stationary point of eq. 5 for this mode: there the QP still moves
     # the blade at |v| ~ 0.15 of h = 0.2 (with the original's own v* = R^T (q_rand - q) too), so the recorded run
-    # ended early for a reason not in the facts, and its x is not compared.
+    # ended early for a reason docs/original_code.md does not record, and its x is not compared.
     recorded = FIG2_GOAL2[-1]
     contacts = world.contacts(recorded)
     delta = q_target - recorded

@@ -1,8 +1,8 @@
 """Quasistatic mechanics: the eq. 5 QP, static equilibrium, the limit surface, and solver-failure handling.
 
-Reference values are facts §3.3 (the original mechanics.py run unchanged). Where the original returned v = 0 because
+Reference values are docs/original_code.md §3.3 (the original mechanics.py run unchanged). Where the original returned v = 0 because
 its QP failed, we expect Solution(feasible=False). Tabletop rows are checked for the physics of OUR limit-surface
-model, since the original's was the linear diag(1, 1, 5) model (facts §1.0).
+model, since the original's was the linear diag(1, 1, 5) model (docs/original_code.md §1.0).
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ UNIT_SQUARE_MEAN = (math.sqrt(2.0) + math.asinh(1.0)) / 6.0  # mean distance fro
 
 
 def vertical(f_max=math.inf, mu_env=0.3, mu_finger=0.8) -> Physics:
-    """The original's vertical-plane constants (facts §1.0): weight 10, mu_env 0.3, mu_finger 0.8."""
+    """The original's vertical-plane constants (docs/original_code.md §1.0): weight 10, mu_env 0.3, mu_finger 0.8."""
     return Physics("vertical", 10.0, mu_env, mu_finger, f_max, 0.0, 0.0)
 
 
@@ -96,7 +96,7 @@ def test_mean_distance_ignores_orientation():
     # non-convex L with the origin on its inner corner
     ([(-0.5, -0.5), (0.5, -0.5), (0.5, 0), (0, 0), (0, 0.5), (-0.5, 0.5)],
      [(-0.5, -0.5, 0.5, 0), (-0.5, 0, 0, 0.5)]),
-    # the T of problem 6, origin at the bar/stem junction (facts §1.8)
+    # the T of problem 6, origin at the bar/stem junction (docs/original_code.md §1.8)
     ([(-0.5, 0), (-0.5, 0.5), (0.5, 0.5), (0.5, 0), (0.25, 0), (0.25, -0.5), (-0.25, -0.5), (-0.25, 0)],
      [(-0.5, 0, 0.5, 0.5), (-0.25, -0.5, 0.25, 0)]),
 ])
@@ -126,7 +126,7 @@ def test_physics_from_the_tabletop_task_file():
     assert physics.ls_moment == pytest.approx(physics.ls_force * mean_distance(problem.obj.vertices))
 
 
-# ---------------------------------------------------------------- facts §3.3, closest feasible velocity
+# ---------------------------------------------------------------- docs/original_code.md §3.3, closest feasible velocity
 
 BLADE_FINGERS = [((-0.942, 0.2), FROM_ABOVE), ((-0.852, 0.2), FROM_ABOVE)]
 BLADE_ON_TABLE = [((-1.0, -0.2), FLOOR, 0.0), ((1.0, -0.2), FLOOR, 0.0)]
@@ -136,9 +136,9 @@ BLOCK_IN_CORNER = [((-0.5, 0.2), LEFT_WALL, 0.0), ((-0.5, -0.2), LEFT_WALL, 0.0)
                    ((0.5, -0.2), FLOOR, 0.0)]
 
 FACTS_QP_ROWS = {
-    # facts §3.3 row 1: blade on the table slid left by two top fingers.
+    # docs/original_code.md §3.3 row 1: blade on the table slid left by two top fingers.
     "blade F,F,L,L": (vertical(15), 0.0, BLADE_FINGERS, BLADE_ON_TABLE, "LL", (-1, 0, 0), (-1, 0, 0)),
-    # row 2 (debug.py's contacts are not recorded in facts; row 1's fingers are used).
+    # row 2 (debug.py's contacts are not recorded in docs/original_code.md; row 1's fingers are used).
     "blade F,F,R,R": (vertical(6), 0.0, BLADE_FINGERS, BLADE_ON_TABLE, "RR", (1, 0, 0), (1, 0, 0)),
     # row 3: the 1 x 0.4 block against the left wall pivots about its lower-left corner; f_max 100.
     "corner pivot": (vertical(100), 0.0, PUSHER_RIGHT, BLOCK_IN_CORNER, "RSRS", (0, 0, 1),
@@ -157,7 +157,7 @@ LETTER_MODE = {"S": "separate", "F": "fixed", "L": "left", "R": "right"}
 @pytest.mark.parametrize("solver", BACKENDS)
 @pytest.mark.parametrize("row", FACTS_QP_ROWS)
 def test_facts_qp_rows(row, solver):
-    """facts §3.3: v within 1e-3; the original's v = 0 from a failed QP is feasible=False here."""
+    """docs/original_code.md §3.3: v within 1e-3; the original's v = 0 from a failed QP is feasible=False here."""
     physics, theta, fingers, env, word, v_desired, expected = FACTS_QP_ROWS[row]
     result = solve(physics, fingers, env, [LETTER_MODE[c] for c in word], v_desired, solver, theta)
     if expected is None:
@@ -191,7 +191,7 @@ def test_facts_qp_rows_forces_balance_gravity(row, solver):
                 assert tangential == pytest.approx(friction, abs=1e-6)
 
 
-# ---------------------------------------------------------------- facts §3.3, static equilibrium
+# ---------------------------------------------------------------- docs/original_code.md §3.3, static equilibrium
 
 PINCH = [((0.5, 0.0), FROM_RIGHT), ((-0.5, 0.0), FROM_LEFT)]
 WALL = [((-0.5, 0.2), LEFT_WALL), ((-0.5, -0.2), LEFT_WALL)]
@@ -357,7 +357,7 @@ def test_modes_must_match_the_contacts():
 
 @pytest.mark.parametrize("solver", BACKENDS)
 def test_tabletop_push_through_the_centre(solver):
-    """facts §3.3 'planar' row 1: v parallel to v_d; the finger supplies exactly the table friction f_max = 3.
+    """docs/original_code.md §3.3 tabletop row 1: v parallel to v_d; the finger supplies exactly the table friction f_max = 3.
     The regularisation shrinks v by 1 / (1 + EPS), which is also the original's -0.19980."""
     result = solve(tabletop(), PUSHER_RIGHT, [], [], (-0.2, 0.0, 0.0), solver)
     assert result.feasible
@@ -368,7 +368,7 @@ def test_tabletop_push_through_the_centre(solver):
 
 @pytest.mark.parametrize("solver", BACKENDS)
 def test_tabletop_push_off_centre_rotates(solver):
-    """facts §3.3 'planar' row 2, finger at (0.5, 0.1): the original gave (-0.19972, -0.00039, 0.00396); ours has the
+    """docs/original_code.md §3.3 tabletop row 2, finger at (0.5, 0.1): the original gave (-0.19972, -0.00039, 0.00396); ours has the
     same signs (counter-clockwise turn, drift to -y) and its wrench lies ON the limit surface: A^-1 v / |v|_A^-1."""
     physics = tabletop()
     fingers = [((0.5, 0.1), FROM_RIGHT)]

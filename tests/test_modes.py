@@ -1,4 +1,4 @@
-"""Contact-mode enumeration: ground truth from facts §3.2 and an LP brute-force reference."""
+"""Contact-mode enumeration: ground truth from docs/original_code.md §3.2 and an LP brute-force reference."""
 
 from __future__ import annotations
 
@@ -49,7 +49,7 @@ def cone_feasible(a: np.ndarray, b: np.ndarray, word: str) -> bool:
 
 
 def reference_modes(points, normals) -> set[str]:
-    """Brute force over {S, F, R, L}^n by LP feasibility (facts §2.5), skipping extensions of infeasible prefixes."""
+    """Brute force over {S, F, R, L}^n by LP feasibility (docs/original_code.md §2.5), skipping extensions of infeasible prefixes."""
     a, b = velocity_rows(points, normals)
     words = [""]
     for _ in range(len(a)):
@@ -101,18 +101,18 @@ def test_no_contacts_has_the_single_empty_mode():
 
 
 def test_one_contact_has_four_modes():
-    # facts §3.2: 1 contact (any): S, F, R, L.
+    # docs/original_code.md §3.2: 1 contact (any): S, F, R, L.
     assert mode_words([(0.3, -0.7)], [unit(1.1)]) == {"S", "F", "R", "L"}
 
 
 def test_blade_on_table():
-    # facts §3.2 (the stored e_modes of test_stability_margin_c.py:24-32, plus SS).
+    # docs/original_code.md §3.2 (the stored e_modes of test_stability_margin_c.py:24-32, plus SS).
     words = mode_words([(-1, -0.2), (1, -0.2)], [(0, 1), (0, 1)])
     assert words == {"SS", "SF", "SR", "SL", "FS", "FF", "RS", "RR", "LS", "LL"}
 
 
 def test_corner_goal_floor_and_wall_vertices():
-    # facts §3.2: 10 modes; the list is not in the facts, so it is checked against the LP reference.
+    # docs/original_code.md §3.2: 10 modes; the list is not recorded there, so it is checked against the LP reference.
     points, normals = [(0, -0.707), (-0.707, 0)], [(0, 1), (1, 0)]
     words = mode_words(points, normals)
     assert len(words) == 10
@@ -120,7 +120,7 @@ def test_corner_goal_floor_and_wall_vertices():
 
 
 def test_unit_box_in_a_corner():
-    # facts §3.2, contact order floor (-0.5, -0.5), (0.5, -0.5), wall (-0.5, -0.5), (-0.5, 0.5).
+    # docs/original_code.md §3.2, contact order floor (-0.5, -0.5), (0.5, -0.5), wall (-0.5, -0.5), (-0.5, 0.5).
     words = mode_words([(-0.5, -0.5), (0.5, -0.5), (-0.5, -0.5), (-0.5, 0.5)], [(0, 1), (0, 1), (1, 0), (1, 0)])
     assert words == {"SSSS", "SSSL", "SSLS", "SSLL", "SFLS", "SRSS", "FFFF", "RSSS", "RSSF", "RRSS"}
 
@@ -131,7 +131,7 @@ BLOCK_MODES = {"SSSS", "SSSR", "SSRS", "SSRR", "SLSS", "SLSF", "FSRS", "FFFF", "
 
 
 def test_block_against_left_wall_on_floor():
-    # facts §3.2 with the contacts of facts §3.3 row 3 (test_stability_margin_c.py:58), in the order written there:
+    # docs/original_code.md §3.2 with the contacts of docs/original_code.md §3.3 row 3 (test_stability_margin_c.py:58), in the order written there:
     # wall (-0.5, 0.2), wall (-0.5, -0.2), floor (-0.5, -0.2), floor (0.5, -0.2).
     assert mode_words(BLOCK_POINTS, BLOCK_NORMALS) == BLOCK_MODES
 
@@ -143,7 +143,7 @@ def test_block_mode_list_fixes_the_contact_order(order):
 
 
 def test_two_normals_at_one_vertex():
-    # facts §3.2: floor normal then wall normal at the same point.
+    # docs/original_code.md §3.2: floor normal then wall normal at the same point.
     assert mode_words([(0.4, -0.3), (0.4, -0.3)], [(0, 1), (1, 0)]) == {"SS", "SL", "FF", "RS"}
 
 
