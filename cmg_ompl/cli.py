@@ -7,12 +7,11 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import sys
-import tempfile
 from pathlib import Path
 
 from .api import MAX_TIME_LIMIT, PLANNERS
+from .atomic import write_atomic
 from .errors import ProblemError
 from .trajectory import Trajectory, TrajectoryError
 
@@ -116,22 +115,6 @@ def build_parser() -> argparse.ArgumentParser:
     animate.add_argument("-o", "--out", metavar="OUT.gif", required=True)
     animate.add_argument("--fps", type=_at_least(1), default=10, help="frames per second (default 10)")
     return parser
-
-
-def write_atomic(path: str, text: str) -> None:
-    """Write text to path through a temporary file and a rename: never a truncated file."""
-    target = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=target.parent if str(target.parent) else ".", prefix=f".{target.name}.")
-    umask = os.umask(0)
-    os.umask(umask)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as handle:
-            handle.write(text)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, target)
-    except BaseException:
-        os.unlink(tmp)
-        raise
 
 
 PICTURE_SUFFIXES = (".png", ".pdf", ".svg", ".jpg", ".jpeg")

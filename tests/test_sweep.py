@@ -1,0 +1,118 @@
+"""Sweeps on Dask: every (task, seed) planned, verified and written once; resumable; a lost worker loses no run."""
+
+from __future__ import annotations
+
+import csv
+import json
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from cmg_ompl.api import plan
+from cmg_ompl.problem import load_problem
+from cmg_ompl.sweep import SUMMARY_COLUMNS, Run, make_runs, sweep
+
+ROOT = Path(__file__).resolve().parent.parent
+P1 = ROOT / "problems" / "p1_move_pivot.toml"
+L_FLIP = ROOT / "examples" / "l_bracket_flip.toml"
+
+
+def without_time(text: str) -> dict:
+    data = json.loads(text)
+    data.pop("planning_time_s")
+    return data
+
+
+def summary(folder: Path) -> list[dict[str, str]]:
+    with (folder / "summary.csv").open(newline="") as handle:
+        return list(csv.DictReader(handle))
+
+
+def test_a_local_sweep_writes_every_plan_as_plan_would_and_resumes(tmp_path):
+    runs = make_runs([P1, L_FLIP], [0, 1], 20.0, {"max_nodes": 100})
+    rows = sweep(runs, tmp_path, jobs=2)
+    assert [(r["task"], r["seed"]) for r in rows] == [("p1_move_pivot", 0), ("p1_move_pivot", 1),
+                                                      ("l_bracket_flip", 0), ("l_bracket_flip", 1)]
+    assert all(r["error"] == "" and r["solved"] is True and r["valid"] is True for r in rows)
+    table = summary(tmp_path)
+    assert list(table[0]) == list(SUMMARY_COLUMNS)
+    assert len(table) == 4
+    for path, seed in ((P1, 1), (L_FLIP, 0)):
+        problem = load_problem(path)
+        expected = plan(problem, seed=seed, time_limit=20.0, max_nodes=100).trajectory.to_json()
+        written = (tmp_path / f"{problem.name}-s{seed}.json").read_text()
+        assert without_time(written) == without_time(expected)
+    before = {p.name: p.stat().st_mtime_ns for p in tmp_path.glob("*.json")}
+    progress = []
+    again = sweep(runs, tmp_path, jobs=1, on_progress=lambda p: progress.append(p.total))
+    assert progress == [0]
+    assert [r["run_key"] for r in again] == [r["run_key"] for r in rows]
+    assert {p.name: p.stat().st_mtime_ns for p in tmp_path.glob("*.json")} == before
+    changed = make_runs([P1], [0], 20.0, {"max_nodes": 99})
+    assert changed[0].run_key != runs[0].run_key
+    sweep(changed, tmp_path, jobs=1, on_progress=lambda p: progress.append(p.total))
+    assert progress[-1] == 1
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def start(*args: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "distributed.cli." + args[0], *args[1:]],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
+def test_a_worker_killed_mid_sweep_loses_no_run(tmp_path):
+    port = free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    processes = [start("dask_scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard")]
+    try:
+        time.sleep(1.0)
+        workers = [start("dask_worker", address, "--nthreads", "1", "--no-nanny", "--no-dashboard",
+                         "--death-timeout", "60") for _ in range(2)]
+        processes += workers
+        runs = make_runs([P1, L_FLIP], range(4), 20.0, {"max_nodes": 100})
+        killed = []
+
+        def kill_one(progress):
+            if progress.done == 1 and not killed:
+                workers[0].send_signal(signal.SIGKILL)
+                killed.append(True)
+
+        rows = sweep(runs, tmp_path, scheduler=address, on_progress=kill_one)
+        assert killed
+        assert workers[0].wait(timeout=10) == -signal.SIGKILL
+        assert len(rows) == 8
+        assert all(r["error"] == "" and r["valid"] is True for r in rows)
+        assert sorted(p.name for p in tmp_path.glob("*.json")) == sorted(f"{r.stem}.json" for r in runs)
+    finally:
+        for process in processes:
+            process.kill()
+            process.wait(timeout=10)
+
+
+def test_a_crashing_run_is_reported_not_lost(tmp_path):
+    # a run whose task no longer parses on the worker (the file changed after validation) raises there
+    good = make_runs([P1], [0], 20.0, {"max_nodes": 50})[0]
+    broken = Run(good.name, good.source, {**good.task, "object": {**good.task["object"], "mu": -1.0}}, 1,
+                 good.time_limit, good.params)
+    rows = sweep([good, broken], tmp_path, jobs=1)
+    assert rows[0]["error"] == ""
+    assert rows[1]["error"].startswith("ProblemError: ") and "object.mu" in rows[1]["error"]
+    assert [r["error"] for r in summary(tmp_path)] == [r["error"] for r in rows]
+    assert [p.name for p in tmp_path.glob("*.json")] == ["p1_move_pivot-s0.json"]
+
+
+def test_a_bad_task_is_refused_before_anything_runs(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(P1.read_text().replace("mu = 0.3", "mu = -1"))
+    with pytest.raises(Exception, match="object.mu"):
+        make_runs([P1, bad], [0], 20.0, {})
