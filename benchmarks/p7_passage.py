@@ -47,7 +47,7 @@ def run(problem, seed: int, start=None) -> Search:
 
 def passage_entry(search: Search) -> str:
     """'-pi/2' or '+pi/2': the orientation of the first tree node inside the passage; 'none' if no node is."""
-    for node in search.nodes:
+    for node in search.tree.nodes:
         if -0.8 < node.q[0] < 0.8:
             return "-pi/2" if math.sin(node.q[2]) < 0.0 else "+pi/2"
     return "none"

@@ -46,9 +46,9 @@ def plan(problem: Problem, *, seed: int = 0, time_limit: float = 60.0, max_nodes
     status = ss.solve(float(time_limit))
     if cmg.search is None:
         raise RuntimeError(f"{type(cmg).__name__} failed: {cmg.last_error or status}")
-    nodes = cmg.search.nodes
+    nodes = cmg.search.tree.nodes
     poses = np.array([n.q for n in nodes])
     parents = np.array([-1 if n.parent is None else n.parent for n in nodes])
     stopped_by = None if cmg.search.solved else "max_nodes" if cmg.search.exhausted else "time_limit"
-    return PlanResult(cmg.trajectory(), str(status), poses, parents, tuple(cmg.search.path_indices()),
+    return PlanResult(cmg.trajectory(), str(status), poses, parents, tuple(cmg.search.tree.path_indices()),
                       cmg.settings(), stopped_by)

@@ -62,7 +62,7 @@ class CMGPlanner(ob.Planner):
     @property
     def tree(self) -> list:
         """The tree's nodes (pose, fingers, contacts, parent, segment), or [] before solve."""
-        return [] if self.search is None else self.search.nodes
+        return [] if self.search is None else self.search.tree.nodes
 
     def solve(self, ptc) -> ob.PlannerStatus:
         """Grow the tree until the goal is reached, the node cap is hit or ptc fires; add the path to pdef."""
@@ -81,11 +81,11 @@ class CMGPlanner(ob.Planner):
                 return ob.PlannerStatus(ob.PlannerStatus.INVALID_START)
             self.search = self.search_type(self.problem, self._settings(), start=pose_of(start))
         else:
-            self.search.settings = self._settings()
+            self.search.configure(self._settings())
         self._trajectory = None
         solved = self.search.run(should_stop=lambda: bool(ptc()))
         self.planning_time_s += time.perf_counter() - started
-        best = self.search.best_index()
+        best = self.search.tree.best_index()
         self._trajectory = self.search.trajectory(self.planning_time_s)
         self._add_path(best, solved)
         if solved:
@@ -101,7 +101,7 @@ class CMGPlanner(ob.Planner):
         for step in self._trajectory.steps:
             set_pose(state, step.q)
             path.append(state)
-        difference = 0.0 if solved else max(0.0, self.problem.goal_distance(self.search.nodes[best].q) - 1.0)
+        difference = 0.0 if solved else max(0.0, self.problem.goal_distance(self.search.tree.nodes[best].q) - 1.0)
         self.getProblemDefinition().addSolutionPath(path, not solved, difference, self.getName())
 
     def trajectory(self) -> Trajectory:
@@ -122,7 +122,7 @@ class CMGPlanner(ob.Planner):
             vertex = ob.PlannerDataVertex(state)
             if i == 0:
                 data.addStartVertex(vertex)
-            elif self.search.goal_index == i:
+            elif self.search.tree.goal_index == i:
                 data.addGoalVertex(vertex)
             else:
                 data.addVertex(vertex)

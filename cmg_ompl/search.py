@@ -13,7 +13,7 @@ leading waypoint pieces whose every step reaches it.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from typing import Callable
 
 import numpy as np
@@ -21,13 +21,15 @@ import numpy as np
 from . import se2
 from .fingers import Finger, FingerSampler, finger_arrays, fingers_ok, initial_fingers
 from .equilibrium import held
+from .export import path_trajectory
 from .geometry import Contacts
 from .integrate import Segment, Stop, World, desired_twist, forward_integrate, steered_twist
 from .mechanics import (DEFAULT_SOLVER, Physics, Solution, feasibility_depends_on_twist, margin_reaches,
                          mean_distance, stability_margin)
 from .modes import enumerate_modes
 from .tolerances import ZERO_VELOCITY
-from .trajectory import Step, Trajectory, contacts_at, fingers_at
+from .trajectory import Trajectory
+from .tree import Node, Tree
 
 TRAPPED_DISTANCE = 0.03
 """An extension that moves the object less than this (eq. 8 metric) adds no node, nor does one this close to a node:
@@ -74,24 +76,6 @@ class Settings:
         return self
 
 
-@dataclass(eq=False)
-class Node:
-    """One tree node: a pose, the fingers that hold it, its contacts, and the motion that reached it."""
-
-    q: np.ndarray
-    fingers: tuple[Finger, ...]
-    contacts: Contacts
-    parent: int | None = None
-    segment: Segment | None = None          # motion from the parent's pose to q, with `fingers`
-    relocation: Solution | None = None      # forces at the parent's pose while the fingers changed
-    waypoint: bool = False
-    expanded: bool = False
-    modes: list[tuple[str, ...]] | None = field(default=None, repr=False)
-    holds: dict[tuple[int, ...], Solution] = field(default_factory=dict, repr=False)  # by kept finger positions
-    margins: tuple[float, ...] | None = field(default=None, repr=False)  # of the segment's steps, when computed
-    rests: bool | None = field(default=None, repr=False)  # whether the object can stay at q (see Search.rests)
-
-
 def turn_targets(q_near, q_rand) -> tuple[np.ndarray, ...]:
     """q_rand with its angle unwrapped to turn the short way from q_near, then the long way round."""
     turn = float(se2.wrap_angle(q_rand[2] - q_near[2]))
@@ -117,67 +101,26 @@ class Search:
         self.world = World(problem.obj, problem.environment, Physics.from_problem(problem), problem)
         self.rng = np.random.default_rng(settings.seed)
         q0 = np.array(problem.start if start is None else start, dtype=float)
-        self.nodes: list[Node] = [Node(q0, initial_fingers(problem), self.world.contacts(q0))]
-        self._poses = [q0]
-        self._goal_distances = [problem.goal_distance(q0)]
+        self.tree = Tree(problem, Node(q0, initial_fingers(problem), self.world.contacts(q0)), settings.w_r,
+                         self.holds_at)
         self.extensions = 0
-        self.goal_index: int | None = 0 if self._goal_reached(0) else None
         self.margin_length = mean_distance(problem.obj.vertices)
 
-    # -- tree queries ------------------------------------------------------------------------------------------
-
-    def distances(self, q) -> np.ndarray:
-        """Eq. 8 distance from every node to q."""
-        return se2.distance(np.array(self._poses), q, self.settings.w_r)
-
-    def goal_region_distances(self) -> np.ndarray:
-        """Eq. 8 distance from every node to its goal point (problem.goal_for: free goal axes cost nothing)."""
-        poses = np.array(self._poses)
-        return se2.distance(poses, self.problem.goal_for(poses), self.settings.w_r)
-
-    def goal_distances(self) -> np.ndarray:
-        """Goal-ellipse distance of every node (<= 1 inside the goal)."""
-        return np.array(self._goal_distances)
-
-    def best_index(self) -> int:
-        """The goal node if one was reached, else the node closest to the goal where the object can stay (the start
-        if none is: a plan must end at rest)."""
-        if self.goal_index is not None:
-            return self.goal_index
-        order = np.argsort(self.goal_distances(), kind="stable").tolist()
-        return next((i for i in order if self.rests(i)), 0)
-
-    def rests(self, index: int) -> bool:
-        """Whether the object can stay at the node: its fingers and the environment contacts, all sticking, hold it
-        (equilibrium.held, the verifier's test); with the goal's at_rest in the goal region, the environment alone.
-        Computed once per node."""
-        node = self.nodes[index]
-        if node.rests is None:
-            node.rests = self.holds_at(node.q, node.fingers)
-        return node.rests
-
     def holds_at(self, q, fingers: tuple[Finger, ...]) -> bool:
-        """equilibrium.held at q under the fingers, or with none where the goal says at_rest and q is in it."""
+        """Whether the object can stay at q: the fingers and the environment contacts, all sticking, hold it
+        (equilibrium.held, the verifier's test); with the goal's at_rest in the goal region, the environment alone."""
         if self.problem.goal_at_rest and self.problem.in_goal(q):
             fingers = ()
         return held(self.problem, self.world.physics, q, *finger_arrays(fingers))
 
-    def _goal_reached(self, index: int) -> bool:
-        """The goal test: the node lies in the goal region and the object can stay there (rests)."""
-        return self._goal_distances[index] <= 1.0 and self.rests(index)
-
-    def path_indices(self, index: int | None = None) -> list[int]:
-        """Node indices from the start to `index` (default: the best node)."""
-        i = self.best_index() if index is None else index
-        chain = []
-        while i is not None:
-            chain.append(i)
-            i = self.nodes[i].parent
-        return chain[::-1]
+    def configure(self, settings: Settings) -> None:
+        """Take new parameters for the next run; the tree's metric follows their w_r."""
+        self.settings = settings.validated()
+        self.tree.w_r = settings.w_r
 
     @property
     def solved(self) -> bool:
-        return self.goal_index is not None
+        return self.tree.goal_index is not None
 
     @property
     def exhausted(self) -> bool:
@@ -200,19 +143,19 @@ class Search:
         q_rand, to_goal = self._sample_pose()
         open_nodes = self._open_nodes(to_goal)
         if open_nodes:
-            index = open_nodes[int(np.argmin(self.goal_distances()[open_nodes]))]
-            self.nodes[index].expanded = True
+            index = open_nodes[int(np.argmin(self.tree.goal_distances()[open_nodes]))]
+            self.tree.nodes[index].expanded = True
         elif to_goal:
-            index = int(np.argmin(self.goal_region_distances()))
+            index = int(np.argmin(self.tree.goal_region_distances()))
         else:
-            index = int(np.argmin(self.distances(q_rand)))
+            index = int(np.argmin(self.tree.distances(q_rand)))
         self._expand(index, self._target(index, q_rand, to_goal), should_stop)
 
     def _target(self, index: int, q_rand, to_goal: bool) -> np.ndarray:
         """The pose EXTEND steers node `index` toward: q_rand, or for a goal sample the goal pose with the node's own
         values on the goal's free axes (problem.goal_for). A free theta thus asks for no turn: steering to the
         goal's nominal theta would turn the object for nothing, and away from where it can stay."""
-        return self.problem.goal_for(self.nodes[index].q) if to_goal else q_rand
+        return self.problem.goal_for(self.tree.nodes[index].q) if to_goal else q_rand
 
     def _sample_pose(self) -> tuple[np.ndarray, bool]:
         """SAMPLE-OBJECT-CONFIG: (the goal, True) with probability goal_bias, else (a uniform pose in the bounds,
@@ -226,11 +169,11 @@ class Search:
         """For a goal sample under greedy goal expansion, the nodes not yet extended toward the goal; else []."""
         if not to_goal or self.settings.goal_expansion != "greedy":
             return []
-        return [i for i, n in enumerate(self.nodes) if not n.expanded]
+        return [i for i, n in enumerate(self.tree.nodes) if not n.expanded]
 
     def modes_of(self, index: int) -> list[tuple[str, ...]]:
         """CONTACT-MODE-ENUMERATION at a node, cached."""
-        node = self.nodes[index]
+        node = self.tree.nodes[index]
         if node.modes is None:
             node.modes = enumerate_modes(node.contacts.points, node.contacts.normals)
         return node.modes
@@ -244,7 +187,7 @@ class Search:
     def extend(self, index: int, q_rand, mode: tuple[str, ...], should_stop=lambda: False) -> int | None:
         """EXTEND(m, q_near, q_rand): the index of the new node, or None when the object did not move (or, with
         stability_margin_min, its first piece of motion was not stable enough)."""
-        node = self.nodes[index]
+        node = self.tree.nodes[index]
         targets = turn_targets(node.q, q_rand)
         fingers, relocation = node.fingers, None
         collided = node.segment is not None and node.segment.stop is Stop.FINGER_COLLISION
@@ -364,7 +307,7 @@ class Search:
                        end_contacts, Stop.REACHED)
 
     def _near_node(self, q) -> bool:
-        return float(self.distances(q).min()) < TRAPPED_DISTANCE
+        return float(self.tree.distances(q).min()) < TRAPPED_DISTANCE
 
     def _pieces(self, segment: Segment) -> list[Segment]:
         """The segment cut at `waypoints` evenly spaced steps into consecutive pieces."""
@@ -387,18 +330,9 @@ class Search:
     def _add_pieces(self, parent: int, fingers, relocation: Solution | None, pieces: list[Segment]) -> int:
         """Add the pieces' ends as a chain of nodes: waypoint nodes, then the extension's end node."""
         for k, piece in enumerate(pieces):
-            parent = self._add_node(Node(piece.poses[-1], fingers, piece.end_contacts, parent, piece,
+            parent = self.tree.add(Node(piece.poses[-1], fingers, piece.end_contacts, parent, piece,
                                          relocation if k == 0 else None, waypoint=k < len(pieces) - 1))
         return parent
-
-    def _add_node(self, node: Node) -> int:
-        self.nodes.append(node)
-        self._poses.append(node.q)
-        self._goal_distances.append(self.problem.goal_distance(node.q))
-        index = len(self.nodes) - 1
-        if self.goal_index is None and self._goal_reached(index):
-            self.goal_index = index
-        return index
 
     # -- stability margins (paper Section V-A) ------------------------------------------------------------------
 
@@ -419,7 +353,7 @@ class Search:
 
     def motion_margins(self, index: int) -> tuple[float, ...]:
         """The stability margin of every motion step of the node's segment (computed once)."""
-        node = self.nodes[index]
+        node = self.tree.nodes[index]
         if node.margins is None:
             s = node.segment
             node.margins = tuple(self.step_margin(s.poses[k], node.fingers, s.contacts[k], s.modes[k], solution.v)
@@ -427,30 +361,11 @@ class Search:
         return node.margins
 
     def trajectory(self, planning_time_s: float = 0.0) -> Trajectory:
-        """Every step of the path to the best node, start to end (see cmg_ompl.trajectory); the motion steps carry
-        their stability margins when stability_margin_min is set."""
-        path = self.path_indices()
-        with_margins = self.settings.stability_margin_min is not None
-        steps: list[Step] = []
-        for parent, child in zip(path, path[1:]):
-            before, node = self.nodes[parent], self.nodes[child]
-            if node.relocation is not None:
-                rest = ("fixed",) * len(before.contacts)
-                steps.append(Step(tuple(before.q), fingers_at(before.fingers, node.relocation.finger_forces),
-                                  contacts_at(before.contacts, rest, node.relocation.env_forces)))
-            segment = node.segment
-            margins = self.motion_margins(child) if with_margins else (None,) * len(segment.solutions)
-            for k, (solution, margin) in enumerate(zip(segment.solutions, margins)):
-                steps.append(Step(tuple(segment.poses[k]), fingers_at(node.fingers, solution.finger_forces),
-                                  contacts_at(segment.contacts[k], segment.modes[k], solution.env_forces), margin))
-        last = self.nodes[path[-1]]
-        hold = self.world.hold(last.q, last.fingers, last.contacts, self.settings.solver)
-        steps.append(Step(tuple(last.q), fingers_at(last.fingers, hold.finger_forces if hold.feasible else None),
-                          contacts_at(last.contacts, ("fixed",) * len(last.contacts),
-                                      hold.env_forces if hold.feasible else None)))
-        return Trajectory(problem=self.problem.name, solved=self.solved, seed=self.settings.seed,
-                          planning_time_s=planning_time_s, steps=tuple(steps),
-                          tree_nodes=sum(1 for n in self.nodes if not n.waypoint), path_nodes=len(path))
+        """The path to the best node as a Trajectory (export.path_trajectory); the motion steps carry their
+        stability margins when stability_margin_min is set."""
+        margins = None if self.settings.stability_margin_min is None else self.motion_margins
+        return path_trajectory(self.tree, self.world, self.settings.solver, margins, self.settings.seed,
+                               planning_time_s)
 
 
 class RandomTreeSearch(Search):
@@ -461,9 +376,9 @@ class RandomTreeSearch(Search):
 
     def _iterate(self, should_stop) -> None:
         q_rand, to_goal = self._sample_pose()
-        for index in self._open_nodes(to_goal) or range(len(self.nodes)):
+        for index in self._open_nodes(to_goal) or range(len(self.tree.nodes)):
             if self._done(should_stop):
                 return
             if to_goal:
-                self.nodes[index].expanded = True
+                self.tree.nodes[index].expanded = True
             self._expand(index, self._target(index, q_rand, to_goal), should_stop)

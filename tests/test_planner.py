@@ -21,8 +21,9 @@ from cmg_ompl.fingers import Finger
 from cmg_ompl.integrate import steered_twist
 from cmg_ompl.planner import CMGPlanner
 from cmg_ompl.problem import Problem, load_problem
-from cmg_ompl.search import Node, RandomTreeSearch, Search, Settings, turn_targets
+from cmg_ompl.search import RandomTreeSearch, Search, Settings, turn_targets
 from cmg_ompl.setup import EllipseGoal, PoseProjection, make_setup, pose_of
+from cmg_ompl.tree import Node
 
 PROBLEMS_DIR = Path(__file__).resolve().parent.parent / "problems"
 SOLVE_TIME = 20.0          # P1 and P2 solve in well under a second; this is only a safety net
@@ -351,7 +352,7 @@ def test_search_solves_p2_with_finger_relocations(p2):
                    if a.q == b.q and a.finger_key() != b.finger_key()]
     assert relocations
     assert trajectory.finger_relocations == len(relocations)
-    assert trajectory.path_nodes == len(search.path_indices())
+    assert trajectory.path_nodes == len(search.tree.path_indices())
 
 
 def spy_on_extend(search: Search) -> list[tuple[int, np.ndarray]]:
@@ -373,7 +374,7 @@ def test_nearest_goal_expansion_measures_to_the_goal_region(p5):
     """Node 1 is farther from the goal's nominal pose (theta 0) than node 0 but nearer its region (theta free)."""
     search = Search(p5, Settings(seed=0, goal_bias=1.0, goal_expansion="nearest"), start=np.array([0.0, 1.5, 0.0]))
     q = np.array([1.5, 1.5, 3.0])
-    search._add_node(Node(q, search.nodes[0].fingers, search.world.contacts(q), parent=0))
+    search.tree.add(Node(q, search.tree.nodes[0].fingers, search.world.contacts(q), parent=0))
     asked = spy_on_extend(search)
     search.run(should_stop=lambda: len(asked) > 0)
     assert asked[0][0] == 1
@@ -384,12 +385,12 @@ def test_algorithm_2_steers_every_node_to_its_own_goal_point(p5):
     search = RandomTreeSearch(p5, Settings(seed=0, goal_bias=1.0), start=np.array([0.0, 3.0, 0.0]))
     for q in ([1.0, 3.0, 1.0], [-1.0, 3.0, -2.0]):     # in the air, like the start: one mode each, all separate
         q = np.array(q)
-        search._add_node(Node(q, search.nodes[0].fingers, search.world.contacts(q), parent=0))
+        search.tree.add(Node(q, search.tree.nodes[0].fingers, search.world.contacts(q), parent=0))
     asked = spy_on_extend(search)
     search.run(should_stop=lambda: len(asked) >= 3)
     assert {index for index, _ in asked} == {0, 1, 2}
     for index, q_rand in asked:
-        np.testing.assert_array_equal(q_rand, [*p5.goal[:2], search.nodes[index].q[2]])
+        np.testing.assert_array_equal(q_rand, [*p5.goal[:2], search.tree.nodes[index].q[2]])
 
 
 def test_relocation_is_skipped_only_where_no_fingers_can_move_the_object(p1, p3):
@@ -397,16 +398,16 @@ def test_relocation_is_skipped_only_where_no_fingers_can_move_the_object(p1, p3)
     skipped = 0
     p7 = load_problem(PROBLEMS_DIR / "p7_planar_passage.toml")   # on the table, through min_tracking
     for problem in (p1, p3, p7):
-        tree = Search(problem, Settings(seed=0, max_nodes=40))
-        tree.run()
+        search = Search(problem, Settings(seed=0, max_nodes=40))
+        search.run()
         probe = Search(problem, Settings(seed=1, relocation_attempts=40))
         probe._fingers_can_move = lambda node, mode, targets: True
         bounds = np.asarray(problem.bounds)
-        for index, node in enumerate(tree.nodes):
+        for index, node in enumerate(search.tree.nodes):
             q_rand = rng.uniform(bounds[:, 0], bounds[:, 1])
-            for mode in tree.modes_of(index):
+            for mode in search.modes_of(index):
                 targets = turn_targets(node.q, q_rand)
-                if not tree._fingers_can_move(node, mode, targets):
+                if not search._fingers_can_move(node, mode, targets):
                     skipped += 1
                     assert probe.change_fingers(node, mode, targets) is None
     assert skipped > 10
@@ -422,10 +423,10 @@ def test_fingers_that_push_the_object_astray_are_relocated():
     moved = {}
     for min_tracking in (-1.0, 0.9):
         search = Search(problem, Settings(seed=0, min_tracking=min_tracking))
-        search.nodes[0].fingers = pusher
+        search.tree.nodes[0].fingers = pusher
         assert search.modes_of(0) == [()]                # free: the mode allows any motion
         index = search.extend(0, target, ())
-        node = search.nodes[index]
+        node = search.tree.nodes[index]
         v = node.segment.solutions[0].v
         asked = steered_twist(problem.start, target, search.settings.h)
         moved[min_tracking] = (node.fingers, float(v @ asked / np.linalg.norm(v) / np.linalg.norm(asked)))
@@ -436,4 +437,4 @@ def test_fingers_that_push_the_object_astray_are_relocated():
 def test_search_stops_when_asked(p5):
     search = Search(p5, Settings(seed=0))
     assert not search.run(should_stop=lambda: True)
-    assert len(search.nodes) == 1
+    assert len(search.tree.nodes) == 1

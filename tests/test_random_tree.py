@@ -52,12 +52,12 @@ def test_each_sample_is_extended_from_every_node_under_every_mode(p1):
 
     search.extend = recording_extend
     for _ in range(2):
-        before = len(search.nodes)
+        before = len(search.tree.nodes)
         calls.clear()
         search._iterate(lambda: False)
         assert not search.solved
         assert calls == [(i, mode) for i in range(before) for mode in search.modes_of(i)]
-    assert len(search.nodes) > 1
+    assert len(search.tree.nodes) > 1
 
 
 def test_greedy_goal_sample_sweeps_only_nodes_not_yet_sent_to_the_goal(p1):
@@ -71,7 +71,7 @@ def test_greedy_goal_sample_sweeps_only_nodes_not_yet_sent_to_the_goal(p1):
 
     search._expand = recording_expand
     search._iterate(lambda: False)
-    grown = len(search.nodes)
+    grown = len(search.tree.nodes)
     search._iterate(lambda: False)
     assert grown > 1
     assert swept == list(range(grown))
@@ -81,7 +81,7 @@ def test_node_cap_is_respected(p5):
     search = RandomTreeSearch(p5, Settings(seed=0, max_nodes=7))
     assert not search.run()
     assert search.extensions == 7
-    assert sum(1 for n in search.nodes if not n.waypoint) == 8
+    assert sum(1 for n in search.tree.nodes if not n.waypoint) == 8
 
 
 def test_time_limit_is_honoured(p5):

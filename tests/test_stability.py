@@ -118,7 +118,7 @@ def test_margin_reaches_agrees_with_the_lp(height):
 
 
 def tree_margins(search: Search) -> list[float]:
-    return [m for i in range(1, len(search.nodes)) for m in search.motion_margins(i)]
+    return [m for i in range(1, len(search.tree.nodes)) for m in search.motion_margins(i)]
 
 
 def test_filter_never_admits_a_motion_below_the_threshold(p1):
@@ -129,7 +129,7 @@ def test_filter_never_admits_a_motion_below_the_threshold(p1):
 
     search = Search(p1, Settings(seed=0, max_nodes=30, stability_margin_min=threshold))
     search.run()
-    assert len(search.nodes) > 1
+    assert len(search.tree.nodes) > 1
     assert min(tree_margins(search)) >= threshold - 1e-7
 
 
@@ -138,7 +138,7 @@ def test_more_relocation_candidates_never_pick_a_less_stable_grasp(p1):
     relocation_candidates = 6 is the one relocation_candidates = 1 takes."""
     def relocation(seed: int, candidates: int) -> tuple[tuple[str, ...], float]:
         search = Search(p1, Settings(seed=seed, relocation_candidates=candidates))
-        start = search.nodes[0]
+        start = search.tree.nodes[0]
         targets = (np.asarray(p1.goal, dtype=float),)
         for mode in search.modes_of(0):
             change = search.change_fingers(start, mode, targets)
@@ -170,7 +170,7 @@ def test_trajectory_carries_margins_only_when_asked(p1):
     assert search.run()
     trajectory = search.trajectory()
     margins = [s.margin for s in trajectory.steps if s.margin is not None]
-    assert len(margins) == sum(len(search.nodes[i].segment.solutions) for i in search.path_indices()[1:])
+    assert len(margins) == sum(len(search.tree.nodes[i].segment.solutions) for i in search.tree.path_indices()[1:])
     assert trajectory.stats()["min_stability_margin"] == pytest.approx(min(margins))
 
     loaded = Trajectory.from_json(trajectory.to_json())
