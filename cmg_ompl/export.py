@@ -12,8 +12,8 @@ Margins = Callable[[int], Sequence[float]]
 """margins(index): the stability margin of every motion step of the node's segment."""
 
 
-def path_trajectory(tree: Tree, world: World, solver: str, margins: Margins | None, seed: int,
-                    planning_time_s: float) -> Trajectory:
+def path_trajectory(tree: Tree, world: World, margins: Margins | None, seed: int, planning_time_s: float
+                    ) -> Trajectory:
     """Every step of the path to the tree's best node, start to end: a relocation step at the old pose where the
     fingers change, the segment's motion steps (with margins(index) when margins is given), and a last step with
     the forces that hold the object at the end pose (World.hold, none if infeasible)."""
@@ -31,7 +31,7 @@ def path_trajectory(tree: Tree, world: World, solver: str, margins: Margins | No
             steps.append(Step(tuple(segment.poses[k]), fingers_at(node.fingers, solution.finger_forces),
                               contacts_at(segment.contacts[k], segment.modes[k], solution.env_forces), margin))
     last = tree.nodes[path[-1]]
-    hold = world.hold(last.q, last.fingers, last.contacts, solver)
+    hold = world.hold(last.q, last.fingers, last.contacts)
     steps.append(Step(tuple(last.q), fingers_at(last.fingers, hold.finger_forces if hold.feasible else None),
                       contacts_at(last.contacts, ("fixed",) * len(last.contacts),
                                   hold.env_forces if hold.feasible else None)))

@@ -53,46 +53,45 @@ class Stop(str, Enum):
 
 @dataclass(frozen=True, eq=False)
 class World:
-    """Everything the physics needs about a problem, without OMPL."""
+    """Everything the physics needs about a problem, without OMPL, and the QP backend that solves its QPs."""
 
     obj: Polygon
     env: Environment
     physics: Physics
     problem: object
+    solver: str = DEFAULT_SOLVER
 
     def contacts(self, q) -> Contacts:
         """Environment contacts of the object at pose q (world frame)."""
         return self.env.contacts(self.obj, q)
 
-    def solve(self, q, fingers: Sequence[Finger], contacts: Contacts, modes: Sequence[str], v_desired,
-              solver: str) -> Solution:
+    def solve(self, q, fingers: Sequence[Finger], contacts: Contacts, modes: Sequence[str], v_desired) -> Solution:
         """CLOSEST-FEASIBLE-VEL at pose q: eq. 5 with the fingers fixed and the contacts under `modes`."""
         return closest_feasible_velocity_pairs(self.physics, float(q[2]), [(f.point, f.normal) for f in fingers],
                                                contacts.object_frame_pairs(q), contacts.distances.tolist(),
-                                               tuple(modes), v_desired, solver)
+                                               tuple(modes), v_desired, self.solver)
 
-    def mode_velocity(self, q, contacts: Contacts, modes: Sequence[str], v_desired, solver: str) -> np.ndarray | None:
+    def mode_velocity(self, q, contacts: Contacts, modes: Sequence[str], v_desired) -> np.ndarray | None:
         """mechanics.mode_velocity at pose q: the desired twist projected on the mode's velocity constraints."""
         return mode_velocity_pairs(contacts.object_frame_pairs(q), contacts.distances.tolist(), tuple(modes),
-                                   v_desired, solver)
+                                   v_desired, self.solver)
 
-    def follows_mode(self, q, contacts: Contacts, modes: Sequence[str], v_desired, v, min_tracking: float,
-                     solver: str) -> bool:
+    def follows_mode(self, q, contacts: Contacts, modes: Sequence[str], v_desired, v, min_tracking: float) -> bool:
         """cos(v, p) >= min_tracking, p = mode_velocity(v_desired): the twist v follows the motion the mode allows
         toward the target; false when that motion is shorter than ZERO_VELOCITY (its direction is then noise).
         Always true with min_tracking -1, and in the vertical plane, where eq. 5's twist is p whatever the fingers."""
         if min_tracking <= -1.0 or self.physics.plane == "vertical":
             return True
-        p = self.mode_velocity(q, contacts, modes, v_desired, solver)
+        p = self.mode_velocity(q, contacts, modes, v_desired)
         if p is None:
             return False
         length = float(np.linalg.norm(p))
         return length >= ZERO_VELOCITY and float(v @ p) >= min_tracking * float(np.linalg.norm(v)) * length
 
-    def hold(self, q, fingers: Sequence[Finger], contacts: Contacts, solver: str) -> Solution:
+    def hold(self, q, fingers: Sequence[Finger], contacts: Contacts) -> Solution:
         """Static equilibrium at q with forces: every contact sticking (gaps ignored), the fingers fixed, v = 0."""
         touching = Contacts(contacts.points, contacts.normals, np.zeros(len(contacts)))
-        return self.solve(q, fingers, touching, ("fixed",) * len(contacts), np.zeros(3), solver)
+        return self.solve(q, fingers, touching, ("fixed",) * len(contacts), np.zeros(3))
 
 
 @dataclass(frozen=True, eq=False)
@@ -217,7 +216,7 @@ def _before_loss(world: World, q, v, contacts: Contacts, modes: tuple[str, ...])
 
 
 def _step_solution(world: World, q, fingers: Sequence[Finger], contacts: Contacts, modes: tuple[str, ...],
-                   remaining: np.ndarray, h: float, solver: str, reach: float) -> tuple[Solution, float]:
+                   remaining: np.ndarray, h: float, reach: float) -> tuple[Solution, float]:
     """Eq. 5 toward the remaining twist r shortened to the length whose answer should be h long, and that length.
 
     reach predicts |P(r)|, the length of the answer toward the whole of r (exact for the mode's homogeneous
@@ -230,20 +229,36 @@ def _step_solution(world: World, q, fingers: Sequence[Finger], contacts: Contact
     distance = _length(remaining)
     length = max(h, min(distance, h * distance / reach))
     if length > h:
-        solution = world.solve(q, fingers, contacts, modes, shortened(remaining, length), solver)
+        solution = world.solve(q, fingers, contacts, modes, shortened(remaining, length))
         if solution.feasible and _length(solution.v) <= h:
             return solution, length
-    return world.solve(q, fingers, contacts, modes, shortened(remaining, h), solver), min(distance, h)
+    return world.solve(q, fingers, contacts, modes, shortened(remaining, h)), min(distance, h)
+
+
+def _never() -> bool:
+    """The default should_stop: integrate until another event ends the path."""
+    return False
+
+
+@dataclass(frozen=True)
+class Stepping:
+    """How forward_integrate steps: answers about h long, at most max_steps of them, should_stop() polled before
+    each; a twist whose cosine with the mode's motion is below min_tracking ends the path (-1: never)."""
+
+    h: float = 0.2
+    max_steps: int = 50
+    min_tracking: float = -1.0
+    should_stop: Callable[[], bool] = _never
 
 
 def forward_integrate(world: World, q_start, q_target, fingers: Sequence[Finger], contacts: Contacts,
-                      modes: Sequence[str], *, h: float = 0.2, max_steps: int = 50, solver: str = DEFAULT_SOLVER,
-                      should_stop: Callable[[], bool] = lambda: False, first: Solution | None = None,
-                      min_tracking: float = -1.0) -> Segment:
+                      modes: Sequence[str], stepping: Stepping = Stepping(), first: Solution | None = None
+                      ) -> Segment:
     """FORWARD-INTEGRATE(q_start, q_target, fingers, mode): the dense path and the reason it ended. `first`, when
     given, is the caller's solution of the first step's QP (the steered twist toward q_target at q_start), already
     checked by the caller. A step whose twist no longer follows the mode's motion (World.follows_mode with
-    min_tracking) ends the path before it, as the fingers pushing the object astray."""
+    stepping.min_tracking) ends the path before it, as the fingers pushing the object astray."""
+    h = stepping.h
     q = np.asarray(q_start, dtype=float)
     modes = tuple(modes)
     poses, used_contacts, used_modes, solutions = [q], [], [], []
@@ -253,8 +268,8 @@ def forward_integrate(world: World, q_start, q_target, fingers: Sequence[Finger]
                        stop)
 
     reach = math.inf
-    for _ in range(max_steps):
-        if should_stop():
+    for _ in range(stepping.max_steps):
+        if stepping.should_stop():
             return finish(Stop.INTERRUPTED, contacts)
         remaining = desired_twist(q, q_target)
         distance = _length(remaining)
@@ -262,7 +277,7 @@ def forward_integrate(world: World, q_start, q_target, fingers: Sequence[Finger]
             return finish(Stop.REACHED, contacts)
         checked = first is not None
         if first is None:
-            solution, steered = _step_solution(world, q, fingers, contacts, modes, remaining, h, solver, reach)
+            solution, steered = _step_solution(world, q, fingers, contacts, modes, remaining, h, reach)
         else:
             solution, steered, first = first, min(distance, h), None
         if not solution.feasible:
@@ -274,7 +289,7 @@ def forward_integrate(world: World, q_start, q_target, fingers: Sequence[Finger]
         if speed > h + 2.0 * CONTACT_DISTANCE:
             return finish(Stop.INFEASIBLE, contacts)
         if not checked and not world.follows_mode(q, contacts, modes, shortened(remaining, steered), solution.v,
-                                                  min_tracking, solver):
+                                                  stepping.min_tracking):
             return finish(Stop.ASTRAY, contacts)
         q_next = se2.step(q, solution.v)
         stop = None

@@ -23,7 +23,7 @@ from .fingers import Finger, FingerSampler, finger_arrays, fingers_ok, initial_f
 from .equilibrium import held
 from .export import path_trajectory
 from .geometry import Contacts
-from .integrate import Segment, Stop, World, desired_twist, forward_integrate, steered_twist
+from .integrate import Segment, Stepping, Stop, World, desired_twist, forward_integrate, steered_twist
 from .mechanics import (DEFAULT_SOLVER, Physics, Solution, feasibility_depends_on_twist, margin_reaches,
                          mean_distance, stability_margin)
 from .modes import enumerate_modes
@@ -98,7 +98,7 @@ class Search:
         self.problem = problem
         self.settings = settings.validated()
         self.sampler = FingerSampler(problem)
-        self.world = World(problem.obj, problem.environment, Physics.from_problem(problem), problem)
+        self.world = World(problem.obj, problem.environment, Physics.from_problem(problem), problem, settings.solver)
         self.rng = np.random.default_rng(settings.seed)
         q0 = np.array(problem.start if start is None else start, dtype=float)
         self.tree = Tree(problem, Node(q0, initial_fingers(problem), self.world.contacts(q0)), settings.w_r,
@@ -114,9 +114,11 @@ class Search:
         return held(self.problem, self.world.physics, q, *finger_arrays(fingers))
 
     def configure(self, settings: Settings) -> None:
-        """Take new parameters for the next run; the tree's metric follows their w_r."""
+        """Take new parameters for the next run; the tree's metric follows their w_r, the world's QP backend their
+        solver."""
         self.settings = settings.validated()
         self.tree.w_r = settings.w_r
+        self.world = replace(self.world, solver=settings.solver)
 
     @property
     def solved(self) -> bool:
@@ -201,9 +203,8 @@ class Search:
             target, first = motion
         distance = float(np.linalg.norm(desired_twist(node.q, target)))
         max_steps = self.settings.max_steps_factor * max(1, math.ceil(distance / self.settings.h))
-        segment = forward_integrate(self.world, node.q, target, fingers, node.contacts, mode, h=self.settings.h,
-                                    max_steps=max_steps, solver=self.settings.solver, should_stop=should_stop,
-                                    first=first, min_tracking=self.settings.min_tracking)
+        stepping = Stepping(self.settings.h, max_steps, self.settings.min_tracking, should_stop)
+        segment = forward_integrate(self.world, node.q, target, fingers, node.contacts, mode, stepping, first)
         segment = self._cut_at_goal(segment, fingers)
         if not segment.moved:
             return None
@@ -220,8 +221,8 @@ class Search:
         infeasible answer ends the search."""
         for target in targets:
             v_desired = steered_twist(node.q, target, self.settings.h)
-            solution = self.world.solve(node.q, fingers, node.contacts, mode, v_desired, self.settings.solver)
-            if not solution.feasible and not feasibility_depends_on_twist(self.world.physics, self.settings.solver):
+            solution = self.world.solve(node.q, fingers, node.contacts, mode, v_desired)
+            if not solution.feasible and not feasibility_depends_on_twist(self.world.physics, self.world.solver):
                 return None
             if (solution.feasible and float(np.linalg.norm(solution.v)) >= ZERO_VELOCITY
                     and self._tracks_mode(node, mode, v_desired, solution.v)
@@ -234,8 +235,7 @@ class Search:
         min_tracking): fingers that can push the object only well away from it count as not moving it, and
         CHANGE-MANIP-CONTACT looks for better ones. min_tracking -1 is the paper's rule (relocate only at zero
         velocity)."""
-        return self.world.follows_mode(node.q, node.contacts, mode, v_desired, v, self.settings.min_tracking,
-                                       self.settings.solver)
+        return self.world.follows_mode(node.q, node.contacts, mode, v_desired, v, self.settings.min_tracking)
 
     def change_fingers(self, node: Node, mode, targets
                        ) -> tuple[tuple[Finger, ...], Solution, np.ndarray, Solution] | None:
@@ -254,7 +254,7 @@ class Search:
                          ) if keep else ()
             kept_fingers = tuple(node.fingers[i] for i in kept)
             if kept not in node.holds:
-                node.holds[kept] = self.world.hold(node.q, kept_fingers, node.contacts, self.settings.solver)
+                node.holds[kept] = self.world.hold(node.q, kept_fingers, node.contacts)
             hold = node.holds[kept]
             if not hold.feasible:
                 continue
@@ -283,8 +283,7 @@ class Search:
         if self.world.physics.plane != "vertical" and self.settings.min_tracking <= -1.0:
             return True
         for target in targets:
-            v = self.world.mode_velocity(node.q, node.contacts, mode, steered_twist(node.q, target, self.settings.h),
-                                         self.settings.solver)
+            v = self.world.mode_velocity(node.q, node.contacts, mode, steered_twist(node.q, target, self.settings.h))
             if v is not None and float(np.linalg.norm(v)) >= ZERO_VELOCITY:
                 return True
         return False
@@ -349,7 +348,7 @@ class Search:
         forces are feasible, so its margin is >= 0)."""
         required = self.settings.stability_margin_min
         return not required or margin_reaches(self.world.physics, *_object_frame(q, fingers, contacts), modes, v,
-                                              required, length=self.margin_length, solver=self.settings.solver)
+                                              required, length=self.margin_length, solver=self.world.solver)
 
     def motion_margins(self, index: int) -> tuple[float, ...]:
         """The stability margin of every motion step of the node's segment (computed once)."""
@@ -364,8 +363,7 @@ class Search:
         """The path to the best node as a Trajectory (export.path_trajectory); the motion steps carry their
         stability margins when stability_margin_min is set."""
         margins = None if self.settings.stability_margin_min is None else self.motion_margins
-        return path_trajectory(self.tree, self.world, self.settings.solver, margins, self.settings.seed,
-                               planning_time_s)
+        return path_trajectory(self.tree, self.world, margins, self.settings.seed, planning_time_s)
 
 
 class RandomTreeSearch(Search):

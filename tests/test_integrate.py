@@ -18,7 +18,7 @@ import pytest
 from cmg_ompl import se2
 from cmg_ompl.fingers import Finger, fingers_ok
 from cmg_ompl.geometry import Contacts
-from cmg_ompl.integrate import Stop, World, forward_integrate, match_contacts
+from cmg_ompl.integrate import Stepping, Stop, World, forward_integrate, match_contacts
 from cmg_ompl.mechanics import Physics
 from cmg_ompl.problem import load_problem
 from cmg_ompl.tolerances import CONTACT_DISTANCE, PENETRATION
@@ -178,7 +178,7 @@ def test_fig2_goal2_stops_at_zero_velocity_at_the_top_of_the_pivot_manifold(fig2
     delta = q_target - recorded
     v_star = np.r_[se2.rotation(recorded[2]).T @ delta[:2], delta[2]]
     v_star *= 0.2 / np.linalg.norm(v_star)
-    still = world.solve(recorded, fingers, contacts, ("left",) * len(contacts), v_star, "daqp")
+    still = world.solve(recorded, fingers, contacts, ("left",) * len(contacts), v_star)
     assert still.feasible and np.linalg.norm(still.v) > 0.1
 
 
@@ -186,14 +186,14 @@ def test_fig2_goal2_stops_at_zero_velocity_at_the_top_of_the_pivot_manifold(fig2
 # A 1 x 1 block on P1's floor (top y = 0, wall face x = 0), friction 0.3, one finger.
 # ---------------------------------------------------------------------------------------------------------------
 
-def slide_left(world, q_target, q_start=(3.0, 0.5, 0.0), **options):
+def slide_left(world, q_target, q_start=(3.0, 0.5, 0.0), stepping: Stepping = Stepping()):
     """The block at q_start pushed by a finger at the middle of its right face toward q_target, both floor contacts
-    'left'; options go to forward_integrate."""
+    'left', stepping as given."""
     q = np.array(q_start)
     contacts = world.contacts(q)
     # Sliding toward -x is 'left' for a floor contact: its tangent (n_y, -n_x) = (1, 0) is +x.
     return forward_integrate(world, q, q_target, (Finger(0, 1, (0.5, 0.0), RIGHT_FACE),), contacts,
-                             modes_by_x(contacts, "left", "left"), **options)
+                             modes_by_x(contacts, "left", "left"), stepping)
 
 
 def test_block_pushed_left_slides_to_the_target(p1):
@@ -236,7 +236,7 @@ def test_a_given_first_step_solution_is_used_as_the_first_step(p1):
     plain = forward_integrate(world, q, target, finger, contacts, modes)
     given = forward_integrate(world, q, target, finger, contacts, modes, first=plain.solutions[0])
     np.testing.assert_array_equal(given.poses, plain.poses)
-    slower = world.solve(q, finger, contacts, modes, np.array([-0.1, 0.0, 0.0]), "daqp")
+    slower = world.solve(q, finger, contacts, modes, np.array([-0.1, 0.0, 0.0]))
     other = forward_integrate(world, q, target, finger, contacts, modes, first=slower)
     assert other.solutions[0] is slower
     np.testing.assert_allclose(other.poses[1], se2.step(q, slower.v))
@@ -280,7 +280,7 @@ def test_block_pushed_at_the_top_pivots_about_its_bottom_right_corner(p1):
 
 
 def test_should_stop_interrupts_before_any_step(p1):
-    segment = slide_left(world_of(p1), (2.0, 0.5, 0.0), should_stop=lambda: True)
+    segment = slide_left(world_of(p1), (2.0, 0.5, 0.0), stepping=Stepping(should_stop=lambda: True))
     assert segment.stop is Stop.INTERRUPTED
     assert not segment.moved
     np.testing.assert_array_equal(segment.poses, [(3.0, 0.5, 0.0)])
@@ -293,7 +293,7 @@ def test_should_stop_is_asked_before_every_step(p1):
         calls.append(None)
         return len(calls) >= 3
 
-    segment = slide_left(world_of(p1), (2.0, 0.5, 0.0), should_stop=third_call)
+    segment = slide_left(world_of(p1), (2.0, 0.5, 0.0), stepping=Stepping(should_stop=third_call))
     assert segment.stop is Stop.INTERRUPTED
     assert len(segment.solutions) == 2 and len(segment.poses) == 3
     np.testing.assert_allclose(segment.poses[-1], (2.6, 0.5, 0.0), atol=1e-6)  # two steps of h = 0.2
@@ -333,7 +333,7 @@ def test_finger_square_hitting_a_neighbour_stops_before_the_collision():
     # a small h so that steps fit before the collision (h = 0.2 would turn ~0.14 rad at once); h must stay above
     # REACHED_DISTANCE (see test_a_step_shorter_than_the_reached_distance_is_not_reached)
     segment = forward_integrate(world, q, q_target, finger, contacts, modes_by_x(contacts, "separate", "fixed"),
-                                h=0.02)
+                                Stepping(h=0.02))
     assert segment.stop is Stop.FINGER_COLLISION
     assert segment.moved
     end = segment.poses[-1]
@@ -349,7 +349,8 @@ def test_finger_square_hitting_a_neighbour_stops_before_the_collision():
 
 
 def test_a_step_shorter_than_the_reached_distance_is_not_reached(p1):
-    segment = slide_left(world_of(p1), (2.0, 0.5, 0.0), h=0.005, max_steps=400)  # 1.0 in steps of 0.005: 200 steps
+    # 1.0 in steps of 0.005: 200 steps
+    segment = slide_left(world_of(p1), (2.0, 0.5, 0.0), stepping=Stepping(h=0.005, max_steps=400))
     assert segment.stop is Stop.REACHED and segment.moved
     np.testing.assert_allclose(segment.poses[-1], (2.0, 0.5, 0.0), atol=1e-2)  # REACHED_DISTANCE
 
@@ -433,9 +434,9 @@ def test_fingers_pushing_astray_end_the_integration():
     pusher = [Finger(0, 1, (0.5, 0.0), (-1.0, 0.0))]
     contacts = world.contacts(start)
     assert len(contacts) == 0
-    astray = forward_integrate(world, start, target, pusher, contacts, (), min_tracking=0.9)
+    astray = forward_integrate(world, start, target, pusher, contacts, (), Stepping(min_tracking=0.9))
     assert astray.stop is Stop.ASTRAY and not astray.moved
-    pushed = forward_integrate(world, start, target, pusher, contacts, (), min_tracking=-1.0)
+    pushed = forward_integrate(world, start, target, pusher, contacts, (), Stepping(min_tracking=-1.0))
     assert pushed.stop is not Stop.ASTRAY and pushed.moved
     v = pushed.solutions[0].v
     assert float(v @ [0.0, 1.0, 0.0]) / float(np.linalg.norm(v)) < 0.6
@@ -450,7 +451,7 @@ def test_no_twist_follows_a_mode_that_allows_no_motion_toward_the_target():
     q = np.array(problem.start)
     below = Contacts(np.array([[q[0], q[1] - 1.0]]), np.array([[0.0, 1.0]]), np.zeros(1))
     down = np.array([0.0, -0.2, 0.0])
-    np.testing.assert_allclose(world.mode_velocity(q, below, ("separate",), down, "daqp"), 0.0, atol=1e-9)
+    np.testing.assert_allclose(world.mode_velocity(q, below, ("separate",), down), 0.0, atol=1e-9)
     for v in ([0.1, 0.0, 0.0], [0.0, 0.1, 0.0], [0.0, 0.0, 0.1]):
-        assert not world.follows_mode(q, below, ("separate",), down, np.array(v), 0.9, "daqp")
-        assert world.follows_mode(q, below, ("separate",), down, np.array(v), -1.0, "daqp")
+        assert not world.follows_mode(q, below, ("separate",), down, np.array(v), 0.9)
+        assert world.follows_mode(q, below, ("separate",), down, np.array(v), -1.0)
