@@ -1,4 +1,5 @@
-"""Fixtures shared by the test files: the benchmark problems they use, each loaded once per session."""
+"""Fixtures and helpers shared by the test files: the benchmark task files, any of them loaded by name, and the ones
+most tests use loaded once per session."""
 
 from pathlib import Path
 
@@ -6,28 +7,37 @@ import pytest
 
 from cmg_ompl.problem import Problem, load_problem
 
-PROBLEMS_DIR = Path(__file__).resolve().parent.parent / "problems"
+REPO = Path(__file__).resolve().parent.parent
+PROBLEMS_DIR = REPO / "problems"
+PROBLEM_FILES = sorted(PROBLEMS_DIR.glob("*.toml"))
 
 
-def _problem(prefix: str) -> Problem:
-    return load_problem(next(PROBLEMS_DIR.glob(f"{prefix}_*.toml")))
+def problem_file(name: str) -> Path:
+    """The benchmark task file with this name ("p7_planar_passage") or this prefix ("p7")."""
+    exact = PROBLEMS_DIR / f"{name}.toml"
+    return exact if exact.exists() else next(PROBLEMS_DIR.glob(f"{name}_*.toml"))
+
+
+def load_benchmark(name: str) -> Problem:
+    """The benchmark problem with this name or prefix (problem_file), freshly loaded."""
+    return load_problem(problem_file(name))
 
 
 @pytest.fixture(scope="session")
 def p1() -> Problem:
-    return _problem("p1")
+    return load_benchmark("p1")
 
 
 @pytest.fixture(scope="session")
 def p2() -> Problem:
-    return _problem("p2")
+    return load_benchmark("p2")
 
 
 @pytest.fixture(scope="session")
 def p3() -> Problem:
-    return _problem("p3")
+    return load_benchmark("p3")
 
 
 @pytest.fixture(scope="session")
 def p5() -> Problem:
-    return _problem("p5")
+    return load_benchmark("p5")

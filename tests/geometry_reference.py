@@ -1,5 +1,7 @@
-"""A frozen copy of the vectorised contact and penetration code as it stood before its speed-up (commit 04894d8),
-kept only as the reference that tests/test_geometry.py compares the optimised `Environment` with."""
+"""TEST ORACLE, not planner code: a frozen, deliberately simple copy of the contact and penetration code as it stood
+before its speed-up (commit 04894d8). tests/test_geometry.py checks the fast `Environment` against it. Keep it
+simple and unchanged: do not optimise it, share code with it or delete it; change it only where the contact rules
+themselves change."""
 
 from __future__ import annotations
 

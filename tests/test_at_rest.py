@@ -16,6 +16,7 @@ from cmg_ompl.equilibrium import held
 from cmg_ompl.mechanics import Physics
 from cmg_ompl.problem import load_problem, parse_problem
 from cmg_ompl.trajectory import FingerContact, Step, Trajectory
+from conftest import load_benchmark
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 L_FLIP = load_problem(EXAMPLES / "l_bracket_flip.toml")
@@ -54,7 +55,7 @@ def test_a_push_off_the_ledge_ends_where_nothing_holds_the_box(mirror):
 
 def test_a_grasp_that_is_only_a_couple_cannot_hold_the_blade():
     # two fingers on the blade's two broad faces at different points along it squeeze it into a couple
-    p2 = load_problem(Path(__file__).resolve().parent.parent / "problems" / "p2_pick_blade.toml")
+    p2 = load_benchmark("p2_pick_blade")
     physics = Physics.from_problem(p2)
     air = np.array([0.0, 3.0, 0.0])
     top, bottom = p2.obj.vertices[:, 1].max(), p2.obj.vertices[:, 1].min()
@@ -72,7 +73,7 @@ def test_start_equilibrium_is_checked_on_the_first_step():
 
 
 def test_at_rest_fails_a_plan_that_ends_in_the_fingers():
-    p6 = load_problem(Path(__file__).resolve().parent.parent / "problems" / "p6_inhand_t.toml")
+    p6 = load_benchmark("p6_inhand_t")
     fingers = tuple(FingerContact(k, (x, y), tuple(map(float, p6.obj.inward_normals[edge])), (0.0, 0.0))
                     for k, (edge, x, y) in enumerate(p6.start_fingers))
     problem = replace(p6, goal=p6.start, goal_at_rest=True)

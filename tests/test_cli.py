@@ -13,13 +13,9 @@ import pytest
 
 from cmg_ompl.cli import main
 from cmg_ompl.trajectory import FORMAT, Trajectory
+from conftest import PROBLEM_FILES, REPO, problem_file
 
-REPO = Path(__file__).resolve().parent.parent
-PROBLEMS_DIR = REPO / "problems"
-PROBLEMS = sorted(PROBLEMS_DIR.glob("p*.toml"))
-P1 = str(PROBLEMS_DIR / "p1_move_pivot.toml")
-P2 = str(PROBLEMS_DIR / "p2_pick_blade.toml")
-P3 = str(PROBLEMS_DIR / "p3_unpacking.toml")
+P1, P2, P3 = (str(problem_file(name)) for name in ("p1", "p2", "p3"))
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
@@ -93,11 +89,7 @@ def test_no_command_exits_two(capsys):
 # -- show ----------------------------------------------------------------------------------------------------
 
 
-def test_the_seven_problems_exist():
-    assert len(PROBLEMS) == 7
-
-
-@pytest.mark.parametrize("problem", PROBLEMS, ids=lambda p: p.stem)
+@pytest.mark.parametrize("problem", PROBLEM_FILES, ids=lambda p: p.stem)
 def test_show_writes_a_png(tmp_path, capsys, problem):
     out = tmp_path / f"{problem.stem}.png"
     assert main(["show", str(problem), "--plot", str(out)]) == 0

@@ -12,7 +12,9 @@ from shapely.ops import nearest_points
 
 from cmg_ompl import se2
 from cmg_ompl.geometry import Contacts, Environment, Polygon, polygon_problems
+from cmg_ompl.problem import load_problem
 from cmg_ompl.tolerances import CONTACT_DISTANCE, FINGER_CLEARANCE, PENETRATION
+from conftest import PROBLEM_FILES
 
 ROOT_HALF = 1.0 / math.sqrt(2.0)
 T_SHAPE = [(-0.5, 0.0), (-0.5, 0.5), (0.5, 0.5), (0.5, 0.0), (0.25, 0.0), (0.25, -0.5), (-0.25, -0.5), (-0.25, 0.0)]
@@ -396,13 +398,9 @@ def _scenes(problem_list):
 
 
 def test_contacts_and_penetration_match_the_reference():
-    from pathlib import Path
-
-    from cmg_ompl.problem import load_problem
     from tests.geometry_reference import ReferenceEnvironment
 
-    problem_list = [load_problem(path) for path in sorted((Path(__file__).parent.parent / "problems").glob("*.toml"))]
-    assert len(problem_list) == 7
+    problem_list = [load_problem(path) for path in PROBLEM_FILES]
     rng = np.random.default_rng(11)
     touching = 0
     for name, obstacles, obj, bounds in _scenes(problem_list):
@@ -429,17 +427,12 @@ def test_contacts_and_penetration_match_the_reference():
 def test_square_clear_matches_shapely_on_every_square():
     """The bounding-box prefilter never changes an answer: random squares (and points) near and inside the
     obstacles of every problem against the exact test of the square (point) with the eroded obstacles."""
-    from pathlib import Path
-
-    from cmg_ompl.problem import load_problem
-
     rng = np.random.default_rng(5)
     checked = blocked = 0
     mixed = Environment([Polygon.aabb(-1.0, -1.0, 1.0, 0.0), Polygon(np.array([[2.0, 0.0], [3.0, 0.0], [2.0, 1.5]])),
                          Polygon(se2.to_world((0.0, 2.0, 0.5), Polygon.box(1.0, 0.6).vertices)),
                          Polygon(np.array([[-3.0, 0.0], [-2.0, 0.0], [-2.0, 1.0], [-2.5, 0.4], [-3.0, 1.0]]))])
-    problems = sorted((Path(__file__).parent.parent / "problems").glob("*.toml"))
-    for name, env in [(p.name, load_problem(p).environment) for p in problems] + [("mixed", mixed)]:
+    for name, env in [(p.name, load_problem(p).environment) for p in PROBLEM_FILES] + [("mixed", mixed)]:
         eroded = shapely.union_all([shapely.Polygon(o.vertices).buffer(-FINGER_CLEARANCE) for o in env.obstacles])
         corners = np.concatenate([o.vertices for o in env.obstacles])
         for size in (0.0, 0.15, 0.2, 0.5):

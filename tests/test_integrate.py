@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,10 +19,10 @@ from cmg_ompl.fingers import Finger, fingers_ok
 from cmg_ompl.geometry import Contacts
 from cmg_ompl.integrate import Stepping, Stop, World, forward_integrate, match_contacts
 from cmg_ompl.mechanics import Physics
-from cmg_ompl.problem import load_problem
-from cmg_ompl.tolerances import CONTACT_DISTANCE, PENETRATION
 
-PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
+from cmg_ompl.tolerances import CONTACT_DISTANCE, PENETRATION
+from conftest import load_benchmark
+
 
 # docs/original_code.md §3.4, goal 1 (the two points appended by hand are left out) and goal 2: (x, y, theta).
 FIG2_GOAL1 = np.array([
@@ -71,7 +70,7 @@ def world_point(q, point) -> np.ndarray:
 
 @pytest.fixture(scope="module")
 def fig2():
-    problem = load_problem(PROBLEMS / "p2_pick_blade.toml")
+    problem = load_benchmark("p2_pick_blade")
     # The Fig. 2 run had no finger force limit (docs/original_code.md §3.4: f_max None). P2's forbidden edges do not matter: the
     # fingers are given.
     world = world_of(problem, dataclasses.replace(Physics.from_problem(problem), finger_fn_max=math.inf))
@@ -223,7 +222,6 @@ def test_block_pushed_left_slides_to_the_target(p1):
         assert finger_normal == pytest.approx(friction[:, 0].sum(), rel=1e-6)
 
 
-
 def test_a_given_first_step_solution_is_used_as_the_first_step(p1):
     """forward_integrate(first=...) takes the caller's first QP solution instead of solving it again: with the
     solution it would compute the segment is the same; with another feasible one, its first step is that one."""
@@ -321,7 +319,7 @@ def test_finger_square_hitting_a_neighbour_stops_before_the_collision():
     dragging right at the top tips the box about its bottom-right corner (it cannot slide: the push at height 2 would
     tip it first): the square, 0.09 left of the box's right face, reaches the neighbour after about 0.075 / 2 rad
     of turn, the box's own top corner only after 0.11 / 2 rad."""
-    problem = load_problem(PROBLEMS / "p3_unpacking.toml")
+    problem = load_benchmark("p3_unpacking")
     world = world_of(problem)
     q = np.asarray(problem.start, dtype=float)  # (-0.5, 0, 0): the box spans x in [-0.89, -0.11], y in [-1, 1]
     finger = (Finger(0, 2, (0.3, 1.0), (0.0, -1.0)),)
@@ -428,7 +426,7 @@ def test_fingers_pushing_astray_end_the_integration():
     """P7's block free on the table, one finger at the middle of its right side, the target straight along the
     block's long axis: the finger can push it only up and left while turning it (cos 0.47 with the asked motion).
     With min_tracking 0.9 the integration stops before that step; with -1 (the paper) it moves."""
-    problem = load_problem(PROBLEMS / "p7_planar_passage.toml")
+    problem = load_benchmark("p7_planar_passage")
     world = world_of(problem)
     start, target = np.array(problem.start), np.array([-2.0, -0.5, 0.0])
     pusher = [Finger(0, 1, (0.5, 0.0), (-1.0, 0.0))]
@@ -446,7 +444,7 @@ def test_no_twist_follows_a_mode_that_allows_no_motion_toward_the_target():
     """The block resting on a separating contact below it, asked to move straight down: the mode's motion toward the
     target is zero, whose direction is noise, so no twist follows it (with min_tracking) and every twist does
     without."""
-    problem = load_problem(PROBLEMS / "p7_planar_passage.toml")
+    problem = load_benchmark("p7_planar_passage")
     world = world_of(problem)
     q = np.array(problem.start)
     below = Contacts(np.array([[q[0], q[1] - 1.0]]), np.array([[0.0, 1.0]]), np.zeros(1))

@@ -8,7 +8,6 @@ model, since the original's was the linear diag(1, 1, 5) model (docs/original_co
 from __future__ import annotations
 
 import math
-from pathlib import Path
 from types import SimpleNamespace
 
 import daqp
@@ -22,7 +21,8 @@ from scipy.integrate import dblquad
 from cmg_ompl import mechanics as m
 from cmg_ompl.mechanics import EPS, Physics, closest_feasible_velocity, mean_distance, static_equilibrium
 from cmg_ompl.modes import enumerate_modes
-from cmg_ompl.problem import load_problem
+
+from conftest import load_benchmark
 
 BACKENDS = ("proxqp", "daqp", "quadprog")
 FLOOR, LEFT_WALL, FROM_RIGHT, FROM_LEFT, FROM_ABOVE = (0, 1), (1, 0), (-1, 0), (1, 0), (0, -1)
@@ -119,7 +119,7 @@ def test_physics_from_problem_reads_every_constant():
 
 
 def test_physics_from_the_tabletop_task_file():
-    problem = load_problem(Path(__file__).parent.parent / "problems" / "p7_planar_passage.toml")
+    problem = load_benchmark("p7_planar_passage")
     physics = Physics.from_problem(problem)
     assert physics.plane == "tabletop" and physics.weight == problem.gravity
     assert physics.ls_force == pytest.approx(problem.support_mu * problem.gravity)

@@ -9,7 +9,6 @@ import dataclasses
 import json
 import math
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,12 +19,12 @@ from cmg_ompl.api import plan
 from cmg_ompl.fingers import Finger
 from cmg_ompl.integrate import steered_twist
 from cmg_ompl.planner import CMGPlanner
-from cmg_ompl.problem import Problem, load_problem
+from cmg_ompl.problem import Problem
 from cmg_ompl.search import RandomTreeSearch, Search, Settings, turn_targets
 from cmg_ompl.setup import EllipseGoal, PoseProjection, make_setup, pose_of
 from cmg_ompl.tree import Node
+from conftest import load_benchmark
 
-PROBLEMS_DIR = Path(__file__).resolve().parent.parent / "problems"
 SOLVE_TIME = 20.0          # P1 and P2 solve in well under a second; this is only a safety net
 
 
@@ -396,7 +395,7 @@ def test_algorithm_2_steers_every_node_to_its_own_goal_point(p5):
 def test_relocation_is_skipped_only_where_no_fingers_can_move_the_object(p1, p3):
     rng = np.random.default_rng(3)
     skipped = 0
-    p7 = load_problem(PROBLEMS_DIR / "p7_planar_passage.toml")   # on the table, through min_tracking
+    p7 = load_benchmark("p7")   # on the table, through min_tracking
     for problem in (p1, p3, p7):
         search = Search(problem, Settings(seed=0, max_nodes=40))
         search.run()
@@ -417,7 +416,7 @@ def test_fingers_that_push_the_object_astray_are_relocated():
     """P7's block free on the table, the finger pushing at the middle of its right side, asked to move along its long
     axis: the finger's friction cone lets it only push up and left while turning the block (cos 0.47 with the
     asked motion), so with min_tracking 0.9 the fingers are changed and the first step follows the asked motion."""
-    problem = load_problem(PROBLEMS_DIR / "p7_planar_passage.toml")
+    problem = load_benchmark("p7")
     pusher = (Finger(0, 1, (0.5, 0.0), (-1.0, 0.0)),)
     target = np.array([-2.0, -0.5, 0.0])
     moved = {}

@@ -12,8 +12,8 @@ from PIL import Image, ImageSequence
 from cmg_ompl import plot, se2
 from cmg_ompl.problem import Problem, load_problem
 from cmg_ompl.trajectory import EnvContact, FingerContact, Step, Trajectory
+from conftest import PROBLEM_FILES
 
-PROBLEMS_DIR = Path(__file__).resolve().parent.parent / "problems"
 PICTURE_SIZE = (round(plot.FIGSIZE[0] * plot.DPI), round(plot.FIGSIZE[1] * plot.DPI))
 GIF_SIZE = (round(plot.GIF_FIGSIZE[0] * plot.GIF_DPI), round(plot.GIF_FIGSIZE[1] * plot.GIF_DPI))
 GIF_BYTES_LIMIT = 5_000_000
@@ -78,15 +78,11 @@ def test_synthetic_trajectory_has_one_relocation(p1):
     assert p1_trajectory(p1).finger_relocations == 1
 
 
-@pytest.mark.parametrize("problem_file", sorted(PROBLEMS_DIR.glob("*.toml")), ids=lambda p: p.stem)
+@pytest.mark.parametrize("problem_file", PROBLEM_FILES, ids=lambda p: p.stem)
 def test_draw_problem_every_benchmark(problem_file, tmp_path):
     out = tmp_path / f"{problem_file.stem}.png"
     plot.draw_problem(load_problem(problem_file), out)
     assert_png(out)
-
-
-def test_seven_benchmarks_exist():
-    assert len(list(PROBLEMS_DIR.glob("*.toml"))) == 7
 
 
 def test_draw_plan(p1, tmp_path):

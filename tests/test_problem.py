@@ -13,8 +13,8 @@ from cmg_ompl.errors import ProblemError
 from cmg_ompl.fingers import allowed_edges
 from cmg_ompl.problem import load_problem, parse_problem
 from cmg_ompl.tolerances import PENETRATION
+from conftest import PROBLEM_FILES, load_benchmark
 
-PROBLEMS_DIR = Path(__file__).resolve().parent.parent / "problems"
 PROBLEM_NAMES = ("p1_move_pivot", "p2_pick_blade", "p3_unpacking", "p4_cliff", "p5_obstacle_course", "p6_inhand_t",
                  "p7_planar_passage")
 
@@ -371,13 +371,8 @@ def test_load_accepts_str_and_path(tmp_path):
     assert load_problem(str(path)).source == load_problem(path).source == str(path)
 
 
-def load_benchmark(name: str):
-    """One of the seven benchmark problems."""
-    return load_problem(PROBLEMS_DIR / f"{name}.toml")
-
-
 def test_exactly_the_seven_benchmark_files_exist():
-    assert sorted(path.stem for path in PROBLEMS_DIR.glob("*.toml")) == sorted(PROBLEM_NAMES)
+    assert [path.stem for path in PROBLEM_FILES] == sorted(PROBLEM_NAMES)
 
 
 @pytest.mark.parametrize("name", PROBLEM_NAMES)

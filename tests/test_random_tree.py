@@ -6,7 +6,6 @@ OMPL objects are created inside the test functions only (module globals make nan
 from __future__ import annotations
 
 import time
-from pathlib import Path
 
 import pytest
 from ompl import base as ob
@@ -20,8 +19,8 @@ from cmg_ompl.planner import CMGPlanner, CMGRandomTree
 from cmg_ompl.search import RandomTreeSearch, Settings
 from cmg_ompl.setup import make_setup, pose_of
 from cmg_ompl.verifier import verify
+from conftest import problem_file
 
-PROBLEMS_DIR = Path(__file__).resolve().parent.parent / "problems"
 SOLVE_TIME = 20.0
 
 
@@ -98,10 +97,10 @@ def test_plan_and_the_command_line_pick_the_planner_by_name(p1, capsys):
     assert result.trajectory.tree_nodes == 4
     with pytest.raises(ValueError, match="unknown planner"):
         plan(p1, planner="prm")
-    assert main(["plan", str(PROBLEMS_DIR / "p1_move_pivot.toml"), "--planner", "random-tree", "--max-nodes", "3"]
+    assert main(["plan", str(problem_file("p1")), "--planner", "random-tree", "--max-nodes", "3"]
                 ) == 1
     assert "NOT solved" in capsys.readouterr().out
-    assert main(["plan", str(PROBLEMS_DIR / "p1_move_pivot.toml"), "--planner", "prm"]) == 2
+    assert main(["plan", str(problem_file("p1")), "--planner", "prm"]) == 2
 
 
 def test_benchmark_logs_both_planners_by_name(p1):

@@ -32,13 +32,9 @@ from cmg_ompl.cli import main
 from cmg_ompl.errors import ProblemError
 from cmg_ompl.problem import Problem, load_problem, parse_problem
 from cmg_ompl.verifier import verify
+from conftest import PROBLEM_FILES, REPO, problem_file
 
-REPO = Path(__file__).resolve().parent.parent
-PROBLEMS_DIR = REPO / "problems"
-PROBLEM_FILES = sorted(PROBLEMS_DIR.glob("p*.toml"))
-P1 = PROBLEMS_DIR / "p1_move_pivot.toml"
-P2 = PROBLEMS_DIR / "p2_pick_blade.toml"
-P7 = PROBLEMS_DIR / "p7_planar_passage.toml"
+P1, P2, P7 = (problem_file(name) for name in ("p1", "p2", "p7"))
 
 
 class Overran(BaseException):
@@ -248,8 +244,8 @@ def test_degenerate_values_are_problem_errors(data):
 
 # -- QP solver faults ----------------------------------------------------------------------------------------------
 
-def test_the_default_solver_is_the_patched_backend():
-    assert mechanics.DEFAULT_SOLVER == "daqp"
+FAULT_TIME_LIMIT = 0.3
+"""Seconds: a faulty backend makes every run end by the time limit, and these tests only ask how it ends."""
 
 
 def test_a_qp_backend_that_never_answers_leaves_the_problem_unsolved(p1, monkeypatch):
@@ -259,11 +255,11 @@ def test_a_qp_backend_that_never_answers_leaves_the_problem_unsolved(p1, monkeyp
         calls.append(qp)
         return None
 
-    monkeypatch.setitem(mechanics._BACKENDS, "daqp", no_answer)
+    monkeypatch.setitem(mechanics._BACKENDS, mechanics.DEFAULT_SOLVER, no_answer)
     started = time.perf_counter()
-    result = assert_clean_plan(p1, 2.0)
-    assert time.perf_counter() - started <= 3.0
-    assert calls
+    result = assert_clean_plan(p1, FAULT_TIME_LIMIT)
+    assert time.perf_counter() - started <= FAULT_TIME_LIMIT + 1.0
+    assert calls  # the planner asked the default backend, the one patched here
     assert result.status != "Exact solution"
     assert not result.trajectory.solved
 
@@ -272,26 +268,26 @@ def test_a_raising_qp_backend_gives_a_status_not_an_exception(p1, monkeypatch):
     def explode(qp):
         raise RuntimeError("QP backend exploded")
 
-    monkeypatch.setitem(mechanics._BACKENDS, "daqp", explode)
-    with deadline(12.0):
-        result = plan(p1, time_limit=2.0)
+    monkeypatch.setitem(mechanics._BACKENDS, mechanics.DEFAULT_SOLVER, explode)
+    with deadline(FAULT_TIME_LIMIT + 10.0):
+        result = plan(p1, time_limit=FAULT_TIME_LIMIT)
     assert result.status in ("Crash", "Timeout", "Approximate solution")
     assert not result.trajectory.solved
     assert verify(p1, result.trajectory).valid
 
 
 def test_a_qp_backend_failing_every_other_call_terminates_with_a_verified_result(p1, monkeypatch):
-    real = mechanics._BACKENDS["daqp"]
+    real = mechanics._BACKENDS[mechanics.DEFAULT_SOLVER]
     calls = []
 
     def flaky(qp):
         calls.append(qp)
         return None if len(calls) % 2 else real(qp)
 
-    monkeypatch.setitem(mechanics._BACKENDS, "daqp", flaky)
+    monkeypatch.setitem(mechanics._BACKENDS, mechanics.DEFAULT_SOLVER, flaky)
     started = time.perf_counter()
-    assert_clean_plan(p1, 2.0)
-    assert time.perf_counter() - started <= 3.0
+    assert_clean_plan(p1, FAULT_TIME_LIMIT)
+    assert time.perf_counter() - started <= FAULT_TIME_LIMIT + 1.0
     assert len(calls) >= 2
 
 
@@ -360,9 +356,9 @@ def test_the_time_limit_holds(path):
     problem = load_problem(path)
     started = time.perf_counter()
     with deadline(10.0):
-        result = plan(problem, time_limit=0.5)
-    assert time.perf_counter() - started <= 1.5
-    assert result.trajectory.planning_time_s <= 0.6
+        result = plan(problem, time_limit=0.2)
+    assert time.perf_counter() - started <= 1.2
+    assert result.trajectory.planning_time_s <= 0.3
 
 
 def test_very_many_fingers_are_a_problem_error():

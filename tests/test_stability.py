@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,9 +19,9 @@ from cmg_ompl.cli import main
 from cmg_ompl.mechanics import Physics, margin_reaches, stability_margin
 from cmg_ompl.search import Search, Settings
 from cmg_ompl.trajectory import Trajectory, TrajectoryError
+from conftest import problem_file
 
-PROBLEMS_DIR = Path(__file__).resolve().parent.parent / "problems"
-P1 = PROBLEMS_DIR / "p1_move_pivot.toml"
+P1 = problem_file("p1")
 LENGTH = 0.4
 NONE = np.zeros((0, 2))
 REST = np.zeros(3)

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,7 +12,7 @@ from hypothesis import strategies as st
 
 from cmg_ompl import se2
 from cmg_ompl.mechanics import Physics
-from cmg_ompl.problem import load_problem
+
 from cmg_ompl.trajectory import EnvContact, FingerContact, Step, Trajectory
 from cmg_ompl.equilibrium import balance_residual, load_wrench
 from cmg_ompl.verifier import (
@@ -24,12 +23,9 @@ from cmg_ompl.verifier import (
     interpolation_times,
     verify,
 )
+from conftest import load_benchmark
 
-PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
-P1 = load_problem(PROBLEMS / "p1_move_pivot.toml")
-P2 = load_problem(PROBLEMS / "p2_pick_blade.toml")
-P6 = load_problem(PROBLEMS / "p6_inhand_t.toml")
-P7 = load_problem(PROBLEMS / "p7_planar_passage.toml")
+P1, P2, P6, P7 = (load_benchmark(name) for name in ("p1", "p2", "p6", "p7"))
 
 RIGHT_SIDE = (0.5, 0.0), (-1.0, 0.0)      # P1 box: edge 1, inward normal -x
 LEFT_SIDE = (-0.5, 0.0), (1.0, 0.0)       # P1 box: edge 3
