@@ -224,6 +224,17 @@ def test_second_solve_continues_the_tree(p3):
     assert planner.search.extensions == 4
 
 
+def test_a_resumed_solve_takes_the_new_settings(p3):
+    """Parameters set between solves reach the search: the tree's metric its w_r, the world's QP backend its solver."""
+    ss, planner = setup_with_planner(p3, seed=0, max_nodes=1)
+    ss.solve(SOLVE_TIME)
+    assert planner.search.tree.w_r == 1.0 and planner.search.world.solver == "daqp"
+    planner.w_r, planner.solver, planner.max_nodes = 2.0, "quadprog", 2
+    ss.solve(SOLVE_TIME)
+    assert planner.search.tree.w_r == 2.0 and planner.search.world.solver == "quadprog"
+    assert planner.search.extensions == 2
+
+
 def test_solved_tree_stays_on_second_solve(p1):
     ss, planner = setup_with_planner(p1, seed=0)
     ss.solve(SOLVE_TIME)
