@@ -6,7 +6,6 @@ OMPL objects are created inside the test functions only (module globals make nan
 from __future__ import annotations
 
 import time
-from pathlib import Path
 
 import pytest
 from ompl import base as ob
@@ -20,8 +19,8 @@ from cmg_ompl.planner import CMGPlanner, CMGRandomTree
 from cmg_ompl.search import RandomTreeSearch, Settings
 from cmg_ompl.setup import make_setup, pose_of
 from cmg_ompl.verifier import verify
+from conftest import problem_file
 
-PROBLEMS_DIR = Path(__file__).resolve().parent.parent / "problems"
 SOLVE_TIME = 20.0
 
 
@@ -52,12 +51,12 @@ def test_each_sample_is_extended_from_every_node_under_every_mode(p1):
 
     search.extend = recording_extend
     for _ in range(2):
-        before = len(search.nodes)
+        before = len(search.tree.nodes)
         calls.clear()
         search._iterate(lambda: False)
         assert not search.solved
         assert calls == [(i, mode) for i in range(before) for mode in search.modes_of(i)]
-    assert len(search.nodes) > 1
+    assert len(search.tree.nodes) > 1
 
 
 def test_greedy_goal_sample_sweeps_only_nodes_not_yet_sent_to_the_goal(p1):
@@ -71,7 +70,7 @@ def test_greedy_goal_sample_sweeps_only_nodes_not_yet_sent_to_the_goal(p1):
 
     search._expand = recording_expand
     search._iterate(lambda: False)
-    grown = len(search.nodes)
+    grown = len(search.tree.nodes)
     search._iterate(lambda: False)
     assert grown > 1
     assert swept == list(range(grown))
@@ -81,7 +80,7 @@ def test_node_cap_is_respected(p5):
     search = RandomTreeSearch(p5, Settings(seed=0, max_nodes=7))
     assert not search.run()
     assert search.extensions == 7
-    assert sum(1 for n in search.nodes if not n.waypoint) == 8
+    assert sum(1 for n in search.tree.nodes if not n.waypoint) == 8
 
 
 def test_time_limit_is_honoured(p5):
@@ -98,10 +97,10 @@ def test_plan_and_the_command_line_pick_the_planner_by_name(p1, capsys):
     assert result.trajectory.tree_nodes == 4
     with pytest.raises(ValueError, match="unknown planner"):
         plan(p1, planner="prm")
-    assert main(["plan", str(PROBLEMS_DIR / "p1_move_pivot.toml"), "--planner", "random-tree", "--max-nodes", "3"]
+    assert main(["plan", str(problem_file("p1")), "--planner", "random-tree", "--max-nodes", "3"]
                 ) == 1
     assert "NOT solved" in capsys.readouterr().out
-    assert main(["plan", str(PROBLEMS_DIR / "p1_move_pivot.toml"), "--planner", "prm"]) == 2
+    assert main(["plan", str(problem_file("p1")), "--planner", "prm"]) == 2
 
 
 def test_benchmark_logs_both_planners_by_name(p1):
