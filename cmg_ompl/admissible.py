@@ -3,7 +3,7 @@
 - The start must be at rest: the start fingers and the environment hold the object (equilibrium.held). On the
   table every pose is at rest.
 - The goal region must hold a pose free of penetration: the nominal goal, then a grid over the ellipse (GRID values
-  per bounded axis, FREE_GRID over the sampling bounds on each free axis), within the bounds.
+  per bounded axis, FREE_GRID over the sampling bounds on each free axis), within the bounds (goal_poses).
 """
 
 from __future__ import annotations
@@ -40,15 +40,24 @@ def start_fault(problem) -> str | None:
            f"{slack(physics):.3g})"
 
 
-def goal_poses(problem):
-    """The goal poses tried by goal_fault: the nominal goal first, then the grid (module docstring)."""
+def free_axis_values(problem, axis: int) -> np.ndarray:
+    """FREE_GRID values of a free goal axis, evenly spaced over its sampling bounds and aligned with the goal's
+    nominal value (so a box's quarter turns are among them when theta is free)."""
+    lo, hi = problem.bounds[axis]
+    steps = (problem.goal[axis] - lo + (hi - lo) * np.arange(FREE_GRID) / FREE_GRID) % (hi - lo)
+    return lo + steps
+
+
+def goal_poses(problem, grid: int = GRID):
+    """Goal poses: the nominal goal first, then `grid` values per bounded axis (the nominal value and up to +-1
+    semi-axis) times the free_axis_values of each free axis, those in the goal region and the bounds."""
     yield np.asarray(problem.goal, dtype=float)
     axes = []
     for axis, (value, tolerance) in enumerate(zip(problem.goal, problem.goal_tolerance)):
         if np.isfinite(tolerance):
-            axes.append(value + tolerance * np.linspace(-1.0, 1.0, GRID))
+            axes.append(value + tolerance * np.linspace(-1.0, 1.0, grid) if grid > 1 else np.array([value]))
         else:
-            axes.append(np.linspace(*problem.bounds[axis], FREE_GRID))
+            axes.append(free_axis_values(problem, axis))
     bounds = np.asarray(problem.bounds, dtype=float)
     for q in itertools.product(*axes):
         q = np.array(q)
