@@ -26,7 +26,8 @@ import numpy as np
 from benchmarks.bench_mechanics import machine
 from benchmarks.table1 import parse_seeds
 from cmg_ompl.problem import load_problem
-from cmg_ompl.search import Search, Settings
+from cmg_ompl.search import Search
+from cmg_ompl.settings import Settings
 
 TASK = Path(__file__).resolve().parent.parent / "problems" / "p7_planar_passage.toml"
 TIME_LIMIT = 60.0

@@ -8,6 +8,7 @@ import numpy as np
 
 from .planner import CMGPlanner, CMGRandomTree
 from .problem import Problem
+from .settings import Settings
 from .setup import make_setup
 from .trajectory import Trajectory
 
@@ -31,14 +32,15 @@ class PlanResult:
     stopped_by: str | None = None  # unsolved: "max_nodes" (the node cap) or "time_limit"; solved: None
 
 
-def plan(problem: Problem, *, seed: int = 0, time_limit: float = 60.0, max_nodes: int | None = None,
+def plan(problem: Problem, *, seed: int = Settings.seed, time_limit: float = 60.0, max_nodes: int | None = None,
          planner: str = "rrt", **params) -> PlanResult:
-    """Plan with PLANNERS[planner] under SimpleSetup; max_nodes defaults to the task file's (else 200)."""
+    """Plan with PLANNERS[planner] under SimpleSetup; max_nodes defaults to the task file's (else Settings'), and
+    w_r weights both the SE(2) space and the search."""
     if not 0 < time_limit <= MAX_TIME_LIMIT:
         raise ValueError(f"time_limit must be > 0 and <= {MAX_TIME_LIMIT:g} s, got {time_limit}")
     if planner not in PLANNERS:
         raise ValueError(f"unknown planner {planner!r}; known: {', '.join(PLANNERS)}")
-    ss = make_setup(problem, w_r=params.get("w_r", 1.0))
+    ss = make_setup(problem, w_r=params.get("w_r", Settings.w_r))
     if max_nodes is not None:
         params["max_nodes"] = max_nodes
     cmg = PLANNERS[planner](ss.getSpaceInformation(), problem, seed=seed, **params)

@@ -44,7 +44,8 @@ from .geometry import Contacts
 from .mechanics import DEFAULT_SOLVER, Physics, closest_feasible_velocity
 from .modes import enumerate_modes
 from .problem import Problem
-from .setup import DEFAULT_W_R, make_setup, pose_of, set_pose
+from .settings import Settings
+from .setup import make_setup, pose_of, set_pose
 
 PLACEMENTS = 8
 """Finger placements sampled per motion (K)."""
@@ -72,7 +73,7 @@ class QuasistaticMotionValidator(ob.MotionValidator):
     garbage collector, would make nanobind report leaks at exit.
     """
 
-    def __init__(self, si, problem: Problem, *, w_r: float = DEFAULT_W_R, placements: int = PLACEMENTS,
+    def __init__(self, si, problem: Problem, *, w_r: float = Settings.w_r, placements: int = PLACEMENTS,
                  resolution: float = RESOLUTION, seed: int = 0, solver: str = DEFAULT_SOLVER):
         super().__init__(si)
         self.validity_checker = si.getStateValidityChecker()

@@ -2,26 +2,28 @@
 `make_setup`; they share the search, its physics and its parameters, and differ only in the Search loop.
 
 OMPL's Python bindings cannot declare planner parameters, so the parameters are Python attributes (the fields of
-`Settings`), listed by `settings()`. Rules from the OMPL notes: no getPlannerData/printProperties/printSettings
-on the subclass, always return an `ob.PlannerStatus`, call the base setup/clear, catch everything in solve.
+`settings.Settings`), listed by `settings()`. The search measures distance with w_r, so the planner refuses
+(ValueError) an SE(2) space of another rotation weight, at construction and at every solve, rather than change
+the space that other planners and the projection share. Rules from the OMPL notes: no getPlannerData,
+printProperties or printSettings on the subclass, always return an `ob.PlannerStatus`, call the base
+setup/clear, catch everything in solve.
 """
 
 from __future__ import annotations
 
 import logging
 import time
-from dataclasses import fields, replace
+from dataclasses import replace
 
 from ompl import base as ob
 from ompl import geometric as og
 
-from .search import RandomTreeSearch, Search, Settings
+from .search import RandomTreeSearch, Search
+from .settings import PARAMS, Settings
 from .setup import pose_of, set_pose
 from .trajectory import Trajectory
 
 log = logging.getLogger(__name__)
-
-_SETTING_NAMES = tuple(f.name for f in fields(Settings))
 
 
 class CMGPlanner(ob.Planner):
@@ -33,11 +35,12 @@ class CMGPlanner(ob.Planner):
         super().__init__(si, name)
         self.problem = problem
         defaults = Settings(max_nodes=problem.max_nodes or Settings.max_nodes)
-        unknown = sorted(set(params) - set(_SETTING_NAMES))
+        unknown = sorted(set(params) - set(PARAMS))
         if unknown:
-            raise ValueError(f"unknown planner parameter {unknown[0]!r}; known: {', '.join(_SETTING_NAMES)}")
-        for key, value in replace(defaults, **params).validated().__dict__.items():
+            raise ValueError(f"unknown planner parameter {unknown[0]!r}; known: {', '.join(PARAMS)}")
+        for key, value in replace(defaults, **params).__dict__.items():
             setattr(self, key, value)
+        self._settings()
         self.search: Search | None = None
         self._trajectory: Trajectory | None = None
         self.planning_time_s = 0.0
@@ -45,10 +48,16 @@ class CMGPlanner(ob.Planner):
 
     def settings(self) -> dict:
         """The current parameters as a dict (they are plain attributes: set them before solve)."""
-        return {name: getattr(self, name) for name in _SETTING_NAMES}
+        return {name: getattr(self, name) for name in PARAMS}
 
     def _settings(self) -> Settings:
-        return Settings(**self.settings()).validated()
+        """The parameters, validated; ValueError when w_r is not the rotation weight of the planner's space."""
+        settings = Settings(**self.settings()).validated()
+        weight = self.getSpaceInformation().getStateSpace().getSubspaceWeight(1)
+        if weight != settings.w_r:
+            raise ValueError(f"planner parameter w_r = {settings.w_r!r} differs from the SE(2) space's rotation "
+                             f"weight {weight!r}; build the setup with make_setup(problem, w_r={settings.w_r!r})")
+        return settings
 
     def setup(self) -> None:
         super().setup()

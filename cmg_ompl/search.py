@@ -23,9 +23,10 @@ from .fingers import Finger, FingerSampler, finger_arrays, fingers_ok, initial_f
 from .equilibrium import held
 from .geometry import Contacts
 from .integrate import Segment, Stop, World, desired_twist, forward_integrate, steered_twist
-from .mechanics import (DEFAULT_SOLVER, Physics, Solution, feasibility_depends_on_twist, margin_reaches,
-                         mean_distance, stability_margin)
+from .mechanics import (Physics, Solution, feasibility_depends_on_twist, margin_reaches, mean_distance,
+                         stability_margin)
 from .modes import enumerate_modes
+from .settings import Settings
 from .tolerances import ZERO_VELOCITY
 from .trajectory import Step, Trajectory, contacts_at, fingers_at
 
@@ -33,45 +34,6 @@ TRAPPED_DISTANCE = 0.03
 """An extension that moves the object less than this (eq. 8 metric) adds no node, nor does one this close to a node:
 the original's threshold 1e-3 on its squared metric (docs/original_code.md §2.10), about 0.03 as a length. Tiny moves would otherwise
 spend the node budget where the tree is stuck (with 1e-3, P7 solved 4 of 10 seeds; with 0.03, 7; with 0.05, 6)."""
-
-
-@dataclass(frozen=True)
-class Settings:
-    """The planner's parameters; one set serves every problem. Ranges are the sensible ones, not hard limits."""
-
-    seed: int = 0                      # any int
-    goal_bias: float = 0.75            # [0, 1]: probability 1 - p of steering toward the goal
-    goal_expansion: str = "greedy"     # "greedy": goal-closest unexpanded node (the original code); "nearest"
-    w_r: float = 1.0                   # (0, 10]: rotation weight of the eq. 8 metric
-    h: float = 0.2                     # (0, 1]: forward-integration step length
-    max_nodes: int = 200               # >= 1: cap on extension nodes (waypoints not counted)
-    max_steps_factor: int = 10         # >= 1: integration steps allowed per h of distance to the sample
-    relocation_attempts: int = 10      # >= 1: tries of CHANGE-MANIP-CONTACT per extension
-    waypoints: int = 2                 # >= 0: intermediate poses of each new edge added as nodes too
-    solver: str = DEFAULT_SOLVER       # QP backend: "daqp", "proxqp", "quadprog" or any qpsolvers name
-    stability_margin_min: float | None = None  # >= 0: margin every motion step must reach (0: report only)
-    relocation_candidates: int = 1     # >= 1: finger relocations compared by their first step's margin
-    min_tracking: float = 0.9          # [-1, 1]: cos(step, the mode's motion) below which fingers are astray
-
-    def validated(self) -> "Settings":
-        """Self, or ValueError naming the parameter that is out of range."""
-        checks = {
-            "goal_bias": 0.0 <= self.goal_bias <= 1.0,
-            "goal_expansion": self.goal_expansion in ("greedy", "nearest"),
-            "w_r": self.w_r > 0.0 and math.isfinite(self.w_r),
-            "h": 0.0 < self.h <= 1.0,
-            "max_nodes": self.max_nodes >= 1,
-            "max_steps_factor": self.max_steps_factor >= 1,
-            "relocation_attempts": self.relocation_attempts >= 1,
-            "waypoints": self.waypoints >= 0,
-            "stability_margin_min": self.stability_margin_min is None or 0.0 <= self.stability_margin_min < math.inf,
-            "relocation_candidates": self.relocation_candidates >= 1,
-            "min_tracking": -1.0 <= self.min_tracking <= 1.0,
-        }
-        bad = [name for name, ok in checks.items() if not ok]
-        if bad:
-            raise ValueError(f"planner parameter {bad[0]} = {getattr(self, bad[0])!r} is out of range")
-        return self
 
 
 @dataclass(eq=False)

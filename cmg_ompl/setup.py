@@ -9,10 +9,8 @@ from ompl import base as ob
 from ompl import geometric as og
 
 from .problem import Problem
+from .settings import Settings
 from .tolerances import PENETRATION
-
-DEFAULT_W_R = 1.0
-"""Weight of the SO(2) subspace in the SE(2) distance (paper eq. 8's w_r)."""
 
 GOAL_SAMPLES = 1000
 """Goal states a planner may draw: BIT* draws them all before planning, so an unbounded count hangs it."""
@@ -85,7 +83,7 @@ def sample_goal_pose(problem: Problem, rng: np.random.Generator) -> np.ndarray:
     return np.clip(q, bounds[:, 0], bounds[:, 1])
 
 
-def make_space(problem: Problem, w_r: float = DEFAULT_W_R) -> ob.SE2StateSpace:
+def make_space(problem: Problem, w_r: float = Settings.w_r) -> ob.SE2StateSpace:
     """The SE(2) space over the problem's x, y bounds, SO(2) weighted by w_r, with the pose projection."""
     space = ob.SE2StateSpace()
     bounds = ob.RealVectorBounds(2)
@@ -98,7 +96,7 @@ def make_space(problem: Problem, w_r: float = DEFAULT_W_R) -> ob.SE2StateSpace:
     return space
 
 
-def make_setup(problem: Problem, w_r: float = DEFAULT_W_R, seed: int = 0) -> og.SimpleSetup:
+def make_setup(problem: Problem, w_r: float = Settings.w_r, seed: int = 0) -> og.SimpleSetup:
     """SimpleSetup: the problem's SE(2) space, a validity checker (penetration <= PENETRATION), the goal
     ellipse, the start state and the default (x, y, w_r theta) projection."""
     space = make_space(problem, w_r)

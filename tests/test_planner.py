@@ -21,7 +21,8 @@ from cmg_ompl.fingers import Finger
 from cmg_ompl.integrate import steered_twist
 from cmg_ompl.planner import CMGPlanner
 from cmg_ompl.problem import Problem, load_problem
-from cmg_ompl.search import Node, RandomTreeSearch, Search, Settings, turn_targets
+from cmg_ompl.search import Node, RandomTreeSearch, Search, turn_targets
+from cmg_ompl.settings import Settings
 from cmg_ompl.setup import EllipseGoal, PoseProjection, make_setup, pose_of
 
 PROBLEMS_DIR = Path(__file__).resolve().parent.parent / "problems"
@@ -202,11 +203,13 @@ def test_planner_error_becomes_crash(p1, monkeypatch):
     assert planner.last_error is not None and "boom" in planner.last_error
 
 
-def test_bad_parameter_set_after_construction_becomes_crash(p1):
+@pytest.mark.parametrize("name, value, message", [("goal_bias", 2.0, "goal_bias"),
+                                                   ("w_r", 2.0, "w_r = 2.0 differs from the SE(2) space's")])
+def test_bad_parameter_set_after_construction_becomes_crash(p1, name, value, message):
     ss, planner = setup_with_planner(p1, seed=0)
-    planner.goal_bias = 2.0
+    setattr(planner, name, value)
     assert ss.solve(SOLVE_TIME) == ob.PlannerStatus.CRASH
-    assert "goal_bias" in planner.last_error
+    assert message in planner.last_error
 
 
 def test_second_solve_continues_the_tree(p3):
@@ -268,11 +271,25 @@ def test_unknown_parameter_raises(p1):
 
 @pytest.mark.parametrize("params", [{"goal_bias": 2.0}, {"goal_bias": -0.1}, {"h": 0.0}, {"max_nodes": 0},
                                     {"w_r": math.nan}, {"goal_expansion": "random"}, {"min_tracking": 1.5},
-                                    {"min_tracking": -2.0}])
+                                    {"min_tracking": -2.0}, {"w_r": 50.0}, {"seed": -1}, {"max_nodes": 2.5}])
 def test_out_of_range_parameter_raises(p1, params):
     ss = make_setup(p1)
     with pytest.raises(ValueError, match=next(iter(params))):
         CMGPlanner(ss.getSpaceInformation(), p1, **params)
+
+
+def test_a_space_of_another_rotation_weight_is_refused(p1):
+    with pytest.raises(ValueError, match=r"w_r = 3\.0 differs from the SE\(2\) space's rotation weight 1\.0"):
+        CMGPlanner(make_setup(p1).getSpaceInformation(), p1, w_r=3.0)
+    ss = make_setup(p1, w_r=3.0)
+    assert CMGPlanner(ss.getSpaceInformation(), p1, w_r=3.0).w_r == 3.0
+    with pytest.raises(ValueError, match="w_r = 1.0 differs"):
+        CMGPlanner(ss.getSpaceInformation(), p1)
+
+
+def test_plan_weights_the_space_and_the_search_alike(p1):
+    result = plan(p1, w_r=3.0, max_nodes=10)
+    assert result.settings["w_r"] == 3.0
 
 
 # -- planner data ------------------------------------------------------------------------------------------

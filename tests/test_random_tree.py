@@ -17,7 +17,8 @@ import cmg_ompl
 from cmg_ompl.api import plan
 from cmg_ompl.cli import main
 from cmg_ompl.planner import CMGPlanner, CMGRandomTree
-from cmg_ompl.search import RandomTreeSearch, Settings
+from cmg_ompl.search import RandomTreeSearch
+from cmg_ompl.settings import Settings
 from cmg_ompl.setup import make_setup, pose_of
 from cmg_ompl.verifier import verify
 

@@ -18,7 +18,8 @@ import pytest
 
 from cmg_ompl.cli import main
 from cmg_ompl.mechanics import Physics, margin_reaches, stability_margin
-from cmg_ompl.search import Search, Settings
+from cmg_ompl.search import Search
+from cmg_ompl.settings import Settings
 from cmg_ompl.trajectory import Trajectory, TrajectoryError
 
 PROBLEMS_DIR = Path(__file__).resolve().parent.parent / "problems"

@@ -1,0 +1,178 @@
+"""The planner's parameters, each declared once in `Settings`: default, range, meaning and command-line flag.
+
+From these declarations come `Settings.validated()`, the `cmg-ompl plan` flags (`add_arguments`, `given`),
+`CMGPlanner.settings()` (the field names) and the README's parameter table (`markdown_table`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from dataclasses import dataclass, field, fields
+from numbers import Integral, Real
+from typing import Any
+
+import qpsolvers
+
+from .mechanics import DEFAULT_SOLVER
+
+
+@dataclass(frozen=True)
+class Interval:
+    """Finite numbers from low to high (an infinite end is no bound), each end open or closed; `integer` asks for
+    an int, `or_none` admits None too. Booleans are no numbers here."""
+
+    low: float
+    high: float = math.inf
+    low_open: bool = False
+    high_open: bool = False
+    integer: bool = False
+    or_none: bool = False
+
+    def contains(self, value: Any) -> bool:
+        """Whether value lies in the interval (or is None where None is admitted)."""
+        if value is None:
+            return self.or_none
+        if isinstance(value, bool) or not isinstance(value, Integral if self.integer else Real):
+            return False
+        above = value > self.low if self.low_open else value >= self.low
+        below = value < self.high if self.high_open else value <= self.high
+        return (isinstance(value, Integral) or math.isfinite(value)) and above and below
+
+    def __str__(self) -> str:
+        if math.isinf(self.high):
+            bounds = f"{'>' if self.low_open else '>='} {self.low:g}"
+        else:
+            bounds = f"{'(' if self.low_open else '['}{self.low:g}, {self.high:g}{')' if self.high_open else ']'}"
+        return f"{'None or ' if self.or_none else ''}{'integer ' if self.integer else ''}{bounds}"
+
+    def parse(self, text: str) -> int | float:
+        """A command-line value in the interval, or argparse.ArgumentTypeError."""
+        kind = "an integer" if self.integer else "a number"
+        try:
+            value = int(text) if self.integer else float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not {kind}") from None
+        if not self.contains(value):
+            raise argparse.ArgumentTypeError(f"{text} is out of range: {self}")
+        return value
+
+    def argparse_options(self) -> dict[str, Any]:
+        """The add_argument keywords that parse a value in the interval."""
+        return {"type": self.parse, "metavar": "N" if self.integer else "X"}
+
+
+@dataclass(frozen=True)
+class Choice:
+    """One of the given strings; `text`, when given, describes them in place of their list."""
+
+    options: tuple[str, ...]
+    text: str = ""
+
+    def contains(self, value: Any) -> bool:
+        """Whether value is one of the options."""
+        return isinstance(value, str) and value in self.options
+
+    def __str__(self) -> str:
+        return self.text or ", ".join(f'"{option}"' for option in self.options)
+
+    def argparse_options(self) -> dict[str, Any]:
+        """The add_argument keywords that accept one of the options."""
+        return {"choices": self.options}
+
+
+@dataclass(frozen=True)
+class Param:
+    """How one Settings field is checked, set from the command line and documented."""
+
+    range: Interval | Choice
+    flag: str
+    meaning: str
+
+
+def _param(default: Any, range_: Interval | Choice, flag: str, meaning: str) -> Any:
+    """A Settings field: its default and its Param in the field's metadata."""
+    return field(default=default, metadata={"param": Param(range_, flag, meaning)})
+
+
+_SOLVERS = Choice(tuple(qpsolvers.available_solvers), '"daqp", "proxqp", "quadprog" or another installed qpsolvers '
+                  'backend')
+
+
+@dataclass(frozen=True)
+class Settings:
+    """The planner's parameters; one set serves every problem."""
+
+    seed: int = _param(0, Interval(0, integer=True), "--seed",
+                       "Seeds the planner's own `numpy.random.Generator`.")
+    goal_bias: float = _param(0.75, Interval(0.0, 1.0), "--goal-bias",
+                              "Probability of extending toward the goal (1 − p in paper §V-A).")
+    goal_expansion: str = _param("greedy", Choice(("greedy", "nearest")), "--goal-expansion",
+                                 "Start goal extensions at the goal-closest node not yet extended (greedy, as the "
+                                 "original code) or at the nearest node.")
+    w_r: float = _param(1.0, Interval(0.0, 10.0, low_open=True), "--w-r",
+                        "Rotation weight of the distance ‖Δxy‖ + w_r·|Δθ| (paper eq. 8); CMGPlanner refuses an SE(2) "
+                        "space of another rotation weight, so build it with `make_setup(problem, w_r=...)`.")
+    h: float = _param(0.2, Interval(0.0, 1.0, low_open=True), "--h",
+                      "Length of one forward-integration step, Euclidean in (vx, vy, ω).")
+    max_nodes: int = _param(200, Interval(1, integer=True), "--max-nodes",
+                            "Extension nodes before the planner gives up (a task file's max_nodes replaces the "
+                            "default); waypoint nodes do not count.")
+    max_steps_factor: int = _param(10, Interval(1, integer=True), "--max-steps-factor",
+                                   "Integration steps allowed per h of distance to the sample.")
+    relocation_attempts: int = _param(10, Interval(1, integer=True), "--relocation-attempts",
+                                      "CHANGE-MANIP-CONTACT tries per extension.")
+    waypoints: int = _param(2, Interval(0, integer=True), "--waypoints",
+                            "Intermediate poses of each new edge that become nodes too.")
+    solver: str = _param(DEFAULT_SOLVER, _SOLVERS, "--solver", "The QP backend.")
+    stability_margin_min: float | None = _param(None, Interval(0.0, or_none=True), "--stability-margin-min",
+                                                "Least stability margin (in object weights) each motion step of a new "
+                                                "node must reach (0: report the margins only; None: not computed).")
+    relocation_candidates: int = _param(1, Interval(1, integer=True), "--relocation-candidates",
+                                        "Finger sets CHANGE-MANIP-CONTACT compares by stability margin (1: keep the "
+                                        "first that works).")
+    min_tracking: float = _param(0.9, Interval(-1.0, 1.0), "--min-tracking",
+                                 "Least cosine between a step's twist and the motion its mode allows toward the "
+                                 "target (-1: the paper's rule).")
+
+    def validated(self) -> Settings:
+        """Self, or ValueError naming the first parameter outside its declared range, its value and the range."""
+        for name, param in PARAMS.items():
+            value = getattr(self, name)
+            if not param.range.contains(value):
+                raise ValueError(f"planner parameter {name} = {value!r} is out of its range: {param.range}")
+        return self
+
+
+PARAMS: dict[str, Param] = {f.name: f.metadata["param"] for f in fields(Settings)}
+"""Every parameter's declaration by name, in the order of Settings."""
+
+DEFAULTS: dict[str, Any] = {f.name: f.default for f in fields(Settings)}
+"""Every parameter's default by name."""
+
+
+def _shown(value: Any) -> str:
+    """A default as the README and the help show it: strings in double quotes, the rest as repr."""
+    return f'"{value}"' if isinstance(value, str) else repr(value)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add every parameter's flag to parser (type or choices from its range); an omitted flag parses as None."""
+    for name, param in PARAMS.items():
+        help_text = f"{param.meaning} Range {param.range}; default {_shown(DEFAULTS[name])}."
+        parser.add_argument(param.flag, dest=name, default=None, help=help_text.replace("%", "%%"),
+                            **param.range.argparse_options())
+
+
+def given(args: argparse.Namespace) -> dict[str, Any]:
+    """The parameters set on the command line by the flags of add_arguments, by name."""
+    return {name: getattr(args, name) for name in PARAMS if getattr(args, name) is not None}
+
+
+def markdown_table() -> str:
+    """The README's parameter table: parameter | default | range | CLI flag | meaning, a row per parameter."""
+    rows = ["| parameter | default | range | CLI flag | meaning |", "|---|---|---|---|---|"]
+    for name, param in PARAMS.items():
+        cells = (f"`{name}`", f"`{_shown(DEFAULTS[name])}`", str(param.range), f"`{param.flag}`", param.meaning)
+        rows.append("| " + " | ".join(cell.replace("|", "\\|") for cell in cells) + " |")
+    return "\n".join(rows) + "\n"
