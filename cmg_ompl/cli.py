@@ -6,7 +6,6 @@ Exit status: 0 success (a plan found / a plan valid), 1 not solved or invalid, 2
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import sys
 import tempfile
@@ -14,6 +13,7 @@ from pathlib import Path
 
 from .api import MAX_TIME_LIMIT, PLANNERS
 from .errors import ProblemError
+from .settings import Interval, add_arguments, given
 from .trajectory import Trajectory, TrajectoryError
 
 
@@ -36,30 +36,6 @@ def _seconds(text: str) -> float:
     return value
 
 
-def _margin(text: str) -> float:
-    """An argparse type: a finite number >= 0 (a stability margin, in units of the object's weight)."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not 0.0 <= value < math.inf:
-        raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text}")
-    return value
-
-
-def _at_least(minimum: int):
-    """An argparse type: an integer >= minimum."""
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-        if value < minimum:
-            raise argparse.ArgumentTypeError(f"must be >= {minimum}, got {text}")
-        return value
-    return parse
-
-
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every subcommand."""
     parser = _Parser(prog="cmg-ompl", description="Contact-mode guided planning for quasistatic dexterous "
@@ -76,18 +52,11 @@ def build_parser() -> argparse.ArgumentParser:
                                description="Plan with CMGPlanner (or CMGRandomTree) through OMPL's SimpleSetup. "
                                "Exit 0 solved, 1 not solved within the limits, 2 bad input.")
     plan.add_argument("problem", metavar="PROBLEM.toml", help="the task file")
-    plan.add_argument("--seed", type=_at_least(0), default=0, help="random seed (default 0)")
     plan.add_argument("--time-limit", type=_seconds, metavar="SECONDS",
                       help="planning time limit (default: the task file's, else 60)")
-    plan.add_argument("--max-nodes", type=_at_least(1), metavar="N",
-                      help="tree-size cap (default: the task file's, else 200)")
     plan.add_argument("--planner", choices=tuple(PLANNERS), default="rrt",
                       help="rrt: Algorithm 1 (default); random-tree: Algorithm 2, every node extended per sample")
-    plan.add_argument("--stability-margin-min", type=_margin, metavar="X",
-                      help="add only motions whose stability margin (in object weights) reaches X, and report "
-                      "the margins (0: report only; default: no margins)")
-    plan.add_argument("--relocation-candidates", type=_at_least(1), default=1, metavar="N",
-                      help="compare up to N finger relocations by stability margin and keep the best (default 1)")
+    add_arguments(plan.add_argument_group("planner parameters"))
     plan.add_argument("--out", metavar="PLAN.json", help="write the trajectory here (also when unsolved)")
     plan.add_argument("--plot", metavar="PLAN.png", help="draw the plan here")
     plan.add_argument("--gif", metavar="PLAN.gif", help="animate the plan here")
@@ -114,7 +83,8 @@ def build_parser() -> argparse.ArgumentParser:
     animate.add_argument("problem", metavar="PROBLEM.toml")
     animate.add_argument("trajectory", metavar="PLAN.json")
     animate.add_argument("-o", "--out", metavar="OUT.gif", required=True)
-    animate.add_argument("--fps", type=_at_least(1), default=10, help="frames per second (default 10)")
+    animate.add_argument("--fps", type=Interval(1, integer=True).parse, default=10,
+                         help="frames per second (default 10)")
     return parser
 
 
@@ -183,8 +153,7 @@ def _plan(args) -> int:
     problem = load_problem(args.problem)
     ou.setLogLevel(ou.LOG_WARN)
     time_limit = args.time_limit or problem.time_limit or 60.0
-    result = plan(problem, seed=args.seed, time_limit=time_limit, max_nodes=args.max_nodes, planner=args.planner,
-                  stability_margin_min=args.stability_margin_min, relocation_candidates=args.relocation_candidates)
+    result = plan(problem, time_limit=time_limit, planner=args.planner, **given(args))
     trajectory = result.trajectory
     stats = trajectory.stats()
     margin = trajectory.min_stability_margin
