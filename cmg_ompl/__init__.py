@@ -4,11 +4,25 @@ The physics (geometry, modes, mechanics, integrate, search) imports no OMPL; the
 (scipy) load on first use.
 """
 
+import tomllib
+from importlib import metadata
+from pathlib import Path
+
 from .errors import ProblemError
 from .problem import Problem, load_problem
 from .trajectory import Trajectory, TrajectoryError
 
-__version__ = "0.1.0"
+
+def _version() -> str:
+    """The installed distribution's version, else (a bare checkout) the one in pyproject.toml."""
+    try:
+        return metadata.version("cmg-ompl")
+    except metadata.PackageNotFoundError:
+        with open(Path(__file__).resolve().parent.parent / "pyproject.toml", "rb") as handle:
+            return tomllib.load(handle)["project"]["version"]
+
+
+__version__ = _version()
 
 _LAZY = {"CMGPlanner": "planner", "CMGRandomTree": "planner", "make_setup": "setup", "plan": "api", "PlanResult": "api",
          "verify": "verifier", "Report": "verifier"}

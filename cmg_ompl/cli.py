@@ -11,6 +11,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+from . import __version__
 from .api import MAX_TIME_LIMIT, PLANNERS
 from .errors import ProblemError
 from .settings import Interval, add_arguments, given
@@ -40,6 +41,7 @@ def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every subcommand."""
     parser = _Parser(prog="cmg-ompl", description="Contact-mode guided planning for quasistatic dexterous "
                      "manipulation in 2D (Cheng et al., ICRA 2021) as an OMPL planner.")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser, metavar="COMMAND")
 
     show = commands.add_parser("show", help="draw a task: environment, start, goal, workspaces",

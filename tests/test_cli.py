@@ -1,4 +1,4 @@
-"""The cmg-ompl command line: cmg_ompl.cli.main in-process, plus two runs of `python -m cmg_ompl`."""
+"""The cmg-ompl command line: main() in-process, plus runs of `python -m cmg_ompl` in subprocesses."""
 
 from __future__ import annotations
 
@@ -7,10 +7,13 @@ import os
 import re
 import subprocess
 import sys
+import tomllib
+from importlib import metadata
 from pathlib import Path
 
 import pytest
 
+import cmg_ompl
 from cmg_ompl.cli import main
 from cmg_ompl.trajectory import FORMAT, Trajectory
 
@@ -281,3 +284,25 @@ def test_plan_from_a_start_nothing_can_move_does_not_ask_for_more_time(tmp_path,
     printed = capsys.readouterr().out
     assert "no extension moved the object from the start" in printed
     assert "a larger one searches further" not in printed
+
+
+# -- version --------------------------------------------------------------------------------------------------
+
+
+def pyproject_version() -> str:
+    return tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["version"]
+
+
+def test_version_in_a_subprocess(tmp_path):
+    result = run_module("--version", cwd=tmp_path)
+    assert result.returncode == 0
+    assert result.stdout.strip() == f"cmg-ompl {pyproject_version()}"
+
+
+def test_version_falls_back_to_pyproject(monkeypatch):
+    def not_installed(name: str) -> str:
+        raise metadata.PackageNotFoundError(name)
+
+    monkeypatch.setattr(metadata, "version", not_installed)
+    assert cmg_ompl._version() == pyproject_version()
+
