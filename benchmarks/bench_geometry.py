@@ -6,11 +6,16 @@ Run from the repository root: python -m benchmarks.bench_geometry
 from __future__ import annotations
 
 import math
+import sys
 import time
+from pathlib import Path
 
-import numpy as np
+if __package__ in (None, ""):  # run as a file: this checkout's packages, as with python -m
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from cmg_ompl.geometry import Environment, Polygon
+import numpy as np  # noqa: E402
+
+from cmg_ompl.geometry import Environment, Polygon  # noqa: E402
 
 P7_BOXES = [(-4.5, -4.0, 4.5, -2.5), (-4.5, -2.5, -3.0, 4.0), (-1.0, -2.5, 3.0, 0.0), (3.0, -2.5, 4.5, 4.0),
             (-1.2, 1.3, 1.2, 4.0), (-4.5, 4.0, 4.5, 5.5)]

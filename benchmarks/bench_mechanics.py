@@ -22,20 +22,24 @@ import itertools
 import os
 import platform
 import subprocess
+import sys
 import time
 from pathlib import Path
 
-import numpy as np
+if __package__ in (None, ""):  # run as a file: this checkout's packages, as with python -m
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from benchmarks.bench_geometry import POSES
-from benchmarks.bench_modes import REALISTIC
-from benchmarks.bench_qp import BACKENDS, ENV, FINGER_NORMALS, FINGER_POINTS, TABLETOP, VERTICAL
-from cmg_ompl import mechanics
-from cmg_ompl.fingers import Finger
-from cmg_ompl.integrate import World, forward_integrate
-from cmg_ompl.mechanics import Physics
-from cmg_ompl.modes import enumerate_modes
-from cmg_ompl.problem import load_problem
+import numpy as np  # noqa: E402
+
+from benchmarks.bench_geometry import POSES  # noqa: E402
+from benchmarks.bench_modes import REALISTIC  # noqa: E402
+from benchmarks.bench_qp import BACKENDS, ENV, FINGER_NORMALS, FINGER_POINTS, TABLETOP, VERTICAL  # noqa: E402
+from cmg_ompl import mechanics  # noqa: E402
+from cmg_ompl.fingers import Finger  # noqa: E402
+from cmg_ompl.integrate import World, forward_integrate  # noqa: E402
+from cmg_ompl.mechanics import Physics  # noqa: E402
+from cmg_ompl.modes import enumerate_modes  # noqa: E402
+from cmg_ompl.problem import load_problem  # noqa: E402
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
 MODE_TARGETS = {2: None, 4: 1000.0, 8: 5000.0}

@@ -11,12 +11,17 @@ Run from the repository root: python -m benchmarks.bench_qp
 
 from __future__ import annotations
 
+import sys
 import time
+from pathlib import Path
 
-import numpy as np
+if __package__ in (None, ""):  # run as a file: this checkout's packages, as with python -m
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from cmg_ompl import mechanics as m
-from cmg_ompl.modes import enumerate_modes
+import numpy as np  # noqa: E402
+
+from cmg_ompl import mechanics as m  # noqa: E402
+from cmg_ompl.modes import enumerate_modes  # noqa: E402
 
 BACKENDS = ("proxqp", "daqp", "quadprog")
 FLOOR, LEFT_WALL = (0.0, 1.0), (1.0, 0.0)

@@ -18,11 +18,15 @@ import multiprocessing
 import shlex
 import sys
 from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
 
-import numpy as np
+if __package__ in (None, ""):  # run as a file: this checkout's packages, as with python -m
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from benchmarks.bench_mechanics import machine
-from benchmarks.table1 import parse_seeds, problem_file
+import numpy as np  # noqa: E402
+
+from benchmarks.bench_mechanics import machine  # noqa: E402
+from benchmarks.table1 import parse_seeds, problem_file  # noqa: E402
 
 STABILITY_PROBLEMS = ("p4", "p5")
 ALGORITHM_PROBLEMS = ("p1", "p2", "p3")

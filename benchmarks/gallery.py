@@ -8,12 +8,16 @@ seeds); the plan is verified before it is drawn. Run from the repository root:
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
-from ompl import util as ou
+if __package__ in (None, ""):  # run as a file: this checkout's packages, as with python -m
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from cmg_ompl import load_problem, plan, verify
-from cmg_ompl.plot import animate, draw_plan
+from ompl import util as ou  # noqa: E402
+
+from cmg_ompl import load_problem, plan, verify  # noqa: E402
+from cmg_ompl.plot import animate, draw_plan  # noqa: E402
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
 ANIMATED = ("p1", "p2", "p5")

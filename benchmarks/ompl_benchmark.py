@@ -35,16 +35,19 @@ import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from ompl import base as ob
-from ompl import geometric as og
-from ompl import tools as ot
-from ompl import util as ou
+if __package__ in (None, ""):  # run as a file: this checkout's packages, as with python -m
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from benchmarks.table1 import parse_problems
-from cmg_ompl.baseline import QuasistaticMotionValidator, make_baseline_setup
-from cmg_ompl.planner import CMGPlanner
-from cmg_ompl.problem import Problem, load_problem
-from cmg_ompl.verifier import verify
+from ompl import base as ob  # noqa: E402
+from ompl import geometric as og  # noqa: E402
+from ompl import tools as ot  # noqa: E402
+from ompl import util as ou  # noqa: E402
+
+from benchmarks.table1 import parse_problems  # noqa: E402
+from cmg_ompl.baseline import QuasistaticMotionValidator, make_baseline_setup  # noqa: E402
+from cmg_ompl.planner import CMGPlanner  # noqa: E402
+from cmg_ompl.problem import Problem, load_problem  # noqa: E402
+from cmg_ompl.verifier import verify  # noqa: E402
 
 log = logging.getLogger("benchmarks.ompl_benchmark")
 

@@ -18,16 +18,20 @@ from __future__ import annotations
 import argparse
 import math
 import statistics
+import sys
 import time
 from pathlib import Path
 
-import numpy as np
+if __package__ in (None, ""):  # run as a file: this checkout's packages, as with python -m
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from benchmarks.bench_mechanics import machine
-from benchmarks.table1 import parse_seeds
-from cmg_ompl.problem import load_problem
-from cmg_ompl.search import Search
-from cmg_ompl.settings import Settings
+import numpy as np  # noqa: E402
+
+from benchmarks.bench_mechanics import machine  # noqa: E402
+from benchmarks.table1 import parse_seeds  # noqa: E402
+from cmg_ompl.problem import load_problem  # noqa: E402
+from cmg_ompl.search import Search  # noqa: E402
+from cmg_ompl.settings import Settings  # noqa: E402
 
 TASK = Path(__file__).resolve().parent.parent / "problems" / "p7_planar_passage.toml"
 TIME_LIMIT = 60.0

@@ -12,13 +12,17 @@ from __future__ import annotations
 
 import argparse
 import gc
+import sys
 import time
 from pathlib import Path
 
-from ompl import base as ob
-from ompl import util as ou
+if __package__ in (None, ""):  # run as a file: this checkout's packages, as with python -m
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from cmg_ompl import CMGPlanner, load_problem, make_setup
+from ompl import base as ob  # noqa: E402
+from ompl import util as ou  # noqa: E402
+
+from cmg_ompl import CMGPlanner, load_problem, make_setup  # noqa: E402
 
 PROBLEMS_DIR = Path(__file__).resolve().parent.parent / "problems"
 CHECKPOINT = 50

@@ -22,9 +22,12 @@ import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
-import numpy as np
+if __package__ in (None, ""):  # run as a file: this checkout's packages, as with python -m
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from benchmarks.bench_mechanics import machine
+import numpy as np  # noqa: E402
+
+from benchmarks.bench_mechanics import machine  # noqa: E402
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
 PAPER = {  # Table I: successes of 10, time min/median/max (s), medians of nodes in tree, nodes in path, modes in path

@@ -1,4 +1,4 @@
-"""The cmg-ompl command line: main() in-process, plus runs of `python -m cmg_ompl` in subprocesses."""
+"""The cmg-ompl command line: main() in-process, plus `python -m cmg_ompl` and a benchmark script in subprocesses."""
 
 from __future__ import annotations
 
@@ -286,7 +286,7 @@ def test_plan_from_a_start_nothing_can_move_does_not_ask_for_more_time(tmp_path,
     assert "a larger one searches further" not in printed
 
 
-# -- version --------------------------------------------------------------------------------------------------
+# -- version and the benchmark scripts -----------------------------------------------------------------------
 
 
 def pyproject_version() -> str:
@@ -306,3 +306,10 @@ def test_version_falls_back_to_pyproject(monkeypatch):
     monkeypatch.setattr(metadata, "version", not_installed)
     assert cmg_ompl._version() == pyproject_version()
 
+
+def test_a_benchmark_runs_as_a_file():
+    env = {key: value for key, value in os.environ.items() if key != "PYTHONPATH"}
+    result = subprocess.run([sys.executable, "benchmarks/table1.py", "--help"], cwd=REPO, env=env,
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    assert "usage:" in result.stdout
