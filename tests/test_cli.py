@@ -1,4 +1,4 @@
-"""The cmg-ompl command line: cmg_ompl.cli.main in-process, plus two runs of `python -m cmg_ompl`."""
+"""The cmg-ompl command line: main() in-process, plus `python -m cmg_ompl` and a benchmark script in subprocesses."""
 
 from __future__ import annotations
 
@@ -7,10 +7,13 @@ import os
 import re
 import subprocess
 import sys
+import tomllib
+from importlib import metadata
 from pathlib import Path
 
 import pytest
 
+import cmg_ompl
 from cmg_ompl.cli import main
 from cmg_ompl.trajectory import FORMAT, Trajectory
 from conftest import PROBLEM_FILES, REPO, problem_file
@@ -273,3 +276,32 @@ def test_plan_from_a_start_nothing_can_move_does_not_ask_for_more_time(tmp_path,
     printed = capsys.readouterr().out
     assert "no extension moved the object from the start" in printed
     assert "a larger one searches further" not in printed
+
+
+# -- version and the benchmark scripts -----------------------------------------------------------------------
+
+
+def pyproject_version() -> str:
+    return tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["version"]
+
+
+def test_version_in_a_subprocess(tmp_path):
+    result = run_module("--version", cwd=tmp_path)
+    assert result.returncode == 0
+    assert result.stdout.strip() == f"cmg-ompl {pyproject_version()}"
+
+
+def test_version_falls_back_to_pyproject(monkeypatch):
+    def not_installed(name: str) -> str:
+        raise metadata.PackageNotFoundError(name)
+
+    monkeypatch.setattr(metadata, "version", not_installed)
+    assert cmg_ompl._version() == pyproject_version()
+
+
+def test_a_benchmark_runs_as_a_file():
+    env = {key: value for key, value in os.environ.items() if key != "PYTHONPATH"}
+    result = subprocess.run([sys.executable, "benchmarks/table1.py", "--help"], cwd=REPO, env=env,
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    assert "usage:" in result.stdout

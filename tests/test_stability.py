@@ -17,7 +17,8 @@ import pytest
 
 from cmg_ompl.cli import main
 from cmg_ompl.mechanics import Physics, margin_reaches, stability_margin
-from cmg_ompl.search import Search, Settings
+from cmg_ompl.search import Search
+from cmg_ompl.settings import Settings
 from cmg_ompl.trajectory import Trajectory, TrajectoryError
 from conftest import problem_file
 
