@@ -16,7 +16,9 @@ import time
 import numpy as np
 
 from cmg_ompl import mechanics as m
+from cmg_ompl import qp
 from cmg_ompl.modes import enumerate_modes
+from cmg_ompl.qp.problem import QP, assemble
 
 BACKENDS = ("proxqp", "daqp", "quadprog")
 FLOOR, LEFT_WALL = (0.0, 1.0), (1.0, 0.0)
@@ -60,10 +62,10 @@ def pooled_median_us(calls, repeats: int) -> float:
     return 1e6 * float(np.median(samples))
 
 
-def joint_vertical_qp(physics, env_points, env_normals, modes, v_desired) -> m._QP:
+def joint_vertical_qp(physics, env_points, env_normals, modes, v_desired) -> QP:
     """The vertical eq. 5 as ONE QP in (v, forces), for comparison with the separated solve."""
-    fingers, env = m._contacts(FINGER_POINTS, FINGER_NORMALS), m._contacts(env_points, env_normals)
-    forces = m._force_model(physics, fingers, env, modes)
+    fingers, env = m.contact_pairs(FINGER_POINTS, FINGER_NORMALS), m.contact_pairs(env_points, env_normals)
+    forces = m.force_model(physics, fingers, env, modes)
     velocity = m._velocity_rows(env, [0.0] * len(env), modes)
     rows = np.array(velocity.rows).reshape(-1, 3)
     k, n_a, n_g = len(forces.weight), len(velocity.b), len(velocity.h)
@@ -72,15 +74,15 @@ def joint_vertical_qp(physics, env_points, env_normals, modes, v_desired) -> m._
     C[n_a:n_a + 3, 3:] = forces.wrench
     C[n_a + 3:n_a + 3 + n_g, :3] = rows[n_a:]
     C[n_a + 3 + n_g:, 3:] = forces.G
-    return m._assemble([1.0, 1.0, 1.0] + [m.EPS * w for w in forces.weight], (-v_desired).tolist() + [0.0] * k,
-                       C.reshape(-1).tolist(), velocity.b + m._gravity_wrench(physics, 0.0), velocity.h + forces.h, 3)
+    return assemble([1.0, 1.0, 1.0] + [m.EPS * w for w in forces.weight], (-v_desired).tolist() + [0.0] * k,
+                       C.reshape(-1).tolist(), velocity.b + m.gravity_wrench(physics, 0.0), velocity.h + forces.h, 3)
 
 
-def separated_qps(physics, env_points, env_normals, modes, v_desired) -> list[m._QP]:
+def separated_qps(physics, env_points, env_normals, modes, v_desired) -> list[QP]:
     """The force QP and the velocity QP that closest_feasible_velocity solves in the vertical plane."""
-    fingers, env = m._contacts(FINGER_POINTS, FINGER_NORMALS), m._contacts(env_points, env_normals)
-    forces = m._force_model(physics, fingers, env, modes)
-    qps = [m._force_qp(forces, m._gravity_wrench(physics, 0.0))]
+    fingers, env = m.contact_pairs(FINGER_POINTS, FINGER_NORMALS), m.contact_pairs(env_points, env_normals)
+    forces = m.force_model(physics, fingers, env, modes)
+    qps = [m._force_qp(forces, m.gravity_wrench(physics, 0.0))]
     velocity = m._velocity_rows(env, [0.0] * len(env), modes)
     if velocity.rows:
         qps.append(m._velocity_qp(v_desired, velocity))
@@ -102,14 +104,16 @@ def main() -> None:
                                                            normals, np.zeros(n_env), mode, v, solver=solver)
             vertical = pooled_median_us([cfv(VERTICAL, mode, v) for mode in modes for v in desired], 20)
             tabletop = pooled_median_us([cfv(TABLETOP, mode, v) for mode in modes for v in desired], 20)
-            backend = m._BACKENDS[solver]
-            split = [qp for mode in modes for v in desired for qp in separated_qps(VERTICAL, points, normals, mode, v)]
+            backend = qp.backend(solver)
+            split = [problem for mode in modes for v in desired
+                     for problem in separated_qps(VERTICAL, points, normals, mode, v)]
             joint = [joint_vertical_qp(VERTICAL, points, normals, mode, v) for mode in modes for v in desired]
-            split_solve = pooled_median_us([lambda qp=qp: backend(qp) for qp in split], 20)
-            split_checked = pooled_median_us([lambda qp=qp: m._solve(qp, solver) for qp in split], 20)
-            joint_solve = pooled_median_us([lambda qp=qp: backend(qp) for qp in joint], 20)
+            split_solve = pooled_median_us([lambda problem=problem: backend(problem) for problem in split], 20)
+            split_checked = pooled_median_us([lambda problem=problem: qp.solve(problem, solver)
+                                              for problem in split], 20)
+            joint_solve = pooled_median_us([lambda problem=problem: backend(problem) for problem in joint], 20)
             joint_total = pooled_median_us(
-                [lambda mode=mode, v=v: m._solve(joint_vertical_qp(VERTICAL, points, normals, mode, v), solver)
+                [lambda mode=mode, v=v: qp.solve(joint_vertical_qp(VERTICAL, points, normals, mode, v), solver)
                  for mode in modes for v in desired], 20)
             equilibrium = median_us(lambda: m.static_equilibrium(VERTICAL, 0.0, FINGER_POINTS, FINGER_NORMALS,
                                                                  points, normals, solver=solver), 300)

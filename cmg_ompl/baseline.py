@@ -41,9 +41,10 @@ from ompl import geometric as og
 from . import se2
 from .fingers import Finger, FingerSampler, finger_arrays, fingers_ok
 from .geometry import Contacts
-from .mechanics import DEFAULT_SOLVER, Physics, closest_feasible_velocity
+from .mechanics import Physics, closest_feasible_velocity
 from .modes import enumerate_modes
 from .problem import Problem
+from .qp import DEFAULT_SOLVER
 from .setup import DEFAULT_W_R, make_setup, pose_of, set_pose
 
 PLACEMENTS = 8

@@ -25,8 +25,8 @@ import numpy as np
 from . import se2
 from .fingers import Finger, fingers_ok
 from .geometry import Contacts, Environment, Polygon
-from .mechanics import (DEFAULT_SOLVER, Physics, Solution, closest_feasible_velocity_pairs,
-                         mode_velocity_pairs)
+from .mechanics import Physics, Solution, closest_feasible_velocity_pairs, mode_velocity_pairs
+from .qp import DEFAULT_SOLVER
 from .tolerances import CONTACT_DISTANCE, PENETRATION, ZERO_VELOCITY
 
 REACHED_DISTANCE = 1e-2

@@ -48,38 +48,20 @@ more than tolerances.QP_RESIDUAL (scaled by 1 + the largest constraint bound) yi
 
 from __future__ import annotations
 
-import logging
 import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
-import daqp
 import numpy as np
-import proxsuite
-import qpsolvers
-import quadprog
-from scipy.optimize import linprog
 
+from cmg_ompl.qp import DEFAULT_SOLVER, solve
+from cmg_ompl.qp.problem import QP, assemble
 from cmg_ompl.tolerances import QP_RESIDUAL
-
-log = logging.getLogger(__name__)
-
-DEFAULT_SOLVER = "daqp"
-"""The default QP backend: daqp was the fastest here and agreed with quadprog on 2000 random cases, where proxqp
-(ProxSuite) was 3x slower and called about 1% of feasible problems infeasible (benchmarks/bench_qp.py)."""
 
 EPS = 1e-3
 """Weight of the force regularisation eps |lambda|^2 in eq. 5."""
 
 MODES = ("separate", "fixed", "left", "right")
-
-PROXQP_EPS_ABS = 1e-8
-"""ProxQP's absolute stopping tolerance; its default (1e-3 through qpsolvers) is far looser than QP_RESIDUAL."""
-
-QUADPROG_SLACK = 1e-10
-"""quadprog has no feasibility tolerance: at a degenerate optimum (e.g. at rest, every cone at its apex) it adds a
-constraint violated only by rounding, finds it dependent on the active set and reports "inconsistent". Relaxing each
-inequality by this much (relative to 1 + |bound|), far below QP_RESIDUAL, prevents those false infeasibilities."""
 
 
 @dataclass(frozen=True)
@@ -148,131 +130,14 @@ def mean_distance(vertices) -> float:
     return float(np.sum(cross[used] * line_mean / 3.0) / (0.5 * np.sum(cross)))
 
 
-def _contacts(points, normals) -> list[tuple[list[float], list[float]]]:
+def contact_pairs(points, normals) -> list[tuple[list[float], list[float]]]:
     """(point, normal) pairs of Python floats, which are faster than numpy for a handful of contacts."""
     points = np.asarray(points, dtype=float).reshape(-1, 2).tolist()
     return list(zip(points, np.asarray(normals, dtype=float).reshape(-1, 2).tolist()))
 
 
-class _QP(NamedTuple):
-    """min 1/2 x^T P x + q^T x  s.t.  C[:n_eq] x = b,  C[n_eq:] x <= h,  x[n_free:] >= 0, in DAQP's layout
-    lower <= (x, C x) <= upper: upper = (inf, b, h), lower = (-inf for the n_free free variables, 0, -inf for every
-    row; DAQP reads an equality's bound from upper only, and with lower = b there it answers some degenerate problems
-    differently). scale = 1 + the largest |b_i|, |h_i|."""
 
-    P: np.ndarray
-    q: np.ndarray
-    C: np.ndarray
-    lower: np.ndarray
-    upper: np.ndarray
-    n_eq: int
-    n_free: int
-    scale: float
-
-    def violation(self, x: np.ndarray) -> float:
-        """The largest constraint violation of x relative to scale; inf if x is not finite."""
-        values = x.tolist()
-        if not math.isfinite(sum(values)):
-            return math.inf
-        r = (self.C.dot(x) - self.upper[len(values):]).tolist()  # C.dot is faster than @ on small arrays
-        return max(max(r), -min([0.0, *r[:self.n_eq], *values[self.n_free:]])) / self.scale
-
-
-def _assemble(diagonal: list[float], q: list[float], C: list[float], b: list[float], h: list[float],
-              n_free: int) -> _QP:
-    """The _QP with  P = diag(diagonal),  C[:len(b)] x = b,  C[len(b):] x <= h  and  x[n_free:] >= 0, from Python
-    lists (C by rows): q, C and the bounds are views of one array, converted at once."""
-    n, bounds = len(q), b + h
-    m = len(bounds)
-    P = np.zeros(n * n)
-    P[:: n + 1] = diagonal
-    lower = [-math.inf] * n_free + [0.0] * (n - n_free) + [-math.inf] * m
-    values = np.array(q + C + lower + [math.inf] * n + bounds, dtype=float)
-    c = n + m * n
-    scale = 1.0 + max(map(abs, bounds), default=0.0)
-    return _QP(P.reshape(n, n), values[:n], values[n:c].reshape(m, n), values[c:c + n + m], values[c + n + m:],
-               len(b), n_free, scale)
-
-
-def _daqp(qp: _QP) -> np.ndarray | None:
-    """DAQP (dual active set), which takes the _QP layout as it is; exit flags > 0 mean solved."""
-    n = len(qp.q)
-    sense = np.zeros(len(qp.upper), dtype=np.intc)
-    sense[n:n + qp.n_eq] = 5  # DAQP's "equality" flag
-    x, _, exitflag, _ = daqp.solve(qp.P, qp.q, qp.C, qp.upper, qp.lower, sense)
-    return x if exitflag > 0 else None
-
-
-def _proxqp(qp: _QP) -> np.ndarray | None:
-    """ProxQP dense (augmented Lagrangian), solved to PROXQP_EPS_ABS. The bounds go in as box constraints: as rows
-    of C, ProxQP calls more feasible problems primal infeasible. Its infeasibility test (eps_primal_inf 1e-4) still
-    misjudges about 1 in 100 random contact problems; tightening it makes infeasible problems run 10^4 iterations."""
-    n, e = len(qp.q), qp.n_eq
-    result = proxsuite.proxqp.dense.solve(
-        qp.P, qp.q, qp.C[:e], qp.upper[n:n + e], qp.C[e:], qp.lower[n + e:], qp.upper[n + e:],
-        l_box=qp.lower[:n], u_box=qp.upper[:n], eps_abs=PROXQP_EPS_ABS, eps_rel=0.0,
-    )
-    return result.x if result.info.status == proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED else None
-
-
-def _quadprog(qp: _QP) -> np.ndarray | None:
-    """quadprog (Goldfarb-Idnani), inequalities relaxed by QUADPROG_SLACK; it raises ValueError when inconsistent."""
-    n, e = len(qp.q), qp.n_eq
-    bounded = np.isfinite(qp.lower[:n])
-    rows = np.concatenate([qp.C, -np.eye(n)[bounded]])
-    upper = np.concatenate([qp.upper[n:], -qp.lower[:n][bounded]])
-    upper[e:] += QUADPROG_SLACK * (1.0 + np.abs(upper[e:]))
-    try:
-        return quadprog.solve_qp(qp.P, -qp.q, -rows.T, -upper, e)[0]
-    except ValueError as error:
-        if "constraints are inconsistent" in str(error):
-            return None
-        raise
-
-
-def _qpsolvers(qp: _QP, solver: str) -> np.ndarray | None:
-    """Any other solver through qpsolvers.solve_qp with its default settings; None or a SolverError means no answer.
-    A solver whose default accuracy is looser than QP_RESIDUAL (e.g. proxqp there, eps_abs 1e-3) fails the check."""
-    n, e = len(qp.q), qp.n_eq
-    try:
-        return qpsolvers.solve_qp(qp.P, qp.q, qp.C[e:], qp.upper[n + e:], qp.C[:e], qp.upper[n:n + e],
-                                  lb=qp.lower[:n], solver=solver)
-    except qpsolvers.SolverError:
-        return None
-
-
-_BACKENDS = {"proxqp": _proxqp, "daqp": _daqp, "quadprog": _quadprog}
-"""Solvers called directly (qpsolvers' conversions cost more than these small QPs); others go through qpsolvers."""
-
-
-def _solve(qp: _QP, solver: str) -> np.ndarray | None:
-    """The minimiser of qp, or None if the solver fails or its answer violates a constraint by > QP_RESIDUAL.
-
-    A backend that raises is a failed solve too: the error is logged (once per solver and error type) and the
-    problem counts as infeasible, so a faulty solver makes the planner report failure instead of crashing."""
-    backend = _BACKENDS.get(solver)
-    try:
-        x = backend(qp) if backend is not None else _qpsolvers(qp, solver)
-    except Exception as error:  # any fault of a third-party solver is an infeasible answer, logged
-        _log_solver_error(solver, error)
-        return None
-    if x is None or not qp.violation(x) <= QP_RESIDUAL:  # "not <=" also rejects NaN
-        return None
-    return x
-
-
-_LOGGED_ERRORS: set[tuple[str, type]] = set()
-
-
-def _log_solver_error(solver: str, error: Exception) -> None:
-    """Warn about a solver's exception the first time that solver raises that type of error."""
-    if (solver, type(error)) not in _LOGGED_ERRORS:
-        _LOGGED_ERRORS.add((solver, type(error)))
-        log.warning("QP backend %r raised %s: %s; treating its problems as infeasible", solver,
-                    type(error).__name__, error)
-
-
-class _Forces(NamedTuple):
+class Forces(NamedTuple):
     """Contact forces as amounts alpha >= 0 of k force columns, with friction and finger limits G alpha <= h
     (the friction rows are homogeneous, h = 0), as Python lists."""
 
@@ -311,7 +176,7 @@ def _columns(mode: str, mu: float) -> tuple[tuple[float, float], ...]:
     return ()
 
 
-def _force_model(physics: Physics, fingers, env, modes) -> _Forces:
+def force_model(physics: Physics, fingers, env, modes) -> Forces:
     """The force columns of the fingers (fixed, limited) then of the environment contacts (in their modes)."""
     contacts = ([(p, n, physics.mu_finger, "fixed", True) for p, n in fingers]
                 + [(p, n, physics.mu_env, m, False) for (p, n), m in zip(env, modes)])
@@ -339,7 +204,7 @@ def _force_model(physics: Physics, fingers, env, modes) -> _Forces:
     for row, row_entries in enumerate(entries, start=3):
         for column, value in row_entries:
             matrix[row * k + column] = value
-    return _Forces(matrix, weight, bounds, owners, len(contacts), limits)
+    return Forces(matrix, weight, bounds, owners, len(contacts), limits)
 
 
 class _VelocityRows(NamedTuple):
@@ -375,18 +240,18 @@ def _velocity_rows(env, distances, modes) -> _VelocityRows:
     return _VelocityRows(A + G, b, h)
 
 
-def _check_modes(env, modes) -> None:
+def check_modes(env, modes) -> None:
     """Raise ValueError unless there is one known mode per environment contact."""
     if len(modes) != len(env) or any(m not in MODES for m in modes):
         raise ValueError(f"need one mode of {MODES} per environment contact, got {tuple(modes)}")
 
 
-def _gravity_wrench(physics: Physics, theta: float) -> list[float]:
+def gravity_wrench(physics: Physics, theta: float) -> list[float]:
     """The wrench the contacts must supply against gravity, in the object frame: (R^T (0, weight), 0)."""
     return [physics.weight * math.sin(theta), physics.weight * math.cos(theta), 0.0]
 
 
-def _split(forces: _Forces, alpha: list[float], n_fingers: int) -> tuple[np.ndarray, np.ndarray]:
+def _split(forces: Forces, alpha: list[float], n_fingers: int) -> tuple[np.ndarray, np.ndarray]:
     """(finger_forces, env_forces) as (normal, tangential) rows from the column amounts alpha."""
     per_contact = [0.0] * (2 * forces.n_contacts)
     for (j, cn, ct), amount in zip(forces.owners, alpha):
@@ -396,29 +261,29 @@ def _split(forces: _Forces, alpha: list[float], n_fingers: int) -> tuple[np.ndar
     return pairs[:n_fingers], pairs[n_fingers:]
 
 
-def _force_qp(forces: _Forces, target) -> _QP:
+def _force_qp(forces: Forces, target) -> QP:
     """min |lambda|^2 over amounts alpha >= 0 of the (k > 0) force columns with wrenches summing to target."""
-    return _assemble(forces.weight, [0.0] * len(forces.weight), forces.matrix, list(target), forces.h, 0)
+    return assemble(forces.weight, [0.0] * len(forces.weight), forces.matrix, list(target), forces.h, 0)
 
 
-def _least_forces(forces: _Forces, target, solver: str) -> np.ndarray | None:
+def least_forces(forces: Forces, target, solver: str) -> np.ndarray | None:
     """min |lambda|^2 over the force columns whose wrenches sum to target (3 numbers), or None if none do."""
     if not forces.weight:
         largest = max(abs(c) for c in target)
         return np.zeros(0) if largest <= QP_RESIDUAL * (1.0 + largest) else None
-    return _solve(_force_qp(forces, target), solver)
+    return solve(_force_qp(forces, target), solver)
 
 
-def _velocity_qp(v_desired: np.ndarray, velocity: _VelocityRows) -> _QP:
+def _velocity_qp(v_desired: np.ndarray, velocity: _VelocityRows) -> QP:
     """min |v - v_d|^2 s.t. A v = b, G v <= h (at least one row)."""
-    return _assemble([1.0, 1.0, 1.0], [-c for c in v_desired.tolist()], velocity.rows, velocity.b, velocity.h, 3)
+    return assemble([1.0, 1.0, 1.0], [-c for c in v_desired.tolist()], velocity.rows, velocity.b, velocity.h, 3)
 
 
 def _project_velocity(v_desired: np.ndarray, velocity: _VelocityRows, solver: str) -> np.ndarray | None:
     """The Euclidean projection of v_d onto {v : A v = b, G v <= h}, or None if that set is empty."""
     if not velocity.rows:
         return v_desired.copy()
-    return _solve(_velocity_qp(v_desired, velocity), solver)
+    return solve(_velocity_qp(v_desired, velocity), solver)
 
 
 def _limit_surface_norm(physics: Physics, v) -> float:
@@ -426,7 +291,7 @@ def _limit_surface_norm(physics: Physics, v) -> float:
     return math.sqrt(physics.ls_force ** 2 * (v[0] ** 2 + v[1] ** 2) + physics.ls_moment ** 2 * v[2] ** 2)
 
 
-def _limit_surface_gradient(physics: Physics, v) -> np.ndarray:
+def limit_surface_gradient(physics: Physics, v) -> np.ndarray:
     """g = A^-1 v / |v|_A^-1, the gradient of |.|_A^-1 at v (zero at v = 0); g.u <= |u|_A^-1 for every u."""
     norm = _limit_surface_norm(physics, v)
     if norm == 0.0:
@@ -434,8 +299,8 @@ def _limit_surface_gradient(physics: Physics, v) -> np.ndarray:
     return np.array([physics.ls_force ** 2 * v[0], physics.ls_force ** 2 * v[1], physics.ls_moment ** 2 * v[2]]) / norm
 
 
-def _tabletop_qp(physics: Physics, forces: _Forces, v_desired: np.ndarray, velocity: _VelocityRows,
-                 gradient: list[float] | None) -> _QP:
+def _tabletop_qp(physics: Physics, forces: Forces, v_desired: np.ndarray, velocity: _VelocityRows,
+                 gradient: list[float] | None) -> QP:
     """The coupled QP in x = (v, beta), beta the force columns per unit of |v|_A^-1 in units of f_max^2:
     sum of beta wrenches = diag(1, 1, (m_max / f_max)^2) v, and the finger limits f_max^2 beta_n <= fn_max g.v with
     g = gradient (None: without the limits). On a frictionless table beta are the forces, their wrenches sum to zero
@@ -461,7 +326,7 @@ def _tabletop_qp(physics: Physics, forces: _Forces, v_desired: np.ndarray, veloc
             C += [0.0, 0.0, 0.0] if gradient is None else [-(bound * g) for g in gradient]
             C += [f2 * c for c in forces.row(i)]
             h.append(0.0)
-    return _assemble([1.0, 1.0, 1.0] + [EPS * w for w in forces.weight], [-c for c in v_desired.tolist()] + no_beta,
+    return assemble([1.0, 1.0, 1.0] + [EPS * w for w in forces.weight], [-c for c in v_desired.tolist()] + no_beta,
                      C, velocity.b + [0.0, 0.0, 0.0], h, 3)
 
 
@@ -476,18 +341,18 @@ def _table_forces(physics: Physics, beta: list[float], v: list[float], v_desired
     return [f2 * b / speed for b in beta]
 
 
-def _tabletop(physics: Physics, forces: _Forces, v_desired: np.ndarray, velocity: _VelocityRows, n_fingers: int,
+def _tabletop(physics: Physics, forces: Forces, v_desired: np.ndarray, velocity: _VelocityRows, n_fingers: int,
               solver: str) -> Solution:
     """Eq. 5 on the table: solve without the finger limits; if the exact forces break one, solve again with the
     limits linearised at that twist (module docstring), whose answer is exactly feasible."""
-    x = _solve(_tabletop_qp(physics, forces, v_desired, velocity, None), solver)
+    x = solve(_tabletop_qp(physics, forces, v_desired, velocity, None), solver)
     if x is None:
         return INFEASIBLE
     values = x.tolist()
     forces_found = _table_forces(physics, values[3:], values[:3], v_desired)
     if physics.ls_force > 0.0 and _breaks_a_limit(forces, forces_found):
-        gradient = _limit_surface_gradient(physics, x[:3]).tolist()
-        x = _solve(_tabletop_qp(physics, forces, v_desired, velocity, gradient), solver)
+        gradient = limit_surface_gradient(physics, x[:3]).tolist()
+        x = solve(_tabletop_qp(physics, forces, v_desired, velocity, gradient), solver)
         if x is None:
             return INFEASIBLE
         values = x.tolist()
@@ -495,7 +360,7 @@ def _tabletop(physics: Physics, forces: _Forces, v_desired: np.ndarray, velocity
     return Solution(True, x[:3], *_split(forces, forces_found, n_fingers))
 
 
-def _breaks_a_limit(forces: _Forces, alpha: list[float]) -> bool:
+def _breaks_a_limit(forces: Forces, alpha: list[float]) -> bool:
     """Whether a finger limit f_n <= fn_max > 0 is exceeded by more than QP_RESIDUAL relative."""
     return any([alpha[column] > bound * (1.0 + QP_RESIDUAL) for column, bound in forces.limited if bound > 0.0])
 
@@ -503,8 +368,8 @@ def _breaks_a_limit(forces: _Forces, alpha: list[float]) -> bool:
 def closest_feasible_velocity(physics: Physics, theta: float, finger_points, finger_normals, env_points,
                               env_normals, env_distances, modes, v_desired, solver: str = DEFAULT_SOLVER) -> Solution:
     """Eq. 5: the twist closest to v_desired that the contact mode and quasistatic equilibrium allow."""
-    return closest_feasible_velocity_pairs(physics, theta, _contacts(finger_points, finger_normals),
-                                           _contacts(env_points, env_normals),
+    return closest_feasible_velocity_pairs(physics, theta, contact_pairs(finger_points, finger_normals),
+                                           contact_pairs(env_points, env_normals),
                                            np.asarray(env_distances, dtype=float).reshape(-1).tolist(), modes,
                                            v_desired, solver)
 
@@ -512,14 +377,14 @@ def closest_feasible_velocity(physics: Physics, theta: float, finger_points, fin
 def closest_feasible_velocity_pairs(physics: Physics, theta: float, fingers, env, env_distances: list[float], modes,
                                     v_desired, solver: str = DEFAULT_SOLVER) -> Solution:
     """closest_feasible_velocity with the contacts as (point, normal) pairs of plain floats, the distances a list."""
-    _check_modes(env, modes)
+    check_modes(env, modes)
     v_desired = np.asarray(v_desired, dtype=float)
-    forces = _force_model(physics, fingers, env, modes)
+    forces = force_model(physics, fingers, env, modes)
     velocity = _velocity_rows(env, env_distances, modes)
     n_fingers = len(fingers)
     if physics.plane == "tabletop":
         return _tabletop(physics, forces, v_desired, velocity, n_fingers, solver)
-    alpha = _least_forces(forces, _gravity_wrench(physics, theta), solver)
+    alpha = least_forces(forces, gravity_wrench(physics, theta), solver)
     if alpha is None:
         return INFEASIBLE
     v = _project_velocity(v_desired, velocity, solver)
@@ -533,14 +398,14 @@ def mode_velocity(env_points, env_normals, env_distances, modes, v_desired, solv
     """The projection of v_d onto the mode's velocity constraints alone (eq. 2: A v = b, G v <= h), None if they
     admit no twist. In the vertical plane it is the twist of closest_feasible_velocity whenever that is feasible,
     whatever the fingers."""
-    return mode_velocity_pairs(_contacts(env_points, env_normals),
+    return mode_velocity_pairs(contact_pairs(env_points, env_normals),
                                np.asarray(env_distances, dtype=float).reshape(-1).tolist(), modes, v_desired, solver)
 
 
 def mode_velocity_pairs(env, env_distances: list[float], modes, v_desired, solver: str = DEFAULT_SOLVER
                         ) -> np.ndarray | None:
     """mode_velocity with the contacts as (point, normal) pairs of plain floats, the distances a list."""
-    _check_modes(env, modes)
+    check_modes(env, modes)
     return _project_velocity(np.asarray(v_desired, dtype=float), _velocity_rows(env, env_distances, modes), solver)
 
 
@@ -561,68 +426,7 @@ def static_equilibrium(physics: Physics, theta: float, finger_points, finger_nor
     """
     if physics.plane == "tabletop":
         return True
-    env = _contacts(env_points, env_normals)
-    forces = _force_model(physics, _contacts(finger_points, finger_normals), env, ("fixed",) * len(env))
-    return _least_forces(forces, _gravity_wrench(physics, theta), solver) is not None
+    env = contact_pairs(env_points, env_normals)
+    forces = force_model(physics, contact_pairs(finger_points, finger_normals), env, ("fixed",) * len(env))
+    return least_forces(forces, gravity_wrench(physics, theta), solver) is not None
 
-
-_CUBE = np.array([[sx, sy, sm] for sx in (-1.0, 1.0) for sy in (-1.0, 1.0) for sm in (-1.0, 1.0)])
-"""The 8 vertices of the unit cube |f_x|, |f_y|, |m| <= 1: the L-infinity ball of disturbances."""
-
-
-def _disturbances(physics: Physics, theta: float, length: float) -> np.ndarray:
-    """The cube's vertices as object-frame wrenches (8, 3): weight (R(theta)^T (s_x, s_y), length s_m), so the
-    force components are along the WORLD axes in units of the weight and the moment is in units of weight * length."""
-    c, s = math.cos(theta), math.sin(theta)
-    sx, sy, sm = _CUBE.T
-    return physics.weight * np.column_stack([c * sx + s * sy, c * sy - s * sx, length * sm])
-
-
-def _supplied_wrench(physics: Physics, theta: float, v) -> np.ndarray:
-    """The wrench the contacts supply in the undisturbed motion: (R^T (0, weight), 0) against gravity in the vertical
-    plane; A^-1 v / |v|_A^-1 against the table's friction at twist v in the tabletop plane (zero at rest)."""
-    if physics.plane == "tabletop":
-        return _limit_surface_gradient(physics, np.asarray(v, dtype=float))
-    return np.array(_gravity_wrench(physics, theta))
-
-
-def _margin_problem(physics: Physics, theta: float, finger_points, finger_normals, env_points, env_normals, modes,
-                    v, length: float) -> tuple[_Forces, np.ndarray, np.ndarray]:
-    """The force columns of the mode, the supplied wrench w and the 8 disturbance vertices d_k."""
-    env = _contacts(env_points, env_normals)
-    _check_modes(env, modes)
-    forces = _force_model(physics, _contacts(finger_points, finger_normals), env, tuple(modes))
-    return forces, _supplied_wrench(physics, theta, v), _disturbances(physics, theta, length)
-
-
-def stability_margin(physics: Physics, theta: float, finger_points, finger_normals, env_points, env_normals, modes,
-                     v, *, length: float) -> float | None:
-    """The motion's stability margin: the largest rho >= 0 such that the contacts, in their modes with the same
-    friction cones and finger limits, balance w + d for every disturbance d of the cube rho * _disturbances.
-
-    A convex set holds the cube iff it holds its vertices d_k, so this is one LP over 8 copies of the force columns:
-    max rho  s.t.  W alpha_k = w + rho d_k,  G alpha_k <= h,  alpha_k >= 0  (k = 1..8). Returns inf when rho is
-    unbounded (the contacts resist every disturbance), None when even w alone cannot be balanced or the LP fails.
-    """
-    forces, w, d = _margin_problem(physics, theta, finger_points, finger_normals, env_points, env_normals, modes, v,
-                                   length)
-    n, k = len(d), len(forces.weight)
-    cost = np.zeros(n * k + 1)
-    cost[-1] = -1.0
-    A = np.hstack([np.kron(np.eye(n), forces.wrench), -d.reshape(-1, 1)])
-    G = np.hstack([np.kron(np.eye(n), forces.G), np.zeros((n * len(forces.G), 1))])
-    result = linprog(cost, A_ub=G if len(G) else None, b_ub=np.tile(forces.h, n) if len(G) else None,
-                     A_eq=A, b_eq=np.tile(w, n), bounds=(0.0, None), method="highs",
-                     options={"presolve": False})  # HiGHS's presolve may leave "unbounded or infeasible" open
-    if result.status == 3:
-        return math.inf
-    return max(0.0, float(result.x[-1])) if result.status == 0 else None
-
-
-def margin_reaches(physics: Physics, theta: float, finger_points, finger_normals, env_points, env_normals, modes,
-                   v, radius: float, *, length: float, solver: str = DEFAULT_SOLVER) -> bool:
-    """Whether stability_margin(...) >= radius, by balancing the 8 loads w + radius d_k one least-force QP each
-    (cheaper than the LP; stops at the first load the contacts cannot balance)."""
-    forces, w, d = _margin_problem(physics, theta, finger_points, finger_normals, env_points, env_normals, modes, v,
-                                   length)
-    return all(_least_forces(forces, w + radius * dk, solver) is not None for dk in d)

@@ -6,7 +6,7 @@ enumerates each node's environment contact modes and EXTENDs under each: CLOSEST
 fingers; when that is zero, or strays from the motion the mode allows (min_tracking), or there are no fingers, or
 they collided, CHANGE-MANIP-CONTACT relocates fingers; FORWARD-INTEGRATE projects the sample on the mode's
 manifold and the end pose becomes a new node. With `stability_margin_min` set (paper Section V-A), a motion step
-whose stability margin (mechanics.stability_margin) is below it counts as infeasible, and a new edge keeps only its
+whose stability margin (stability.stability_margin) is below it counts as infeasible, and a new edge keeps only its
 leading waypoint pieces whose every step reaches it.
 """
 
@@ -23,9 +23,10 @@ from .fingers import Finger, FingerSampler, finger_arrays, fingers_ok, initial_f
 from .equilibrium import held
 from .geometry import Contacts
 from .integrate import Segment, Stop, World, desired_twist, forward_integrate, steered_twist
-from .mechanics import (DEFAULT_SOLVER, Physics, Solution, feasibility_depends_on_twist, margin_reaches,
-                         mean_distance, stability_margin)
+from .mechanics import Physics, Solution, feasibility_depends_on_twist, mean_distance
 from .modes import enumerate_modes
+from .qp import DEFAULT_SOLVER
+from .stability import margin_reaches, stability_margin
 from .tolerances import ZERO_VELOCITY
 from .trajectory import Step, Trajectory, contacts_at, fingers_at
 
@@ -403,7 +404,7 @@ class Search:
     # -- stability margins (paper Section V-A) ------------------------------------------------------------------
 
     def step_margin(self, q, fingers, contacts: Contacts, modes, v) -> float:
-        """The stability margin of the motion step at q with twist v (mechanics.stability_margin, in weights).
+        """The stability margin of the motion step at q with twist v (stability.stability_margin, in weights).
         The step's forces passed the QP within QP_RESIDUAL: an LP that, at its tighter tolerance, finds them
         infeasible means a margin of zero to that accuracy."""
         margin = stability_margin(self.world.physics, *_object_frame(q, fingers, contacts), modes, v,

@@ -10,7 +10,7 @@ File format "cmg-ompl-trajectory/1" (JSON): {"format", "problem", "solved", "see
 "fingers": [{"finger", "p", "n", "force"}], "env_contacts": [{"p", "n", "mode", "force"}]}]}. Finger p and n are
 in the object frame, contact p and n in the world frame; a force is (normal, tangential) with the tangent
 t = (n_y, -n_x). Optional, when the planner computed stability margins: each motion step's "margin" (in units of
-the object's weight, see mechanics.stability_margin; null: unbounded) and stats "min_stability_margin", their
+the object's weight, see stability.stability_margin; null: unbounded) and stats "min_stability_margin", their
 minimum.
 """
 

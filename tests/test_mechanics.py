@@ -7,6 +7,7 @@ model, since the original's was the linear diag(1, 1, 5) model (docs/original_co
 
 from __future__ import annotations
 
+import functools
 import math
 from pathlib import Path
 from types import SimpleNamespace
@@ -20,9 +21,11 @@ import quadprog
 from scipy.integrate import dblquad
 
 from cmg_ompl import mechanics as m
+from cmg_ompl import qp
 from cmg_ompl.mechanics import EPS, Physics, closest_feasible_velocity, mean_distance, static_equilibrium
 from cmg_ompl.modes import enumerate_modes
 from cmg_ompl.problem import load_problem
+from cmg_ompl.qp import qpsolvers_
 
 BACKENDS = ("proxqp", "daqp", "quadprog")
 FLOOR, LEFT_WALL, FROM_RIGHT, FROM_LEFT, FROM_ABOVE = (0, 1), (1, 0), (-1, 0), (1, 0), (0, -1)
@@ -474,7 +477,7 @@ def test_qpsolvers_route_gives_the_same_answers(monkeypatch):
     solver = "daqp"
     cases = list(random_cases(40))
     direct = [solve(*case, solver=solver) for case in cases]
-    monkeypatch.delitem(m._BACKENDS, solver)
+    monkeypatch.setitem(qp._BACKENDS, solver, functools.partial(qpsolvers_.solve, solver=solver))
     for case, expected in zip(cases, direct):
         result = solve(*case, solver=solver)
         assert result.feasible == expected.feasible
@@ -496,7 +499,7 @@ def test_bad_backend_answers_are_infeasible(solver, answer, monkeypatch):
             return None
         return np.zeros(len(qp.q)) if answer == "zeros" else np.full(len(qp.q), np.nan)
 
-    monkeypatch.setitem(m._BACKENDS, solver, fake)
+    monkeypatch.setitem(qp._BACKENDS, solver, fake)
     assert not solve(*PUSH_LEFT, solver=solver).feasible
     assert not holds(vertical(100), [((0.5, 0.0), FROM_RIGHT)], [(p, n) for p, n, _ in BLOCK_ON_FLOOR], solver)
 
@@ -529,7 +532,7 @@ def test_quadprog_inconsistent_error_is_infeasible_other_errors_are_logged(monke
         raise ValueError("matrix G is not positive definite")
 
     monkeypatch.setattr(quadprog, "solve_qp", broken)
-    monkeypatch.setattr(m, "_LOGGED_ERRORS", set())
+    monkeypatch.setattr(qp, "_LOGGED_ERRORS", set())
     assert not solve(*PUSH_LEFT, solver="quadprog").feasible
     assert "positive definite" in caplog.text
 
@@ -541,7 +544,7 @@ def test_qpsolvers_failure_is_infeasible(outcome, monkeypatch):
             raise qpsolvers.SolverError("solver failed")
         return None
 
-    monkeypatch.delitem(m._BACKENDS, "daqp")
+    monkeypatch.setitem(qp._BACKENDS, "daqp", functools.partial(qpsolvers_.solve, solver="daqp"))
     monkeypatch.setattr(qpsolvers, "solve_qp", failing)
     assert not solve(*PUSH_LEFT, solver="daqp").feasible
     assert not solve(tabletop(), PUSHER_RIGHT, [], [], (-0.2, 0, 0), solver="daqp").feasible

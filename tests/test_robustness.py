@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cmg_ompl import mechanics
+from cmg_ompl import qp
 from cmg_ompl.api import plan
 from cmg_ompl.cli import main
 from cmg_ompl.errors import ProblemError
@@ -249,7 +249,7 @@ def test_degenerate_values_are_problem_errors(data):
 # -- QP solver faults ----------------------------------------------------------------------------------------------
 
 def test_the_default_solver_is_the_patched_backend():
-    assert mechanics.DEFAULT_SOLVER == "daqp"
+    assert qp.DEFAULT_SOLVER == "daqp"
 
 
 def test_a_qp_backend_that_never_answers_leaves_the_problem_unsolved(p1, monkeypatch):
@@ -259,7 +259,7 @@ def test_a_qp_backend_that_never_answers_leaves_the_problem_unsolved(p1, monkeyp
         calls.append(qp)
         return None
 
-    monkeypatch.setitem(mechanics._BACKENDS, "daqp", no_answer)
+    monkeypatch.setitem(qp._BACKENDS, "daqp", no_answer)
     started = time.perf_counter()
     result = assert_clean_plan(p1, 2.0)
     assert time.perf_counter() - started <= 3.0
@@ -272,7 +272,7 @@ def test_a_raising_qp_backend_gives_a_status_not_an_exception(p1, monkeypatch):
     def explode(qp):
         raise RuntimeError("QP backend exploded")
 
-    monkeypatch.setitem(mechanics._BACKENDS, "daqp", explode)
+    monkeypatch.setitem(qp._BACKENDS, "daqp", explode)
     with deadline(12.0):
         result = plan(p1, time_limit=2.0)
     assert result.status in ("Crash", "Timeout", "Approximate solution")
@@ -281,14 +281,14 @@ def test_a_raising_qp_backend_gives_a_status_not_an_exception(p1, monkeypatch):
 
 
 def test_a_qp_backend_failing_every_other_call_terminates_with_a_verified_result(p1, monkeypatch):
-    real = mechanics._BACKENDS["daqp"]
+    real = qp.backend("daqp")
     calls = []
 
     def flaky(qp):
         calls.append(qp)
         return None if len(calls) % 2 else real(qp)
 
-    monkeypatch.setitem(mechanics._BACKENDS, "daqp", flaky)
+    monkeypatch.setitem(qp._BACKENDS, "daqp", flaky)
     started = time.perf_counter()
     assert_clean_plan(p1, 2.0)
     assert time.perf_counter() - started <= 3.0

@@ -1,4 +1,4 @@
-"""The stability margin (mechanics.stability_margin, margin_reaches) and its use by the search and the files.
+"""The stability margin (stability.stability_margin, margin_reaches) and its use by the search and the files.
 
 The margin is the half-side rho of the largest cube of disturbances (world-axis forces up to rho * weight, moment up
 to rho * weight * length) the contacts can add to their load in the same mode. Closed forms below: a block resting on
@@ -17,8 +17,9 @@ import numpy as np
 import pytest
 
 from cmg_ompl.cli import main
-from cmg_ompl.mechanics import Physics, margin_reaches, stability_margin
+from cmg_ompl.mechanics import Physics
 from cmg_ompl.search import Search, Settings
+from cmg_ompl.stability import margin_reaches, stability_margin
 from cmg_ompl.trajectory import Trajectory, TrajectoryError
 
 PROBLEMS_DIR = Path(__file__).resolve().parent.parent / "problems"
