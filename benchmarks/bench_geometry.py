@@ -10,7 +10,8 @@ import time
 
 import numpy as np
 
-from cmg_ompl.geometry import Environment, Polygon
+from cmg_ompl.contacts import Environment
+from cmg_ompl.polygons import Polygon
 
 P7_BOXES = [(-4.5, -4.0, 4.5, -2.5), (-4.5, -2.5, -3.0, 4.0), (-1.0, -2.5, 3.0, 0.0), (3.0, -2.5, 4.5, 4.0),
             (-1.2, 1.3, 1.2, 4.0), (-4.5, 4.0, 4.5, 5.5)]

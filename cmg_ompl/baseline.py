@@ -39,8 +39,8 @@ from ompl import base as ob
 from ompl import geometric as og
 
 from . import se2
+from .contacts import Contacts
 from .fingers import Finger, FingerSampler, finger_arrays, fingers_ok
-from .geometry import Contacts
 from .mechanics import Physics, closest_feasible_velocity
 from .modes import enumerate_modes
 from .problem import Problem

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cmg_ompl import se2
-from cmg_ompl.geometry import Environment
+from cmg_ompl.contacts import Environment
 
 
 @dataclass(frozen=True)

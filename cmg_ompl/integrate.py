@@ -23,9 +23,10 @@ from typing import Callable, Sequence
 import numpy as np
 
 from . import se2
+from .contacts import Contacts, Environment
 from .fingers import Finger, fingers_ok
-from .geometry import Contacts, Environment, Polygon
 from .mechanics import Physics, Solution, closest_feasible_velocity_pairs, mode_velocity_pairs
+from .polygons import Polygon
 from .qp import DEFAULT_SOLVER
 from .tolerances import CONTACT_DISTANCE, PENETRATION, ZERO_VELOCITY
 

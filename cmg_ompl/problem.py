@@ -74,7 +74,8 @@ import numpy as np
 
 from cmg_ompl import admissible, se2
 from cmg_ompl.errors import ProblemError
-from cmg_ompl.geometry import Environment, Polygon, aabb_vertices, box_vertices, polygon_problems
+from cmg_ompl.contacts import Environment
+from cmg_ompl.polygons import Polygon, aabb_vertices, box_vertices, polygon_problems
 from cmg_ompl.tolerances import PENETRATION
 
 PLANES = ("vertical", "tabletop")

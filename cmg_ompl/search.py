@@ -19,9 +19,9 @@ from typing import Callable
 import numpy as np
 
 from . import se2
+from .contacts import Contacts
 from .fingers import Finger, FingerSampler, finger_arrays, fingers_ok, initial_fingers
 from .equilibrium import held
-from .geometry import Contacts
 from .integrate import Segment, Stop, World, desired_twist, forward_integrate, steered_twist
 from .mechanics import Physics, Solution, feasibility_depends_on_twist, mean_distance
 from .modes import enumerate_modes

@@ -10,14 +10,15 @@ from typing import NamedTuple
 
 import numpy as np
 
-from cmg_ompl.geometry import Contacts, Polygon, _cross, covered_edges
+from cmg_ompl.contacts import Contacts, covered_edges
+from cmg_ompl.polygons import Polygon, cross
 from cmg_ompl.tolerances import CONTACT_DISTANCE, CONTACT_MERGE, GEOMETRY_EPS
 
 
 def _corners(polygon: Polygon) -> np.ndarray:
     """Per vertex: True where the outline turns strictly convexly there (neither reflex nor straight)."""
     incoming = np.roll(polygon.edge_directions, 1, axis=0)
-    turns = _cross(incoming, polygon.edge_directions) * (1.0 if polygon.ccw else -1.0)
+    turns = cross(incoming, polygon.edge_directions) * (1.0 if polygon.ccw else -1.0)
     return turns > GEOMETRY_EPS
 
 

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from cmg_ompl.fingers import Finger, FingerSampler, allowed_edges, finger_arrays, finger_world_points, fingers_ok
-from cmg_ompl.geometry import Environment, Polygon
+from cmg_ompl.contacts import Environment
+from cmg_ompl.polygons import Polygon
 
 T_SHAPE = [(-0.5, 0.0), (-0.5, 0.5), (0.5, 0.5), (0.5, 0.0), (0.25, 0.0), (0.25, -0.5), (-0.25, -0.5), (-0.25, 0.0)]
 

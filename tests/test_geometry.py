@@ -11,7 +11,8 @@ import shapely
 from shapely.ops import nearest_points
 
 from cmg_ompl import se2
-from cmg_ompl.geometry import Contacts, Environment, Polygon, polygon_problems
+from cmg_ompl.contacts import Contacts, Environment
+from cmg_ompl.polygons import Polygon, polygon_problems
 from cmg_ompl.tolerances import CONTACT_DISTANCE, FINGER_CLEARANCE, PENETRATION
 
 ROOT_HALF = 1.0 / math.sqrt(2.0)

@@ -17,7 +17,7 @@ import pytest
 
 from cmg_ompl import se2
 from cmg_ompl.fingers import Finger, fingers_ok
-from cmg_ompl.geometry import Contacts
+from cmg_ompl.contacts import Contacts
 from cmg_ompl.integrate import Stop, World, forward_integrate, match_contacts
 from cmg_ompl.mechanics import Physics
 from cmg_ompl.problem import load_problem
