@@ -42,7 +42,7 @@ from . import se2
 from .contacts import Contacts
 from .fingers import Finger, FingerSampler, finger_arrays, fingers_ok
 from .mechanics import Physics, closest_feasible_velocity
-from .modes import enumerate_modes
+from .modes import Mode, enumerate_modes
 from .problem import Problem
 from .qp import DEFAULT_SOLVER
 from .setup import DEFAULT_W_R, make_setup, pose_of, set_pose
@@ -148,7 +148,7 @@ class _SubStep:
         self.twist = se2.body_twist(q, q_next)
         self.tolerance = VELOCITY_ABS_TOL + VELOCITY_REL_TOL * float(np.linalg.norm(self.twist))
         self._contacts: Contacts | None = None
-        self._modes: list[tuple[str, ...]] | None = None
+        self._modes: list[tuple[Mode, ...]] | None = None
 
     def feasible(self, finger_points: np.ndarray, finger_normals: np.ndarray) -> bool:
         """Whether some contact mode lets these fingers move the object by the sub-step's twist."""

@@ -14,6 +14,7 @@ import numpy as np
 from scipy.optimize import linprog
 
 from .mechanics import Physics
+from .modes import Mode
 
 EQUILIBRIUM_SLACK = 1e-4
 """Largest wrench residual of a balance, relative to 1 + weight: 1e-3 for a weight of 10. The planner accepts QP
@@ -21,7 +22,7 @@ residuals of 1e-6 relative to 1 + its largest bound (up to 1e-4 with a finger li
 are rescaled after the solve, which scales the residual too; a real violation (a finger pulling, a force limit or
 friction cone exceeded by 1 %) leaves a residual of 1e-2 of the load or more."""
 
-_GENERATOR_SIGNS = {"fixed": (1.0, -1.0), "right": (-1.0,), "left": (1.0,), "separate": ()}
+_GENERATOR_SIGNS = {Mode.FIXED: (1.0, -1.0), Mode.RIGHT: (-1.0,), Mode.LEFT: (1.0,), Mode.SEPARATE: ()}
 """The friction-cone edges n + s mu t a contact's force may combine, by mode: sliding right (+t) pushes back along
 -t, so its force lies on the edge n - mu t."""
 
@@ -39,7 +40,7 @@ def load_wrench(physics: Physics, theta: float, xi: np.ndarray | None) -> np.nda
     return scaled / norm if norm > 0.0 else np.zeros(3)
 
 
-def _force_directions(normals: np.ndarray, mu: float, modes: tuple[str, ...]) -> tuple[list[int], np.ndarray]:
+def _force_directions(normals: np.ndarray, mu: float, modes: tuple[Mode, ...]) -> tuple[list[int], np.ndarray]:
     """The cone generators each contact's force is a nonnegative combination of (_GENERATOR_SIGNS), and the contact
     each belongs to."""
     owners, directions = [], []
@@ -58,7 +59,7 @@ def _wrench_columns(points: np.ndarray, directions: np.ndarray) -> np.ndarray:
 
 
 def balance_residual(physics: Physics, finger_points, finger_normals, env_points, env_normals,
-                     env_modes: tuple[str, ...], wrench: np.ndarray) -> float:
+                     env_modes: tuple[Mode, ...], wrench: np.ndarray) -> float:
     """min ||sum of contact wrenches - wrench||_inf over admissible forces, by linear programming (inf if HiGHS
     fails).
 
@@ -68,7 +69,8 @@ def balance_residual(physics: Physics, finger_points, finger_normals, env_points
     """
     finger_points = np.asarray(finger_points, dtype=float).reshape(-1, 2)
     env_points = np.asarray(env_points, dtype=float).reshape(-1, 2)
-    finger_owners, finger_dirs = _force_directions(finger_normals, physics.mu_finger, ("fixed",) * len(finger_points))
+    finger_owners, finger_dirs = _force_directions(finger_normals, physics.mu_finger,
+                                                   (Mode.FIXED,) * len(finger_points))
     env_owners, env_dirs = _force_directions(env_normals, physics.mu_env, env_modes)
     columns = np.hstack([_wrench_columns(finger_points[finger_owners], finger_dirs),
                          _wrench_columns(env_points[env_owners], env_dirs)])
@@ -98,7 +100,7 @@ def rest_residual(problem, physics: Physics, q, finger_points, finger_normals) -
     q = np.asarray(q, dtype=float)
     contacts = problem.environment.contacts(problem.obj, q).in_object_frame(q)
     return balance_residual(physics, finger_points, finger_normals, contacts.points, contacts.normals,
-                            ("fixed",) * len(contacts), load_wrench(physics, float(q[2]), None))
+                            (Mode.FIXED,) * len(contacts), load_wrench(physics, float(q[2]), None))
 
 
 def held(problem, physics: Physics, q, finger_points, finger_normals) -> bool:

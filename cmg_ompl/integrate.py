@@ -26,6 +26,7 @@ from . import se2
 from .contacts import Contacts, Environment
 from .fingers import Finger, fingers_ok
 from .mechanics import Physics, Solution, closest_feasible_velocity_pairs, mode_velocity_pairs
+from .modes import Mode
 from .polygons import Polygon
 from .qp import DEFAULT_SOLVER
 from .tolerances import CONTACT_DISTANCE, PENETRATION, ZERO_VELOCITY
@@ -65,19 +66,19 @@ class World:
         """Environment contacts of the object at pose q (world frame)."""
         return self.env.contacts(self.obj, q)
 
-    def solve(self, q, fingers: Sequence[Finger], contacts: Contacts, modes: Sequence[str], v_desired,
+    def solve(self, q, fingers: Sequence[Finger], contacts: Contacts, modes: Sequence[Mode], v_desired,
               solver: str) -> Solution:
         """CLOSEST-FEASIBLE-VEL at pose q: eq. 5 with the fingers fixed and the contacts under `modes`."""
         return closest_feasible_velocity_pairs(self.physics, float(q[2]), [(f.point, f.normal) for f in fingers],
                                                contacts.object_frame_pairs(q), contacts.distances.tolist(),
                                                tuple(modes), v_desired, solver)
 
-    def mode_velocity(self, q, contacts: Contacts, modes: Sequence[str], v_desired, solver: str) -> np.ndarray | None:
+    def mode_velocity(self, q, contacts: Contacts, modes: Sequence[Mode], v_desired, solver: str) -> np.ndarray | None:
         """mechanics.mode_velocity at pose q: the desired twist projected on the mode's velocity constraints."""
         return mode_velocity_pairs(contacts.object_frame_pairs(q), contacts.distances.tolist(), tuple(modes),
                                    v_desired, solver)
 
-    def follows_mode(self, q, contacts: Contacts, modes: Sequence[str], v_desired, v, min_tracking: float,
+    def follows_mode(self, q, contacts: Contacts, modes: Sequence[Mode], v_desired, v, min_tracking: float,
                      solver: str) -> bool:
         """cos(v, p) >= min_tracking, p = mode_velocity(v_desired): the twist v follows the motion the mode allows
         toward the target; false when that motion is shorter than ZERO_VELOCITY (its direction is then noise).
@@ -93,7 +94,7 @@ class World:
     def hold(self, q, fingers: Sequence[Finger], contacts: Contacts, solver: str) -> Solution:
         """Static equilibrium at q with forces: every contact sticking (gaps ignored), the fingers fixed, v = 0."""
         touching = Contacts(contacts.points, contacts.normals, np.zeros(len(contacts)))
-        return self.solve(q, fingers, touching, ("fixed",) * len(contacts), np.zeros(3), solver)
+        return self.solve(q, fingers, touching, (Mode.FIXED,) * len(contacts), np.zeros(3), solver)
 
 
 @dataclass(frozen=True, eq=False)
@@ -102,7 +103,7 @@ class Segment:
 
     poses: np.ndarray                    # (N + 1, 3)
     contacts: tuple[Contacts, ...]       # N: the contacts at poses[k] the motion k used
-    modes: tuple[tuple[str, ...], ...]   # N: their modes
+    modes: tuple[tuple[Mode, ...], ...]  # N: their modes
     solutions: tuple[Solution, ...]      # N: velocities and forces of motion k
     end_contacts: Contacts               # the contacts at poses[-1]
     stop: Stop
@@ -194,17 +195,18 @@ def _back_off(world: World, q, v) -> np.ndarray | None:
     return se2.step(q, lo * v) if lo > 0.0 else None
 
 
-def _supported(modes: tuple[str, ...], match: list[int]) -> bool:
-    """Whether every contact the mode keeps (not "separate") is continued by a new one (match_contacts)."""
-    return all([m == "separate" or i in match for i, m in enumerate(modes)])
+def _supported(modes: tuple[Mode, ...], match: list[int]) -> bool:
+    """Whether every contact the mode keeps (not separate) is continued by a new one (match_contacts)."""
+    separate = Mode.SEPARATE
+    return all([m == separate or i in match for i, m in enumerate(modes)])
 
 
-def _keeps_support(world: World, q, contacts: Contacts, modes: tuple[str, ...], q_next) -> bool:
+def _keeps_support(world: World, q, contacts: Contacts, modes: tuple[Mode, ...], q_next) -> bool:
     """_supported for the move from q to q_next."""
     return _supported(modes, match_contacts(contacts, q, world.contacts(q_next), q_next))
 
 
-def _before_loss(world: World, q, v, contacts: Contacts, modes: tuple[str, ...]) -> np.ndarray | None:
+def _before_loss(world: World, q, v, contacts: Contacts, modes: tuple[Mode, ...]) -> np.ndarray | None:
     """The pose q * exp(t v), t in (0, 1), nearest the event where a contact the mode keeps is lost, still touching
     it (bisection); None when it is lost at once."""
     lo, hi = 0.0, 1.0
@@ -217,7 +219,7 @@ def _before_loss(world: World, q, v, contacts: Contacts, modes: tuple[str, ...])
     return se2.step(q, lo * v) if lo > 0.0 else None
 
 
-def _step_solution(world: World, q, fingers: Sequence[Finger], contacts: Contacts, modes: tuple[str, ...],
+def _step_solution(world: World, q, fingers: Sequence[Finger], contacts: Contacts, modes: tuple[Mode, ...],
                    remaining: np.ndarray, h: float, solver: str, reach: float) -> tuple[Solution, float]:
     """Eq. 5 toward the remaining twist r shortened to the length whose answer should be h long, and that length.
 
@@ -238,7 +240,7 @@ def _step_solution(world: World, q, fingers: Sequence[Finger], contacts: Contact
 
 
 def forward_integrate(world: World, q_start, q_target, fingers: Sequence[Finger], contacts: Contacts,
-                      modes: Sequence[str], *, h: float = 0.2, max_steps: int = 50, solver: str = DEFAULT_SOLVER,
+                      modes: Sequence[Mode], *, h: float = 0.2, max_steps: int = 50, solver: str = DEFAULT_SOLVER,
                       should_stop: Callable[[], bool] = lambda: False, first: Solution | None = None,
                       min_tracking: float = -1.0) -> Segment:
     """FORWARD-INTEGRATE(q_start, q_target, fingers, mode): the dense path and the reason it ended. `first`, when

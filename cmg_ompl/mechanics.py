@@ -54,6 +54,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from cmg_ompl.modes import Mode
 from cmg_ompl.qp import DEFAULT_SOLVER, solve
 from cmg_ompl.qp.problem import QP, assemble
 from cmg_ompl.tolerances import QP_RESIDUAL
@@ -61,7 +62,11 @@ from cmg_ompl.tolerances import QP_RESIDUAL
 EPS = 1e-3
 """Weight of the force regularisation eps |lambda|^2 in eq. 5."""
 
-MODES = ("separate", "fixed", "left", "right")
+_SEPARATE, _FIXED, _LEFT, _RIGHT = Mode.SEPARATE, Mode.FIXED, Mode.LEFT, Mode.RIGHT
+"""The modes as module globals: the QP assembly compares modes per contact, and looking a member up on the enum
+class costs about ten global loads (Python 3.11)."""
+
+_MODES = frozenset(Mode)
 
 
 @dataclass(frozen=True)
@@ -164,21 +169,21 @@ class Forces(NamedTuple):
         return np.array(self.matrix[3 * len(self.weight):], dtype=float).reshape(len(self.h), len(self.weight))
 
 
-def _columns(mode: str, mu: float) -> tuple[tuple[float, float], ...]:
+def _columns(mode: Mode, mu: float) -> tuple[tuple[float, float], ...]:
     """A contact's force columns as (normal, tangential) coefficients: f_n, f_t+, f_t- when fixed, else f_n with
     its sliding friction (right slides along +t, so friction is -mu f_n along t; left +mu f_n), none if separate."""
-    if mode == "fixed":
+    if mode == _FIXED:
         return (1.0, 0.0), (0.0, 1.0), (0.0, -1.0)
-    if mode == "right":
+    if mode == _RIGHT:
         return ((1.0, -mu),)
-    if mode == "left":
+    if mode == _LEFT:
         return ((1.0, mu),)
     return ()
 
 
 def force_model(physics: Physics, fingers, env, modes) -> Forces:
     """The force columns of the fingers (fixed, limited) then of the environment contacts (in their modes)."""
-    contacts = ([(p, n, physics.mu_finger, "fixed", True) for p, n in fingers]
+    contacts = ([(p, n, physics.mu_finger, _FIXED, True) for p, n in fingers]
                 + [(p, n, physics.mu_env, m, False) for (p, n), m in zip(env, modes)])
     limited = math.isfinite(physics.finger_fn_max)
     wx, wy, wm, weight, owners = [], [], [], [], []
@@ -192,7 +197,7 @@ def force_model(physics: Physics, fingers, env, modes) -> Forces:
             wm.append(px * uy - py * ux)
             weight.append(cn * cn + ct * ct)
             owners.append((2 * i, cn, ct))
-        if mode == "fixed":  # f_t+ + f_t- - mu f_n <= 0
+        if mode == _FIXED:  # f_t+ + f_t- - mu f_n <= 0
             entries.append(((first, -mu), (first + 1, 1.0), (first + 2, 1.0)))
             bounds.append(0.0)
         if is_finger and limited:  # f_n <= finger_fn_max
@@ -222,16 +227,16 @@ def _velocity_rows(env, distances, modes) -> _VelocityRows:
     for ((px, py), (nx, ny)), d, mode in zip(env, distances, modes):
         normal = [nx, ny, px * ny - py * nx]
         tangent = [ny, -nx, -px * nx - py * ny]  # t = (n_y, -n_x)
-        if mode == "separate":
+        if mode == _SEPARATE:
             G += [-c for c in normal]  # a.v >= -d
             h.append(d)
             continue
         A += normal  # a.v = -d
         b.append(-d)
-        if mode == "fixed":
+        if mode == _FIXED:
             A += tangent  # b.v = 0
             b.append(0.0)
-        elif mode == "right":
+        elif mode == _RIGHT:
             G += [-c for c in tangent]  # b.v >= 0
             h.append(0.0)
         else:
@@ -242,8 +247,8 @@ def _velocity_rows(env, distances, modes) -> _VelocityRows:
 
 def check_modes(env, modes) -> None:
     """Raise ValueError unless there is one known mode per environment contact."""
-    if len(modes) != len(env) or any(m not in MODES for m in modes):
-        raise ValueError(f"need one mode of {MODES} per environment contact, got {tuple(modes)}")
+    if len(modes) != len(env) or any(m not in _MODES for m in modes):
+        raise ValueError(f"need one mode of {', '.join(Mode)} per environment contact, got {tuple(modes)}")
 
 
 def gravity_wrench(physics: Physics, theta: float) -> list[float]:
@@ -427,6 +432,6 @@ def static_equilibrium(physics: Physics, theta: float, finger_points, finger_nor
     if physics.plane == "tabletop":
         return True
     env = contact_pairs(env_points, env_normals)
-    forces = force_model(physics, contact_pairs(finger_points, finger_normals), env, ("fixed",) * len(env))
+    forces = force_model(physics, contact_pairs(finger_points, finger_normals), env, (_FIXED,) * len(env))
     return least_forces(forces, gravity_wrench(physics, theta), solver) is not None
 

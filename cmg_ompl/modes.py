@@ -19,13 +19,31 @@ The faces at -u are the negated faces at u. This makes the enumeration exact and
 from __future__ import annotations
 
 import itertools
+from enum import Enum
 
 import numpy as np
 
 from cmg_ompl.tolerances import GEOMETRY_EPS
 
-MODE_NAMES = ("separate", "fixed", "right", "left")
-"""Mode string for each mode code 0..3; modes are returned sorted by these codes."""
+
+
+class Mode(str, Enum):
+    """An environment contact's mode (docs/design.md, "Conventions"): separating, sticking, or sliding "right" (the
+    object's contact point moves along +t = (n_y, -n_x) relative to the environment) or "left" (along -t). A str: a
+    member equals its value, and json writes it as that value."""
+
+    SEPARATE = "separate"
+    FIXED = "fixed"
+    LEFT = "left"
+    RIGHT = "right"
+
+    def __str__(self) -> str:
+        """The value ("fixed", not "Mode.FIXED"), as in messages."""
+        return self.value
+
+
+MODE_BY_CODE = (Mode.SEPARATE, Mode.FIXED, Mode.RIGHT, Mode.LEFT)
+"""The mode of each mode code 0..3; modes are returned sorted by these codes."""
 
 _TANGENT_CODE = np.array([3, 1, 2])
 """Mode code of a touching contact, indexed by sign(b . v) + 1: left, fixed, right."""
@@ -155,12 +173,12 @@ def sign_vectors(planes) -> np.ndarray:
     return np.unique(plane_faces(np.asarray(planes, dtype=float)), axis=0)
 
 
-def enumerate_modes(points, normals) -> list[tuple[str, ...]]:
+def enumerate_modes(points, normals) -> list[tuple[Mode, ...]]:
     """Every kinematically feasible mode of the contacts (points, normals in one frame), sorted.
 
     A mode is the sign vector of a twist v with A v >= 0: "separate" where a_i . v > 0, else "fixed", "right"
     or "left" by the sign of b_i . v. All-fixed (v = 0) is always included; all-separate when some v has
-    A v > 0. Sorted lexicographically by the codes of MODE_NAMES. No contacts gives the single empty mode.
+    A v > 0. Sorted lexicographically by the codes of MODE_BY_CODE. No contacts gives the single empty mode.
     """
     a, b = velocity_rows(points, normals)
     n = len(a)
@@ -170,4 +188,4 @@ def enumerate_modes(points, normals) -> list[tuple[str, ...]]:
     normal, tangent = signs[:, :n], signs[:, n:]
     admissible = np.all(normal >= 0, axis=1)
     codes = np.where(normal > 0, 0, _TANGENT_CODE[tangent + 1])[admissible]
-    return [tuple(MODE_NAMES[c] for c in row) for row in np.unique(codes, axis=0)]
+    return [tuple(MODE_BY_CODE[c] for c in row) for row in np.unique(codes, axis=0)]

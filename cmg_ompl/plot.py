@@ -20,6 +20,7 @@ from matplotlib.patches import FancyArrowPatch, Rectangle
 from matplotlib.patches import Polygon as PolygonPatch
 
 from cmg_ompl import se2
+from cmg_ompl.modes import Mode
 from cmg_ompl.problem import Problem
 from cmg_ompl.trajectory import EnvContact, Step, Trajectory
 
@@ -50,7 +51,8 @@ FINGER_COLOUR = "red"
 FORBIDDEN_COLOUR = "darkorange"
 WORKSPACE_COLOUR = "#9ecae1"
 TREE_COLOUR = "#7a7a7a"
-MODE_COLOURS = {"fixed": "tab:blue", "left": "tab:orange", "right": "tab:purple", "separate": "tab:grey"}
+MODE_COLOURS = {Mode.FIXED: "tab:blue", Mode.LEFT: "tab:orange", Mode.RIGHT: "tab:purple",
+                Mode.SEPARATE: "tab:grey"}
 
 PathArg = str | PathLike
 
@@ -143,11 +145,11 @@ def step_event(steps: Sequence[Step], k: int) -> str:
     if here.q == there.q:
         return "relocate" if here.finger_key() != there.finger_key() else "hold"
     modes = {c.mode for c in here.env_contacts}
-    if modes & {"left", "right"}:
+    if modes & {Mode.LEFT, Mode.RIGHT}:
         return "slide"
-    if "fixed" in modes and abs(float(se2.wrap_angle(there.q[2] - here.q[2]))) > PIVOT_ROTATION:
+    if Mode.FIXED in modes and abs(float(se2.wrap_angle(there.q[2] - here.q[2]))) > PIVOT_ROTATION:
         return "pivot"
-    return "push" if modes - {"separate"} else "move"
+    return "push" if modes - {Mode.SEPARATE} else "move"
 
 
 def frame_indices(steps: Sequence[Step], max_frames: int = MAX_FRAMES) -> list[int]:

@@ -24,7 +24,7 @@ from .fingers import Finger, FingerSampler, finger_arrays, fingers_ok, initial_f
 from .equilibrium import held
 from .integrate import Segment, Stop, World, desired_twist, forward_integrate, steered_twist
 from .mechanics import Physics, Solution, feasibility_depends_on_twist, mean_distance
-from .modes import enumerate_modes
+from .modes import Mode, enumerate_modes
 from .qp import DEFAULT_SOLVER
 from .stability import margin_reaches, stability_margin
 from .tolerances import ZERO_VELOCITY
@@ -87,7 +87,7 @@ class Node:
     relocation: Solution | None = None      # forces at the parent's pose while the fingers changed
     waypoint: bool = False
     expanded: bool = False
-    modes: list[tuple[str, ...]] | None = field(default=None, repr=False)
+    modes: list[tuple[Mode, ...]] | None = field(default=None, repr=False)
     holds: dict[tuple[int, ...], Solution] = field(default_factory=dict, repr=False)  # by kept finger positions
     margins: tuple[float, ...] | None = field(default=None, repr=False)  # of the segment's steps, when computed
     rests: bool | None = field(default=None, repr=False)  # whether the object can stay at q (see Search.rests)
@@ -229,7 +229,7 @@ class Search:
             return []
         return [i for i, n in enumerate(self.nodes) if not n.expanded]
 
-    def modes_of(self, index: int) -> list[tuple[str, ...]]:
+    def modes_of(self, index: int) -> list[tuple[Mode, ...]]:
         """CONTACT-MODE-ENUMERATION at a node, cached."""
         node = self.nodes[index]
         if node.modes is None:
@@ -242,7 +242,7 @@ class Search:
                 return
             self.extend(index, q_rand, mode, should_stop)
 
-    def extend(self, index: int, q_rand, mode: tuple[str, ...], should_stop=lambda: False) -> int | None:
+    def extend(self, index: int, q_rand, mode: tuple[Mode, ...], should_stop=lambda: False) -> int | None:
         """EXTEND(m, q_near, q_rand): the index of the new node, or None when the object did not move (or, with
         stability_margin_min, its first piece of motion was not stable enough)."""
         node = self.nodes[index]
@@ -436,7 +436,7 @@ class Search:
         for parent, child in zip(path, path[1:]):
             before, node = self.nodes[parent], self.nodes[child]
             if node.relocation is not None:
-                rest = ("fixed",) * len(before.contacts)
+                rest = (Mode.FIXED,) * len(before.contacts)
                 steps.append(Step(tuple(before.q), fingers_at(before.fingers, node.relocation.finger_forces),
                                   contacts_at(before.contacts, rest, node.relocation.env_forces)))
             segment = node.segment
@@ -447,7 +447,7 @@ class Search:
         last = self.nodes[path[-1]]
         hold = self.world.hold(last.q, last.fingers, last.contacts, self.settings.solver)
         steps.append(Step(tuple(last.q), fingers_at(last.fingers, hold.finger_forces if hold.feasible else None),
-                          contacts_at(last.contacts, ("fixed",) * len(last.contacts),
+                          contacts_at(last.contacts, (Mode.FIXED,) * len(last.contacts),
                                       hold.env_forces if hold.feasible else None)))
         return Trajectory(problem=self.problem.name, solved=self.solved, seed=self.settings.seed,
                           planning_time_s=planning_time_s, steps=tuple(steps),

@@ -22,8 +22,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .modes import Mode
+
 FORMAT = "cmg-ompl-trajectory/1"
-MODES = ("separate", "fixed", "left", "right")
 _DIGITS = 12
 
 
@@ -43,7 +44,7 @@ class EnvContact:
 
     p: tuple[float, float]
     n: tuple[float, float]
-    mode: str
+    mode: Mode
     force: tuple[float, float]
 
 
@@ -62,7 +63,7 @@ class Step:
 
     def mode_key(self) -> tuple:
         """The contact state: modes of the touching contacts and the finger placements."""
-        touching = tuple(sorted(c.mode for c in self.env_contacts if c.mode != "separate"))
+        touching = tuple(sorted(c.mode for c in self.env_contacts if c.mode != Mode.SEPARATE))
         return touching, self.finger_key()
 
 
@@ -205,9 +206,11 @@ def _parse(data, source: str) -> Trajectory:
         contacts = []
         for j, c in enumerate(_require(s, "env_contacts", list, where, source)):
             cw = f"{where}env_contacts[{j}]."
-            mode = _require(c, "mode", str, cw, source)
-            if mode not in MODES:
-                raise TrajectoryError(f"{source}: {cw}mode: expected one of {', '.join(MODES)}, got {mode!r}")
+            name = _require(c, "mode", str, cw, source)
+            try:
+                mode = Mode(name)
+            except ValueError:
+                raise TrajectoryError(f"{source}: {cw}mode: expected one of {', '.join(Mode)}, got {name!r}") from None
             contacts.append(EnvContact(_vector(c, "p", 2, cw, source), _vector(c, "n", 2, cw, source), mode,
                                        _vector(c, "force", 2, cw, source)))
         steps.append(Step(_vector(s, "q", 3, where, source), tuple(fingers), tuple(contacts),

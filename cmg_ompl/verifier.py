@@ -78,6 +78,7 @@ import numpy as np
 from . import se2
 from .equilibrium import balance_residual, load_wrench, rest_residual, slack
 from .mechanics import Physics
+from .modes import Mode
 from .problem import Problem
 from .tolerances import GEOMETRY_EPS, PENETRATION, PENETRATION_INTERPOLATED
 from .trajectory import Step, Trajectory
@@ -343,19 +344,19 @@ def contact_velocities(points: np.ndarray, normals: np.ndarray, xi: np.ndarray) 
     return np.einsum("ij,ij->i", u, normals), np.einsum("ij,ij->i", u, tangents)
 
 
-def infer_modes(vn: np.ndarray, vt: np.ndarray, distances: np.ndarray, tol: float) -> tuple[str, ...]:
+def infer_modes(vn: np.ndarray, vt: np.ndarray, distances: np.ndarray, tol: float) -> tuple[Mode, ...]:
     """Each contact's behaviour: "separate" if vn > max(0, -d) + tol, else "right" if vt > tol, "left" if
     vt < -tol, "fixed" otherwise."""
     modes = []
     for normal, tangential, d in zip(vn.tolist(), vt.tolist(), np.asarray(distances).tolist()):
         if normal > max(0.0, -d) + tol:
-            modes.append("separate")
+            modes.append(Mode.SEPARATE)
         elif tangential > tol:
-            modes.append("right")
+            modes.append(Mode.RIGHT)
         elif tangential < -tol:
-            modes.append("left")
+            modes.append(Mode.LEFT)
         else:
-            modes.append("fixed")
+            modes.append(Mode.FIXED)
     return tuple(modes)
 
 

@@ -9,7 +9,7 @@ import pytest
 from scipy.optimize import linprog
 
 from cmg_ompl import se2
-from cmg_ompl.modes import MODE_NAMES, enumerate_modes, sign_vectors, velocity_rows
+from cmg_ompl.modes import MODE_BY_CODE, enumerate_modes, sign_vectors, velocity_rows
 
 LETTER = {"separate": "S", "fixed": "F", "right": "R", "left": "L"}
 
@@ -157,7 +157,7 @@ def test_order_is_deterministic_and_sorted():
     points, normals = [(-0.5, -0.5), (0.5, -0.5), (-0.5, -0.5)], [(0, 1), (0, 1), (1, 0)]
     modes = enumerate_modes(points, normals)
     assert modes == enumerate_modes(np.array(points), np.array(normals))
-    assert modes == sorted(set(modes), key=lambda mode: [MODE_NAMES.index(m) for m in mode])
+    assert modes == sorted(set(modes), key=lambda mode: [MODE_BY_CODE.index(m) for m in mode])
     assert modes[0] == ("separate",) * 3
 
 
