@@ -74,7 +74,7 @@ def qp_rows(repeat: int) -> list[tuple]:
     for solver in BACKENDS:
         for plane, physics, f_points, f_normals, points, normals, label in cases:
             modes = enumerate_modes(points, normals)
-            calls = [lambda mode=mode, v=v: mechanics.closest_feasible_velocity(
+            calls = [lambda mode=mode, v=v: mechanics.closest_feasible_velocity_arrays(
                 physics, 0.0, f_points, f_normals, points, normals, np.zeros(len(points)), mode, v, solver=solver)
                 for mode in modes for v in desired]
             rows.append((f"closest_feasible_velocity, {solver}", f"{plane}, {label}, {len(modes)} modes x 3 twists",
@@ -82,8 +82,8 @@ def qp_rows(repeat: int) -> list[tuple]:
     for solver in BACKENDS:
         for n_env in (2, 4):
             points, normals = ENV[n_env]
-            call = lambda: mechanics.static_equilibrium(VERTICAL, 0.0, FINGER_POINTS, FINGER_NORMALS, points,
-                                                        normals, solver=solver)
+            call = lambda: mechanics.static_equilibrium_arrays(VERTICAL, 0.0, FINGER_POINTS, FINGER_NORMALS, points,
+                                                               normals, solver=solver)
             rows.append((f"static_equilibrium, {solver}", f"vertical, 2 fingers + {n_env} env",
                          cycled_median_us([call], repeat), None))
     return rows

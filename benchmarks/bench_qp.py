@@ -100,8 +100,9 @@ def main() -> None:
         print(f"\nn_env = {n_env}: {len(modes)} modes")
         for solver in BACKENDS:
             def cfv(physics, mode, v):
-                return lambda: m.closest_feasible_velocity(physics, 0.0, FINGER_POINTS, FINGER_NORMALS, points,
-                                                           normals, np.zeros(n_env), mode, v, solver=solver)
+                return lambda: m.closest_feasible_velocity_arrays(physics, 0.0, FINGER_POINTS, FINGER_NORMALS,
+                                                                  points, normals, np.zeros(n_env), mode, v,
+                                                                  solver=solver)
             vertical = pooled_median_us([cfv(VERTICAL, mode, v) for mode in modes for v in desired], 20)
             tabletop = pooled_median_us([cfv(TABLETOP, mode, v) for mode in modes for v in desired], 20)
             backend = qp.backend(solver)
@@ -115,8 +116,9 @@ def main() -> None:
             joint_total = pooled_median_us(
                 [lambda mode=mode, v=v: qp.solve(joint_vertical_qp(VERTICAL, points, normals, mode, v), solver)
                  for mode in modes for v in desired], 20)
-            equilibrium = median_us(lambda: m.static_equilibrium(VERTICAL, 0.0, FINGER_POINTS, FINGER_NORMALS,
-                                                                 points, normals, solver=solver), 300)
+            equilibrium = median_us(lambda: m.static_equilibrium_arrays(VERTICAL, 0.0, FINGER_POINTS,
+                                                                        FINGER_NORMALS, points, normals,
+                                                                        solver=solver), 300)
             print(f"  {solver:9s} closest_feasible_velocity vertical {vertical:7.1f}  tabletop {tabletop:7.1f}"
                   f" | per separated QP: solver {split_solve:6.1f}, +check {split_checked:6.1f}"
                   f" | joint QP solver {joint_solve:6.1f}"

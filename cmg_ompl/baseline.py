@@ -39,8 +39,8 @@ from ompl import base as ob
 from ompl import geometric as og
 
 from . import se2
-from .contacts import Contacts
-from .fingers import Finger, FingerSampler, finger_arrays, fingers_ok
+from .contacts import LocalContacts, Pair
+from .fingers import Finger, FingerSampler, finger_pairs, fingers_ok
 from .mechanics import Physics, closest_feasible_velocity
 from .modes import Mode, enumerate_modes
 from .problem import Problem
@@ -135,8 +135,8 @@ class QuasistaticMotionValidator(ob.MotionValidator):
         env = self.problem.environment
         if not all(fingers_ok(self.problem, env, fingers, q) for q in poses):
             return False
-        points, normals = finger_arrays(fingers)
-        return all(step.feasible(points, normals) for step in steps)
+        pairs = finger_pairs(fingers)
+        return all(step.feasible(pairs) for step in steps)
 
 
 class _SubStep:
@@ -147,10 +147,10 @@ class _SubStep:
         self.q = q
         self.twist = se2.body_twist(q, q_next)
         self.tolerance = VELOCITY_ABS_TOL + VELOCITY_REL_TOL * float(np.linalg.norm(self.twist))
-        self._contacts: Contacts | None = None
+        self._contacts: LocalContacts | None = None
         self._modes: list[tuple[Mode, ...]] | None = None
 
-    def feasible(self, finger_points: np.ndarray, finger_normals: np.ndarray) -> bool:
+    def feasible(self, fingers: list[Pair]) -> bool:
         """Whether some contact mode lets these fingers move the object by the sub-step's twist."""
         if self._modes is None:
             problem = self.validator.problem
@@ -158,9 +158,8 @@ class _SubStep:
             self._modes = enumerate_modes(self._contacts.points, self._contacts.normals)
         c = self._contacts
         for mode in self._modes:
-            solution = closest_feasible_velocity(self.validator.physics, float(self.q[2]), finger_points,
-                                                 finger_normals, c.points, c.normals, c.distances, mode, self.twist,
-                                                 solver=self.validator.solver)
+            solution = closest_feasible_velocity(self.validator.physics, float(self.q[2]), fingers, c, mode,
+                                                 self.twist, solver=self.validator.solver)
             if solution.feasible and np.linalg.norm(solution.v - self.twist) <= self.tolerance:
                 return True
         return False

@@ -39,6 +39,34 @@ from cmg_ompl.polygons import Polygon, cross
 from cmg_ompl.tolerances import CONTACT_DISTANCE, CONTACT_MERGE, FINGER_CLEARANCE, GEOMETRY_EPS
 
 
+Pair = tuple[Sequence[float], Sequence[float]]
+"""A contact's point and unit normal in the object frame, (x, y) each."""
+
+
+@dataclass(frozen=True, eq=False)
+class LocalContacts:
+    """Environment contacts in the object frame, as the mechanics takes them: (point, normal) pairs and gaps, their
+    signed distances, in plain floats (faster than numpy for a handful of contacts).
+
+    See also points and normals, the same as (n, 2) arrays, for the callers that compute with arrays."""
+
+    pairs: list[Pair]
+    gaps: list[float]
+
+    def __len__(self) -> int:
+        return len(self.gaps)
+
+    @property
+    def points(self) -> np.ndarray:
+        """The contact points as an (n, 2) array."""
+        return np.array([p for p, _ in self.pairs], dtype=float).reshape(-1, 2)
+
+    @property
+    def normals(self) -> np.ndarray:
+        """The unit normals as an (n, 2) array."""
+        return np.array([n for _, n in self.pairs], dtype=float).reshape(-1, 2)
+
+
 @dataclass(frozen=True, eq=False)
 class Contacts:
     """Environment contacts: points (n, 2), unit normals (n, 2) into the object, signed distances (n,)."""
@@ -55,15 +83,10 @@ class Contacts:
         """No contacts."""
         return Contacts(np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0))
 
-    def in_object_frame(self, q) -> Contacts:
-        """The same contacts with points R^T (p - t) and normals R^T n in the frame of the object at pose q."""
-        q = np.asarray(q, dtype=float)
-        return Contacts(se2.to_object(q, self.points), se2.rotate(-q[2], self.normals), self.distances)
-
-    def object_frame_pairs(self, q) -> list[tuple[tuple[float, float], tuple[float, float]]]:
-        """(point, normal) per contact as in_object_frame has them, in plain floats."""
-        return list(zip(se2.to_object_rows(q, self.points.tolist()),
-                        se2.rotate_rows(-float(q[2]), self.normals.tolist())))
+    def in_object_frame(self, q) -> LocalContacts:
+        """The contacts in the frame of the object at pose q: points R^T (p - t), normals R^T n, the same gaps."""
+        return LocalContacts(list(zip(se2.to_object(q, self.points.tolist()),
+                                      se2.rotate(-float(q[2]), self.normals.tolist()))), self.distances.tolist())
 
 
 def _corners(polygon: Polygon) -> np.ndarray:
@@ -398,18 +421,16 @@ class Environment:
             depths = np.concatenate([depths, shallowest[shallowest > GEOMETRY_EPS]])
         return float(depths.max(initial=0.0))
 
-    def square_clear(self, centres_world, size: float) -> np.ndarray:
-        """Per centre: the world axis-aligned square of side size (a point if 0) there reaches no point deeper
-        than FINGER_CLEARANCE inside an obstacle (square_clear_at)."""
-        return np.array([self.square_clear_at(x, y, size)
-                         for x, y in np.asarray(centres_world, dtype=float).reshape(-1, 2).tolist()], dtype=bool)
+    def square_clear(self, centres, size: float) -> list[bool]:
+        """Per world centre (x, y): whether the axis-aligned square of side size (a point if 0) there misses every
+        obstacle eroded by FINGER_CLEARANCE (reaches no point deeper than that inside an obstacle).
 
-    def square_clear_at(self, x: float, y: float, size: float) -> bool:
-        """Whether the world axis-aligned square of side size (a point if 0) centred on (x, y) misses every
-        obstacle eroded by FINGER_CLEARANCE. An axis-aligned box obstacle eroded is the box shrunk by the
-        clearance: closed intervals decide; only a square that meets the bounding box of another obstacle goes to
-        shapely's exact test. Plain floats: there are a few fingers and obstacles."""
-        half = size / 2.0
+        An axis-aligned box obstacle eroded is the box shrunk by the clearance: closed intervals decide; only a
+        square that meets the bounding box of another obstacle goes to shapely's exact test."""
+        return [self._square_clear(x, y, size / 2.0) for x, y in centres]
+
+    def _square_clear(self, x: float, y: float, half: float) -> bool:
+        """square_clear for the square [x - half, x + half] x [y - half, y + half]."""
         square = (x - half, y - half, x + half, y + half)
         if any(_boxes_meet(square, box) for box in self._eroded_boxes):
             return False

@@ -9,14 +9,13 @@ from __future__ import annotations
 
 import bisect
 import itertools
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from cmg_ompl import se2
-from cmg_ompl.contacts import Environment
+from cmg_ompl.contacts import Environment, Pair
 
 
 @dataclass(frozen=True)
@@ -67,6 +66,13 @@ class FingerSampler:
         return tuple(fingers)
 
 
+def finger_pairs(fingers: Sequence[Finger]) -> list[Pair]:
+    """The fingers' (point, normal) pairs in the object frame, as the mechanics takes them.
+
+    See also finger_arrays, the same as (k, 2) arrays."""
+    return [(f.point, f.normal) for f in fingers]
+
+
 def finger_arrays(fingers: Sequence[Finger]) -> tuple[np.ndarray, np.ndarray]:
     """The fingers' points and normals as (k, 2) arrays in the object frame."""
     points = np.array([f.point for f in fingers], dtype=float).reshape(-1, 2)
@@ -75,10 +81,8 @@ def finger_arrays(fingers: Sequence[Finger]) -> tuple[np.ndarray, np.ndarray]:
 
 
 def finger_world_points(fingers: Sequence[Finger], q) -> list[tuple[float, float]]:
-    """The fingers' world points R(theta) p + t with the object at pose q (plain floats: a few fingers)."""
-    qx, qy, theta = se2.floats(q)
-    c, s = math.cos(theta), math.sin(theta)
-    return [(qx + c * px - s * py, qy + s * px + c * py) for px, py in (f.point for f in fingers)]
+    """The fingers' world points R(theta) p + t with the object at pose q."""
+    return se2.to_world(q, [f.point for f in fingers])
 
 
 def fingers_ok(problem, env: Environment, fingers: Sequence[Finger], q) -> bool:
@@ -92,7 +96,7 @@ def fingers_ok(problem, env: Environment, fingers: Sequence[Finger], q) -> bool:
             box = workspaces[finger.index]
             if box is not None and not (box[0] <= x <= box[2] and box[1] <= y <= box[3]):
                 return False
-    return all([env.square_clear_at(x, y, problem.fingers.size) for x, y in world])
+    return all(env.square_clear(world, problem.fingers.size))
 
 
 def initial_fingers(problem) -> tuple[Finger, ...]:

@@ -24,8 +24,8 @@ import numpy as np
 
 from . import se2
 from .contacts import Contacts, Environment
-from .fingers import Finger, fingers_ok
-from .mechanics import Physics, Solution, closest_feasible_velocity_pairs, mode_velocity_pairs
+from .fingers import Finger, finger_pairs, fingers_ok
+from .mechanics import Physics, Solution, closest_feasible_velocity, mode_velocity
 from .modes import Mode
 from .polygons import Polygon
 from .qp import DEFAULT_SOLVER
@@ -69,14 +69,12 @@ class World:
     def solve(self, q, fingers: Sequence[Finger], contacts: Contacts, modes: Sequence[Mode], v_desired,
               solver: str) -> Solution:
         """CLOSEST-FEASIBLE-VEL at pose q: eq. 5 with the fingers fixed and the contacts under `modes`."""
-        return closest_feasible_velocity_pairs(self.physics, float(q[2]), [(f.point, f.normal) for f in fingers],
-                                               contacts.object_frame_pairs(q), contacts.distances.tolist(),
-                                               tuple(modes), v_desired, solver)
+        return closest_feasible_velocity(self.physics, float(q[2]), finger_pairs(fingers), contacts.in_object_frame(q),
+                                         tuple(modes), v_desired, solver)
 
     def mode_velocity(self, q, contacts: Contacts, modes: Sequence[Mode], v_desired, solver: str) -> np.ndarray | None:
         """mechanics.mode_velocity at pose q: the desired twist projected on the mode's velocity constraints."""
-        return mode_velocity_pairs(contacts.object_frame_pairs(q), contacts.distances.tolist(), tuple(modes),
-                                   v_desired, solver)
+        return mode_velocity(contacts.in_object_frame(q), tuple(modes), v_desired, solver)
 
     def follows_mode(self, q, contacts: Contacts, modes: Sequence[Mode], v_desired, v, min_tracking: float,
                      solver: str) -> bool:
@@ -121,8 +119,10 @@ def desired_twist(q, q_target) -> np.ndarray:
     turn = float(q_target[2] - q[2])
     if abs(turn) <= math.pi:
         return se2.body_twist(q, q_target, wrap=False)
-    dp = se2.rotate(-float(q[2]), np.asarray(q_target[:2], dtype=float) - np.asarray(q[:2], dtype=float))
-    return np.array([dp[0], dp[1], turn])
+    x, y, theta = se2.floats(q)
+    x_target, y_target, _ = se2.floats(q_target)
+    ((dx, dy),) = se2.rotate(-theta, [(x_target - x, y_target - y)])
+    return np.array([dx, dy, turn])
 
 
 def _length(xi: np.ndarray) -> float:
@@ -154,13 +154,10 @@ def match_contacts(old: Contacts, q_old, new: Contacts, q_new) -> list[int]:
         return match
     xo, yo, to = se2.floats(q_old)
     xn, yn, tn = se2.floats(q_new)
-    c, s = math.cos(tn - to), math.sin(tn - to)
-    predictions = []
-    for (px, py), (nx, ny) in zip(old.points.tolist(), old.normals.tolist()):
-        dx, dy = px - xo, py - yo
-        moving = ((xn + c * dx - s * dy, yn + s * dx + c * dy), (nx, ny))
-        turned = ((px, py), (c * nx - s * ny, s * nx + c * ny))
-        predictions.append((moving, turned))
+    points, normals = old.points.tolist(), old.normals.tolist()
+    moved = se2.to_world((xn, yn, tn - to), [(px - xo, py - yo) for px, py in points])
+    turned = se2.rotate(tn - to, normals)
+    predictions = [((m, n), (p, t)) for m, n, p, t in zip(moved, normals, points, turned)]
     best = []
     for (px, py), (nx, ny) in zip(new.points.tolist(), new.normals.tolist()):
         gaps = []

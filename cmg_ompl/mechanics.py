@@ -49,11 +49,13 @@ more than tolerances.QP_RESIDUAL (scaled by 1 + the largest constraint bound) yi
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 
+from cmg_ompl.contacts import LocalContacts, Pair
 from cmg_ompl.modes import Mode
 from cmg_ompl.qp import DEFAULT_SOLVER, solve
 from cmg_ompl.qp.problem import QP, assemble
@@ -135,8 +137,8 @@ def mean_distance(vertices) -> float:
     return float(np.sum(cross[used] * line_mean / 3.0) / (0.5 * np.sum(cross)))
 
 
-def contact_pairs(points, normals) -> list[tuple[list[float], list[float]]]:
-    """(point, normal) pairs of Python floats, which are faster than numpy for a handful of contacts."""
+def contact_pairs(points, normals) -> list[Pair]:
+    """(point, normal) pairs of Python floats from (k, 2) arrays of points and normals."""
     points = np.asarray(points, dtype=float).reshape(-1, 2).tolist()
     return list(zip(points, np.asarray(normals, dtype=float).reshape(-1, 2).tolist()))
 
@@ -181,7 +183,7 @@ def _columns(mode: Mode, mu: float) -> tuple[tuple[float, float], ...]:
     return ()
 
 
-def force_model(physics: Physics, fingers, env, modes) -> Forces:
+def force_model(physics: Physics, fingers: Sequence[Pair], env: Sequence[Pair], modes: Sequence[Mode]) -> Forces:
     """The force columns of the fingers (fixed, limited) then of the environment contacts (in their modes)."""
     contacts = ([(p, n, physics.mu_finger, _FIXED, True) for p, n in fingers]
                 + [(p, n, physics.mu_env, m, False) for (p, n), m in zip(env, modes)])
@@ -221,7 +223,7 @@ class _VelocityRows(NamedTuple):
     h: list[float]
 
 
-def _velocity_rows(env, distances, modes) -> _VelocityRows:
+def _velocity_rows(env: Sequence[Pair], distances: Sequence[float], modes: Sequence[Mode]) -> _VelocityRows:
     """The mode's velocity constraints A v = b and G v <= h."""
     A, b, G, h = [], [], [], []
     for ((px, py), (nx, ny)), d, mode in zip(env, distances, modes):
@@ -245,7 +247,7 @@ def _velocity_rows(env, distances, modes) -> _VelocityRows:
     return _VelocityRows(A + G, b, h)
 
 
-def check_modes(env, modes) -> None:
+def check_modes(env: Sequence[Pair], modes: Sequence[Mode]) -> None:
     """Raise ValueError unless there is one known mode per environment contact."""
     if len(modes) != len(env) or any(m not in _MODES for m in modes):
         raise ValueError(f"need one mode of {', '.join(Mode)} per environment contact, got {tuple(modes)}")
@@ -370,22 +372,17 @@ def _breaks_a_limit(forces: Forces, alpha: list[float]) -> bool:
     return any([alpha[column] > bound * (1.0 + QP_RESIDUAL) for column, bound in forces.limited if bound > 0.0])
 
 
-def closest_feasible_velocity(physics: Physics, theta: float, finger_points, finger_normals, env_points,
-                              env_normals, env_distances, modes, v_desired, solver: str = DEFAULT_SOLVER) -> Solution:
-    """Eq. 5: the twist closest to v_desired that the contact mode and quasistatic equilibrium allow."""
-    return closest_feasible_velocity_pairs(physics, theta, contact_pairs(finger_points, finger_normals),
-                                           contact_pairs(env_points, env_normals),
-                                           np.asarray(env_distances, dtype=float).reshape(-1).tolist(), modes,
-                                           v_desired, solver)
+def closest_feasible_velocity(physics: Physics, theta: float, fingers: Sequence[Pair], env: LocalContacts,
+                              modes: Sequence[Mode], v_desired, solver: str = DEFAULT_SOLVER) -> Solution:
+    """Eq. 5: the twist closest to v_desired that the contact mode and quasistatic equilibrium allow, the fingers
+    and env in the object frame at angle theta.
 
-
-def closest_feasible_velocity_pairs(physics: Physics, theta: float, fingers, env, env_distances: list[float], modes,
-                                    v_desired, solver: str = DEFAULT_SOLVER) -> Solution:
-    """closest_feasible_velocity with the contacts as (point, normal) pairs of plain floats, the distances a list."""
-    check_modes(env, modes)
+    See also closest_feasible_velocity_arrays, the same with the contacts as arrays."""
+    pairs = env.pairs
+    check_modes(pairs, modes)
     v_desired = np.asarray(v_desired, dtype=float)
-    forces = force_model(physics, fingers, env, modes)
-    velocity = _velocity_rows(env, env_distances, modes)
+    forces = force_model(physics, fingers, pairs, modes)
+    velocity = _velocity_rows(pairs, env.gaps, modes)
     n_fingers = len(fingers)
     if physics.plane == "tabletop":
         return _tabletop(physics, forces, v_desired, velocity, n_fingers, solver)
@@ -398,20 +395,24 @@ def closest_feasible_velocity_pairs(physics: Physics, theta: float, fingers, env
     return Solution(True, v, *_split(forces, alpha.tolist(), n_fingers))
 
 
-def mode_velocity(env_points, env_normals, env_distances, modes, v_desired, solver: str = DEFAULT_SOLVER
+def closest_feasible_velocity_arrays(physics: Physics, theta: float, finger_points, finger_normals, env_points,
+                                     env_normals, env_distances, modes: Sequence[Mode], v_desired,
+                                     solver: str = DEFAULT_SOLVER) -> Solution:
+    """closest_feasible_velocity with the fingers' and env's points and normals as (k, 2) arrays, their signed
+    distances as an array."""
+    env = LocalContacts(contact_pairs(env_points, env_normals),
+                        np.asarray(env_distances, dtype=float).reshape(-1).tolist())
+    return closest_feasible_velocity(physics, theta, contact_pairs(finger_points, finger_normals), env, modes,
+                                     v_desired, solver)
+
+
+def mode_velocity(env: LocalContacts, modes: Sequence[Mode], v_desired, solver: str = DEFAULT_SOLVER
                   ) -> np.ndarray | None:
     """The projection of v_d onto the mode's velocity constraints alone (eq. 2: A v = b, G v <= h), None if they
     admit no twist. In the vertical plane it is the twist of closest_feasible_velocity whenever that is feasible,
     whatever the fingers."""
-    return mode_velocity_pairs(contact_pairs(env_points, env_normals),
-                               np.asarray(env_distances, dtype=float).reshape(-1).tolist(), modes, v_desired, solver)
-
-
-def mode_velocity_pairs(env, env_distances: list[float], modes, v_desired, solver: str = DEFAULT_SOLVER
-                        ) -> np.ndarray | None:
-    """mode_velocity with the contacts as (point, normal) pairs of plain floats, the distances a list."""
-    check_modes(env, modes)
-    return _project_velocity(np.asarray(v_desired, dtype=float), _velocity_rows(env, env_distances, modes), solver)
+    check_modes(env.pairs, modes)
+    return _project_velocity(np.asarray(v_desired, dtype=float), _velocity_rows(env.pairs, env.gaps, modes), solver)
 
 
 def feasibility_depends_on_twist(physics: Physics, solver: str) -> bool:
@@ -423,15 +424,22 @@ def feasibility_depends_on_twist(physics: Physics, solver: str) -> bool:
     return physics.plane == "tabletop" or solver not in ("daqp", "quadprog")
 
 
-def static_equilibrium(physics: Physics, theta: float, finger_points, finger_normals, env_points, env_normals,
+def static_equilibrium(physics: Physics, theta: float, fingers: Sequence[Pair], env: LocalContacts,
                        solver: str = DEFAULT_SOLVER) -> bool:
-    """Whether the object can rest (v = 0) with env contacts sticking, fingers fixed and force limits on.
+    """Whether the object can rest (v = 0) with env contacts sticking, fingers fixed and force limits on: some
+    admissible forces balance gravity, gravity_wrench(theta).
 
-    Depths are ignored. In the tabletop plane this is always True: zero contact forces hold a resting object.
-    """
+    The gaps are ignored. In the tabletop plane this is always True: zero contact forces hold a resting object.
+    See also static_equilibrium_arrays, the same with the contacts as arrays."""
     if physics.plane == "tabletop":
         return True
-    env = contact_pairs(env_points, env_normals)
-    forces = force_model(physics, contact_pairs(finger_points, finger_normals), env, (_FIXED,) * len(env))
+    forces = force_model(physics, fingers, env.pairs, (_FIXED,) * len(env))
     return least_forces(forces, gravity_wrench(physics, theta), solver) is not None
 
+
+def static_equilibrium_arrays(physics: Physics, theta: float, finger_points, finger_normals, env_points,
+                              env_normals, solver: str = DEFAULT_SOLVER) -> bool:
+    """static_equilibrium with the fingers' and env's points and normals as (k, 2) arrays."""
+    env = contact_pairs(env_points, env_normals)
+    return static_equilibrium(physics, theta, contact_pairs(finger_points, finger_normals),
+                              LocalContacts(env, [0.0] * len(env)), solver)

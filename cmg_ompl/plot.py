@@ -293,8 +293,8 @@ def _draw_forbidden_edges(ax: Axes, problem: Problem) -> None:
     forbidden = list(problem.fingers.forbidden_edges)
     if not forbidden:
         return
-    starts = se2.to_world(problem.start, problem.obj.edge_starts[forbidden])
-    ends = se2.to_world(problem.start, problem.obj.edge_ends[forbidden])
+    starts = se2.to_world_arrays(problem.start, problem.obj.edge_starts[forbidden])
+    ends = se2.to_world_arrays(problem.start, problem.obj.edge_ends[forbidden])
     ax.add_collection(LineCollection(np.stack([starts, ends], axis=1), colors=FORBIDDEN_COLOUR, linewidths=4.0,
                                      zorder=5, label="forbidden finger edges"))
 
@@ -344,8 +344,8 @@ def _finger_world(step: Step) -> tuple[np.ndarray, np.ndarray]:
     """The step's finger points and forces (normal * n + tangential * t) in the world frame."""
     if not step.fingers:
         return np.empty((0, 2)), np.empty((0, 2))
-    points = se2.to_world(step.q, np.array([f.p for f in step.fingers]))
-    normals = se2.rotate(step.q[2], np.array([f.n for f in step.fingers]))
+    points = se2.to_world_arrays(step.q, np.array([f.p for f in step.fingers]))
+    normals = np.array(se2.rotate(step.q[2], [f.n for f in step.fingers]))
     tangents = np.column_stack([normals[:, 1], -normals[:, 0]])
     forces = np.array([f.force for f in step.fingers])
     return points, forces[:, :1] * normals + forces[:, 1:] * tangents

@@ -150,7 +150,7 @@ class Polygon:
 
     def posed(self, q) -> np.ndarray:
         """The world vertices R(theta) v + (x, y) at pose q."""
-        return se2.to_world(q, self.vertices)
+        return se2.to_world_arrays(q, self.vertices)
 
     def is_simple(self) -> bool:
         """True when the outline does not touch or cross itself."""

@@ -1,7 +1,8 @@
-"""SE(2) helpers over numpy arrays: poses q = (x, y, theta), body twists xi = (vx, vy, omega).
+"""SE(2) helpers: poses q = (x, y, theta), body twists xi = (vx, vy, omega).
 
 A pose maps object-frame points p to world points R(theta) p + (x, y). A body twist integrated for unit
-time from q reaches q * exp(xi) (paper eq. 7).
+time from q reaches q * exp(xi) (paper eq. 7). Points and vectors go in and out as (x, y) rows of plain floats,
+which beat numpy on the handful of contacts and fingers of a step; to_world_arrays is the numpy variant.
 """
 
 from __future__ import annotations
@@ -29,43 +30,35 @@ def rotation(theta: float) -> np.ndarray:
     return np.array([[c, -s], [s, c]])
 
 
-def to_world(q, points) -> np.ndarray:
-    """World coordinates R(theta) p + t of object-frame points (shape (..., 2))."""
+def to_world(q, rows) -> list[tuple[float, float]]:
+    """World coordinates R(theta) p + t of the object-frame points p, given and returned as (x, y) rows.
+
+    See also to_world_arrays, the same for an array of points."""
+    x, y, t = floats(q)
+    c, s = math.cos(t), math.sin(t)
+    return [(x + c * px - s * py, y + s * px + c * py) for px, py in rows]
+
+
+def to_world_arrays(q, points) -> np.ndarray:
+    """to_world for an array of points of shape (..., 2), by one matrix product: p R(theta)^T + t."""
     x, y, t = floats(q)
     return np.asarray(points, dtype=float) @ rotation(t).T + (x, y)
 
 
 def _turned_rows(rows, c: float, s: float, dx: float = 0.0, dy: float = 0.0) -> list[tuple[float, float]]:
-    """R (v - d) for the (vx, vy) rows v, R = [[c, -s], [s, c]], d = (dx, dy), in plain floats: faster than numpy
-    for the handful of contacts and twists it is used for."""
+    """R (v - d) for the (vx, vy) rows v, R = [[c, -s], [s, c]], d = (dx, dy)."""
     return [(c * (vx - dx) - s * (vy - dy), s * (vx - dx) + c * (vy - dy)) for vx, vy in rows]
 
 
-def _shaped(vectors, turn) -> np.ndarray:
-    """turn, a map of (x, y) rows, applied to the vectors of an array of shape (..., 2), keeping the shape."""
-    array = np.asarray(vectors, dtype=float)
-    return np.array(turn(array.reshape(-1, 2).tolist()), dtype=float).reshape(array.shape)
-
-
-def to_object_rows(q, rows) -> list[tuple[float, float]]:
+def to_object(q, rows) -> list[tuple[float, float]]:
     """Object-frame coordinates R(theta)^T (p - t) of the world points p, given and returned as (x, y) rows."""
     x, y, t = floats(q)
     return _turned_rows(rows, math.cos(t), -math.sin(t), x, y)
 
 
-def to_object(q, points) -> np.ndarray:
-    """Object-frame coordinates R(theta)^T (p - t) of world points (shape (..., 2))."""
-    return _shaped(points, lambda rows: to_object_rows(q, rows))
-
-
-def rotate_rows(theta: float, rows) -> list[tuple[float, float]]:
-    """The free vectors, given and returned as (x, y) rows, rotated by theta."""
+def rotate(theta: float, rows) -> list[tuple[float, float]]:
+    """The free vectors R(theta) v, given and returned as (x, y) rows."""
     return _turned_rows(rows, math.cos(theta), math.sin(theta))
-
-
-def rotate(theta: float, vectors) -> np.ndarray:
-    """Rotate free vectors (shape (..., 2)) by theta."""
-    return _shaped(vectors, lambda rows: rotate_rows(theta, rows))
 
 
 def _exp(vx: float, vy: float, w: float) -> tuple[float, float]:

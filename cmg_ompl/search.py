@@ -19,8 +19,8 @@ from typing import Callable
 import numpy as np
 
 from . import se2
-from .contacts import Contacts
-from .fingers import Finger, FingerSampler, finger_arrays, fingers_ok, initial_fingers
+from .contacts import Contacts, LocalContacts, Pair
+from .fingers import Finger, FingerSampler, finger_arrays, finger_pairs, fingers_ok, initial_fingers
 from .equilibrium import held
 from .integrate import Segment, Stop, World, desired_twist, forward_integrate, steered_twist
 from .mechanics import Physics, Solution, feasibility_depends_on_twist, mean_distance
@@ -102,10 +102,9 @@ def turn_targets(q_near, q_rand) -> tuple[np.ndarray, ...]:
     return short, short - np.array([0.0, 0.0, math.copysign(2.0 * math.pi, turn)])
 
 
-def _object_frame(q, fingers: tuple[Finger, ...], contacts: Contacts) -> tuple:
-    """(theta, finger points, finger normals, contact points, contact normals), all in the object frame at q."""
-    local = contacts.in_object_frame(q)
-    return (float(q[2]), *finger_arrays(fingers), local.points, local.normals)
+def _object_frame(q, fingers: tuple[Finger, ...], contacts: Contacts) -> tuple[float, list[Pair], LocalContacts]:
+    """(theta, the fingers, the contacts), the fingers and contacts in the object frame at q."""
+    return float(q[2]), finger_pairs(fingers), contacts.in_object_frame(q)
 
 
 class Search:

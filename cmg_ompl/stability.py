@@ -9,12 +9,15 @@ the wrench the contacts supply in the undisturbed motion (mechanics: gravity's o
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 from scipy.optimize import linprog
 
-from cmg_ompl.mechanics import (Forces, Physics, check_modes, contact_pairs, force_model, gravity_wrench,
-                                least_forces, limit_surface_gradient)
+from cmg_ompl.contacts import LocalContacts, Pair
+from cmg_ompl.mechanics import (Forces, Physics, check_modes, force_model, gravity_wrench, least_forces,
+                                limit_surface_gradient)
+from cmg_ompl.modes import Mode
 from cmg_ompl.qp import DEFAULT_SOLVER
 
 
@@ -38,26 +41,25 @@ def _supplied_wrench(physics: Physics, theta: float, v) -> np.ndarray:
     return np.array(gravity_wrench(physics, theta))
 
 
-def _margin_problem(physics: Physics, theta: float, finger_points, finger_normals, env_points, env_normals, modes,
-                    v, length: float) -> tuple[Forces, np.ndarray, np.ndarray]:
+def _margin_problem(physics: Physics, theta: float, fingers: Sequence[Pair], env: LocalContacts,
+                    modes: Sequence[Mode], v, length: float) -> tuple[Forces, np.ndarray, np.ndarray]:
     """The force columns of the mode, the supplied wrench w and the 8 disturbance vertices d_k."""
-    env = contact_pairs(env_points, env_normals)
-    check_modes(env, modes)
-    forces = force_model(physics, contact_pairs(finger_points, finger_normals), env, tuple(modes))
+    check_modes(env.pairs, modes)
+    forces = force_model(physics, fingers, env.pairs, tuple(modes))
     return forces, _supplied_wrench(physics, theta, v), _disturbances(physics, theta, length)
 
 
-def stability_margin(physics: Physics, theta: float, finger_points, finger_normals, env_points, env_normals, modes,
-                     v, *, length: float) -> float | None:
-    """The motion's stability margin: the largest rho >= 0 such that the contacts, in their modes with the same
-    friction cones and finger limits, balance w + d for every disturbance d of the cube rho * _disturbances.
+def stability_margin(physics: Physics, theta: float, fingers: Sequence[Pair], env: LocalContacts,
+                     modes: Sequence[Mode], v, *, length: float) -> float | None:
+    """The motion's stability margin: the largest rho >= 0 such that the contacts (object frame at angle theta, gaps
+    ignored), in their modes with the same friction cones and finger limits, balance w + d for every disturbance d of
+    the cube rho * _disturbances.
 
     A convex set holds the cube iff it holds its vertices d_k, so this is one LP over 8 copies of the force columns:
     max rho  s.t.  W alpha_k = w + rho d_k,  G alpha_k <= h,  alpha_k >= 0  (k = 1..8). Returns inf when rho is
     unbounded (the contacts resist every disturbance), None when even w alone cannot be balanced or the LP fails.
     """
-    forces, w, d = _margin_problem(physics, theta, finger_points, finger_normals, env_points, env_normals, modes, v,
-                                   length)
+    forces, w, d = _margin_problem(physics, theta, fingers, env, modes, v, length)
     n, k = len(d), len(forces.weight)
     cost = np.zeros(n * k + 1)
     cost[-1] = -1.0
@@ -71,10 +73,9 @@ def stability_margin(physics: Physics, theta: float, finger_points, finger_norma
     return max(0.0, float(result.x[-1])) if result.status == 0 else None
 
 
-def margin_reaches(physics: Physics, theta: float, finger_points, finger_normals, env_points, env_normals, modes,
-                   v, radius: float, *, length: float, solver: str = DEFAULT_SOLVER) -> bool:
+def margin_reaches(physics: Physics, theta: float, fingers: Sequence[Pair], env: LocalContacts,
+                   modes: Sequence[Mode], v, radius: float, *, length: float, solver: str = DEFAULT_SOLVER) -> bool:
     """Whether stability_margin(...) >= radius, by balancing the 8 loads w + radius d_k one least-force QP each
     (cheaper than the LP; stops at the first load the contacts cannot balance)."""
-    forces, w, d = _margin_problem(physics, theta, finger_points, finger_normals, env_points, env_normals, modes, v,
-                                   length)
+    forces, w, d = _margin_problem(physics, theta, fingers, env, modes, v, length)
     return all(least_forces(forces, w + radius * dk, solver) is not None for dk in d)

@@ -224,14 +224,14 @@ def _check_fingers(problem: Problem, k: int, step: Step) -> list[Failure]:
             failures.append(Failure(k, "finger-index", f"finger {finger.finger} is listed twice"))
         seen.add(finger.finger)
         failures.extend(_check_placement(problem, k, finger.finger, np.array(finger.p), np.array(finger.n)))
-    world = se2.to_world(step.q, np.array([f.p for f in step.fingers], dtype=float).reshape(-1, 2))
+    world = se2.to_world_arrays(step.q, np.array([f.p for f in step.fingers], dtype=float).reshape(-1, 2))
     if spec.workspaces is not None:
         for finger, point in zip(step.fingers, world):
             if 0 <= finger.finger < spec.count and not _in_box(point, spec.workspaces[finger.finger]):
                 failures.append(Failure(k, "finger-workspace", f"finger {finger.finger} at world {_fmt(point)} is "
                                                                f"outside its workspace "
                                                                f"{_fmt(spec.workspaces[finger.finger])}"))
-    clear = problem.environment.square_clear(world, spec.size)
+    clear = problem.environment.square_clear(world.tolist(), spec.size)
     for finger, point, ok in zip(step.fingers, world, clear):
         if not ok:
             failures.append(Failure(k, "finger-clearance", f"finger {finger.finger}'s square of side {spec.size:g} "
@@ -414,19 +414,20 @@ def _check_motion(problem: Problem, physics: Physics, k: int, step: Step, xi: np
     """The contacts at step k behave as the twist says, and forces exist for that behaviour (module docstring)."""
     q = np.asarray(step.q, dtype=float)
     contacts = problem.environment.contacts(problem.obj, q).in_object_frame(q)
-    vn, vt = contact_velocities(contacts.points, contacts.normals, xi)
+    env_points, env_normals = contacts.points, contacts.normals
+    vn, vt = contact_velocities(env_points, env_normals, xi)
     tol = velocity_tolerance(xi)
     failures = []
-    bounds = -np.maximum(contacts.distances, 0.0) - tol
+    bounds = -np.maximum(contacts.gaps, 0.0) - tol
     for i in np.flatnonzero(vn < bounds).tolist():
         failures.append(Failure(k, "penetrating-motion",
-                                f"the contact at object point {_fmt(contacts.points[i])} (normal "
-                                f"{_fmt(contacts.normals[i])}, distance {contacts.distances[i]:.3g}) moves into the "
+                                f"the contact at object point {_fmt(env_points[i])} (normal "
+                                f"{_fmt(env_normals[i])}, distance {contacts.gaps[i]:.3g}) moves into the "
                                 f"environment at vn = {vn[i]:.3g}, below -max(d, 0) - tol = {bounds[i]:.3g}"))
-    modes = infer_modes(vn, vt, contacts.distances, tol)
+    modes = infer_modes(vn, vt, contacts.gaps, tol)
     points, normals = _finger_arrays(step)
     wrench = load_wrench(physics, float(q[2]), xi)
-    residual = balance_residual(physics, points, normals, contacts.points, contacts.normals, modes, wrench)
+    residual = balance_residual(physics, points, normals, env_points, env_normals, modes, wrench)
     if residual > slack(physics):
         listed = f"; the plan lists {_mode_text(c.mode for c in step.env_contacts)}" if step.env_contacts else ""
         failures.append(Failure(k, "quasistatic",

@@ -11,7 +11,7 @@ import shapely
 from shapely.ops import nearest_points
 
 from cmg_ompl import se2
-from cmg_ompl.contacts import Contacts, Environment
+from cmg_ompl.contacts import Contacts, Environment, LocalContacts
 from cmg_ompl.polygons import Polygon, polygon_problems
 from cmg_ompl.tolerances import CONTACT_DISTANCE, FINGER_CLEARANCE, PENETRATION
 
@@ -25,13 +25,14 @@ FLOOR = Polygon.aabb(-5.0, -1.0, 5.0, 0.0)
 UNIT = Polygon.box(1.0, 1.0)
 
 
-def rows(contacts: Contacts) -> np.ndarray:
-    """The contacts as rows (px, py, nx, ny, d), sorted, for order-free comparison."""
-    table = np.column_stack([contacts.points, contacts.normals, contacts.distances])
+def rows(contacts: Contacts | LocalContacts) -> np.ndarray:
+    """The contacts (world or object frame) as rows (px, py, nx, ny, d), sorted, for order-free comparison."""
+    distances = contacts.gaps if isinstance(contacts, LocalContacts) else contacts.distances
+    table = np.column_stack([contacts.points, contacts.normals, distances])
     return table[np.lexsort(np.round(table, 9).T[::-1])]
 
 
-def assert_contacts(contacts: Contacts, expected) -> None:
+def assert_contacts(contacts: Contacts | LocalContacts, expected) -> None:
     """The contacts are exactly the expected (px, py, nx, ny, d) rows, in any order."""
     wanted = np.array(expected, dtype=float).reshape(-1, 5)
     np.testing.assert_allclose(rows(contacts), wanted[np.lexsort(np.round(wanted, 9).T[::-1])], atol=1e-9)
@@ -118,7 +119,7 @@ def test_contacts_in_the_object_frame():
     q = np.array([ROOT_HALF, ROOT_HALF, -math.pi / 4])
     world = Environment([P1_FLOOR, P1_WALL]).contacts(UNIT, q)
     local = world.in_object_frame(q)
-    np.testing.assert_allclose(se2.to_world(q, local.points), world.points, atol=1e-12)
+    np.testing.assert_allclose(se2.to_world_arrays(q, local.points), world.points, atol=1e-12)
     np.testing.assert_allclose(se2.rotate(q[2], local.normals), world.normals, atol=1e-12)
 
 
@@ -158,7 +159,7 @@ def test_contact_threshold_includes_slightly_separated_points():
 def test_tilted_box_reports_each_corner_within_the_threshold():
     # Tilted by 0.01 rad about its lower-left corner on the floor: the lower-right corner rises 0.01.
     theta = 0.01
-    centre = se2.to_world([-0.5, 0.0, theta], [0.5, 0.5])
+    centre = se2.to_world_arrays([-0.5, 0.0, theta], [0.5, 0.5])
     contacts = Environment([FLOOR]).contacts(UNIT, [*centre, theta])
     rise = math.sin(theta)
     assert_contacts(contacts, [(-0.5, 0, 0, 1, 0), (-0.5 + math.cos(theta), rise, 0, 1, rise)])
@@ -228,11 +229,11 @@ def test_t_shape_in_a_cup():
 def test_contacts_turn_with_the_whole_scene():
     # Rotating the world (obstacle and object pose) rotates the contacts: no axis-aligned shortcut is taken.
     turn = np.array([0.3, -0.2, 0.7])
-    cup = Polygon(se2.to_world(turn, np.array(U_CUP)))
+    cup = Polygon(se2.to_world_arrays(turn, np.array(U_CUP)))
     q = se2.compose(turn, [0.05, 0.0, 0.0])
     contacts = Environment([cup]).contacts(Polygon(np.array(T_SHAPE)), q)
     plain = Environment([Polygon(np.array(U_CUP))]).contacts(Polygon(np.array(T_SHAPE)), [0.05, 0.0, 0.0])
-    expected = np.column_stack([se2.to_world(turn, plain.points), se2.rotate(turn[2], plain.normals),
+    expected = np.column_stack([se2.to_world_arrays(turn, plain.points), se2.rotate(turn[2], plain.normals),
                                 plain.distances])
     assert_contacts(contacts, expected)
 
@@ -257,14 +258,14 @@ def test_environment_pickles_as_its_obstacles():
     env.contacts(UNIT, [0.5, 0.5, 0.0])
     copy = pickle.loads(pickle.dumps(env))
     np.testing.assert_array_equal(rows(copy.contacts(UNIT, [0.5, 0.5, 0.0])), rows(env.contacts(UNIT, [0.5, 0.5, 0.0])))
-    assert copy.square_clear(np.array([[0.5, -0.5]]), 0.0).tolist() == [False]
+    assert copy.square_clear(np.array([[0.5, -0.5]]), 0.0) == [False]
 
 
 def test_no_obstacles():
     env = Environment([])
     assert len(env.contacts(UNIT, [0.0, 0.0, 0.0])) == 0
     assert env.penetration(UNIT, [0.0, 0.0, 0.0]) == 0.0
-    assert env.square_clear(np.zeros((2, 2)), 0.2).tolist() == [True, True]
+    assert env.square_clear(np.zeros((2, 2)), 0.2) == [True, True]
 
 
 # --- penetration --------------------------------------------------------------------------------------------------
@@ -342,22 +343,22 @@ def test_squares_in_a_narrow_gap():
     # A finger square beside a box in a 0.11 gap: 0.25 wide it reaches 0.015 into the neighbour, 0.2 wide it fits.
     env = Environment([Polygon.aabb(0.0, -1.0, 2.0, 1.0)])
     centre = np.array([[-0.11, 0.0]])
-    assert env.square_clear(centre, 0.25).tolist() == [False]
-    assert env.square_clear(centre, 0.2).tolist() == [True]
-    assert env.square_clear(centre, 0.22 + 2 * FINGER_CLEARANCE - 1e-6).tolist() == [True]
-    assert env.square_clear(centre, 0.22 + 2 * FINGER_CLEARANCE + 1e-6).tolist() == [False]
+    assert env.square_clear(centre, 0.25) == [False]
+    assert env.square_clear(centre, 0.2) == [True]
+    assert env.square_clear(centre, 0.22 + 2 * FINGER_CLEARANCE - 1e-6) == [True]
+    assert env.square_clear(centre, 0.22 + 2 * FINGER_CLEARANCE + 1e-6) == [False]
 
 
 def test_points_collide_only_deeper_than_the_clearance():
     env = Environment([FLOOR])
     points = np.array([[0.0, 0.5], [0.0, -0.5 * FINGER_CLEARANCE], [0.0, -2.0 * FINGER_CLEARANCE], [0.0, -0.5]])
-    assert env.square_clear(points, 0.0).tolist() == [True, True, False, False]
+    assert env.square_clear(points, 0.0) == [True, True, False, False]
 
 
 def test_squares_are_checked_one_by_one():
     env = Environment([FLOOR, Polygon.aabb(-1.0, 2.0, 1.0, 3.0)])
     centres = np.array([[0.0, 0.2], [0.0, 0.05], [0.0, 1.95], [3.0, 1.0]])
-    assert env.square_clear(centres, 0.2).tolist() == [True, False, False, True]
+    assert env.square_clear(centres, 0.2) == [True, False, False, True]
 
 
 # --- the optimised queries against the reference -------------------------------------------------------------------
@@ -379,11 +380,12 @@ def _touching_pose(rng: np.random.Generator, obj: Polygon, obstacles, spread: fl
                   + gap * obstacle.outward_normals[edge])
     elif kind == 1:  # an obstacle vertex (starting `edge`) against the object edge
         local = obj.vertices[side] + fraction * obj.edge_lengths[side] * obj.edge_directions[side]
-        target = obstacle.vertices[edge] - gap * se2.rotate(theta, obj.outward_normals[side])
+        target = obstacle.vertices[edge] - gap * np.array(se2.rotate(theta, [obj.outward_normals[side]])[0])
     else:  # an object vertex within 0.02 of an obstacle vertex, in any direction
         local = obj.vertices[side]
-        target = obstacle.vertices[edge] + se2.rotate(rng.uniform(-math.pi, math.pi), [rng.uniform(0.0, 0.02), 0.0])
-    return np.array([*(target - se2.rotate(theta, local)), theta])
+        offset = se2.rotate(rng.uniform(-math.pi, math.pi), [(rng.uniform(0.0, 0.02), 0.0)])[0]
+        target = obstacle.vertices[edge] + offset
+    return np.array([*(target - se2.rotate(theta, [local])[0]), theta])
 
 
 def _scenes(problem_list):
@@ -437,7 +439,7 @@ def test_square_clear_matches_shapely_on_every_square():
     rng = np.random.default_rng(5)
     checked = blocked = 0
     mixed = Environment([Polygon.aabb(-1.0, -1.0, 1.0, 0.0), Polygon(np.array([[2.0, 0.0], [3.0, 0.0], [2.0, 1.5]])),
-                         Polygon(se2.to_world((0.0, 2.0, 0.5), Polygon.box(1.0, 0.6).vertices)),
+                         Polygon(se2.to_world_arrays((0.0, 2.0, 0.5), Polygon.box(1.0, 0.6).vertices)),
                          Polygon(np.array([[-3.0, 0.0], [-2.0, 0.0], [-2.0, 1.0], [-2.5, 0.4], [-3.0, 1.0]]))])
     problems = sorted((Path(__file__).parent.parent / "problems").glob("*.toml"))
     for name, env in [(p.name, load_problem(p).environment) for p in problems] + [("mixed", mixed)]:
@@ -448,7 +450,7 @@ def test_square_clear_matches_shapely_on_every_square():
             half = size / 2.0
             shapes = (shapely.box(*(centres - half).T, *(centres + half).T) if half else shapely.points(centres))
             exact = ~shapely.intersects(eroded, shapes)
-            assert env.square_clear(centres, size).tolist() == exact.tolist(), (name, size)
+            assert env.square_clear(centres, size) == exact.tolist(), (name, size)
             checked += len(centres)
             blocked += int(np.count_nonzero(~exact))
     assert 0.2 * checked < blocked < 0.8 * checked
@@ -465,4 +467,4 @@ def test_square_clear_on_boxes_about_as_thin_as_the_clearance(width):
     for size in (0.0, 0.01, 0.05):
         half = size / 2.0
         shapes = shapely.box(*(centres - half).T, *(centres + half).T) if half else shapely.points(centres)
-        assert env.square_clear(centres, size).tolist() == (~shapely.intersects(eroded, shapes)).tolist(), size
+        assert env.square_clear(centres, size) == (~shapely.intersects(eroded, shapes)).tolist(), size

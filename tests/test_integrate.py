@@ -61,7 +61,7 @@ def modes_by_x(contacts, *modes_left_to_right) -> tuple[str, ...]:
 
 
 def world_point(q, point) -> np.ndarray:
-    return se2.to_world(q, [point])[0]
+    return se2.to_world_arrays(q, [point])[0]
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -370,8 +370,8 @@ def reference_match(old, q_old, new, q_new) -> list[int]:
     """match_contacts written as full (new x old) numpy gap tables, then the same greedy assignment."""
     if len(old) == 0 or len(new) == 0:
         return [-1] * len(new)
-    moving = se2.to_world(q_new, se2.to_object(q_old, old.points))
-    turned = se2.rotate(float(q_new[2] - q_old[2]), old.normals)
+    moving = se2.to_world_arrays(q_new, np.reshape(se2.to_object(q_old, old.points), (-1, 2)))
+    turned = np.array(se2.rotate(float(q_new[2] - q_old[2]), old.normals))
     best = np.full((len(new), len(old)), np.inf)
     for points, normals in ((moving, old.normals), (old.points, turned)):
         gap = np.linalg.norm(new.points[:, None, :] - points[None, :, :], axis=2)
@@ -397,7 +397,8 @@ def test_match_contacts_agrees_with_the_gap_table_reference(seed):
     q_old = rng.uniform(-1, 1, 3)
     q_new = q_old + rng.normal(scale=0.005, size=3)
     keep = rng.random(n) < 0.8
-    moved = np.where(rng.random((n, 1)) < 0.5, se2.to_world(q_new, se2.to_object(q_old, old.points)), old.points)
+    carried = se2.to_world_arrays(q_new, np.reshape(se2.to_object(q_old, old.points), (-1, 2)))
+    moved = np.where(rng.random((n, 1)) < 0.5, carried, old.points)
     points = moved[keep] + rng.normal(scale=0.008, size=(int(keep.sum()), 2))
     new_normals = old.normals[keep]
     extra = int(rng.integers(0, 3))

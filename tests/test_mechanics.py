@@ -22,7 +22,9 @@ from scipy.integrate import dblquad
 
 from cmg_ompl import mechanics as m
 from cmg_ompl import qp
-from cmg_ompl.mechanics import EPS, Physics, closest_feasible_velocity, mean_distance, static_equilibrium
+from cmg_ompl.contacts import LocalContacts
+from cmg_ompl.mechanics import (EPS, Physics, closest_feasible_velocity_arrays, mean_distance,
+                                static_equilibrium_arrays)
 from cmg_ompl.modes import enumerate_modes
 from cmg_ompl.problem import load_problem
 from cmg_ompl.qp import qpsolvers_
@@ -44,7 +46,7 @@ def tabletop(f_max=math.inf, support_mu=0.3, r=UNIT_SQUARE_MEAN) -> Physics:
 
 def solve(physics, fingers, env, modes, v, solver="proxqp", theta=0.0) -> m.Solution:
     """closest_feasible_velocity with fingers [(point, normal)] and env [(point, normal, distance)]."""
-    return closest_feasible_velocity(
+    return closest_feasible_velocity_arrays(
         physics, theta,
         np.array([p for p, _ in fingers], dtype=float).reshape(-1, 2),
         np.array([n for _, n in fingers], dtype=float).reshape(-1, 2),
@@ -56,7 +58,7 @@ def solve(physics, fingers, env, modes, v, solver="proxqp", theta=0.0) -> m.Solu
 
 def holds(physics, fingers, env, solver="proxqp", theta=0.0) -> bool:
     """static_equilibrium with fingers [(point, normal)] and env [(point, normal)]."""
-    return static_equilibrium(
+    return static_equilibrium_arrays(
         physics, theta,
         np.array([p for p, _ in fingers], dtype=float).reshape(-1, 2),
         np.array([n for _, n in fingers], dtype=float).reshape(-1, 2),
@@ -304,7 +306,8 @@ def test_mode_velocity_is_the_vertical_twist_whatever_the_fingers(solver):
             v_d = rng.normal(size=3) * 0.2
             result = solve(vertical(100), fingers, [(p, n, d) for (p, n, _), d in zip(env, distances)], mode, v_d,
                            solver)
-            alone = m.mode_velocity(points, normals, distances, mode, v_d, solver)
+            local = LocalContacts(m.contact_pairs(points, normals), distances.tolist())
+            alone = m.mode_velocity(local, mode, v_d, solver)
             if result.feasible:
                 compared += 1
                 np.testing.assert_array_equal(result.v, alone)

@@ -17,7 +17,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cmg_ompl.mechanics import Physics, closest_feasible_velocity, feasibility_depends_on_twist, static_equilibrium
+from cmg_ompl.mechanics import Physics, feasibility_depends_on_twist
+from cmg_ompl.mechanics import closest_feasible_velocity_arrays as closest_feasible_velocity
+from cmg_ompl.mechanics import static_equilibrium_arrays as static_equilibrium
 from cmg_ompl.modes import enumerate_modes
 
 BACKENDS = ("proxqp", "daqp", "quadprog")

@@ -176,7 +176,7 @@ def test_same_modes_in_world_and_object_frame(seed):
     rng = np.random.default_rng(1000 + seed)
     points, normals = random_contacts(rng, 1 + seed % 6)
     q = np.array([rng.uniform(-5, 5), rng.uniform(-5, 5), rng.uniform(-np.pi, np.pi)])
-    assert enumerate_modes(se2.to_world(q, points), se2.rotate(q[2], normals)) == enumerate_modes(points, normals)
+    assert enumerate_modes(se2.to_world_arrays(q, points), se2.rotate(q[2], normals)) == enumerate_modes(points, normals)
 
 
 def test_sign_vectors_of_planes_sharing_one_line():

@@ -37,9 +37,10 @@ def test_compose_inverse_and_points(k):
     same_pose(se2.compose(q, se2.inverse(q)), np.zeros(3))
     same_pose(se2.compose(se2.inverse(q), se2.compose(q, r)), r)
     points = RNG.uniform(-1, 1, (5, 2))
-    np.testing.assert_allclose(se2.to_object(q, se2.to_world(q, points)), points, atol=1e-12)
-    np.testing.assert_allclose(se2.to_world(se2.compose(q, r), points), se2.to_world(q, se2.to_world(r, points)),
-                               atol=1e-12)
+    np.testing.assert_allclose(se2.to_object(q, se2.to_world_arrays(q, points)), points, atol=1e-12)
+    np.testing.assert_allclose(se2.to_world_arrays(se2.compose(q, r), points),
+                               se2.to_world_arrays(q, se2.to_world_arrays(r, points)), atol=1e-12)
+    np.testing.assert_allclose(se2.to_world(q, points.tolist()), se2.to_world_arrays(q, points), atol=1e-12)
 
 
 @pytest.mark.parametrize("k", range(20))

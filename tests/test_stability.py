@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from cmg_ompl.cli import main
+from cmg_ompl.contacts import LocalContacts
 from cmg_ompl.mechanics import Physics
 from cmg_ompl.search import Search, Settings
 from cmg_ompl.stability import margin_reaches, stability_margin
@@ -25,10 +26,10 @@ from cmg_ompl.trajectory import Trajectory, TrajectoryError
 PROBLEMS_DIR = Path(__file__).resolve().parent.parent / "problems"
 P1 = PROBLEMS_DIR / "p1_move_pivot.toml"
 LENGTH = 0.4
-NONE = np.zeros((0, 2))
+NO_CONTACTS = LocalContacts([], [])
 REST = np.zeros(3)
-FLOOR = ([[-0.5, -0.5], [0.5, -0.5]], [[0.0, 1.0], [0.0, 1.0]])
-SIDES = [[1.0, 0.0], [-1.0, 0.0]]
+FLOOR = LocalContacts([((-0.5, -0.5), (0.0, 1.0)), ((0.5, -0.5), (0.0, 1.0))], [0.0, 0.0])
+SIDES = [(1.0, 0.0), (-1.0, 0.0)]
 
 
 def vertical(mu_env: float = 0.3, mu_finger: float = 0.8, finger_fn_max: float = 10.0) -> Physics:
@@ -37,13 +38,13 @@ def vertical(mu_env: float = 0.3, mu_finger: float = 0.8, finger_fn_max: float =
 
 def resting_margin(physics: Physics, theta: float) -> float | None:
     """The block standing on its two bottom corners, both sticking, no fingers (theta tilts the floor)."""
-    return stability_margin(physics, theta, NONE, NONE, *FLOOR, ("fixed", "fixed"), REST, length=LENGTH)
+    return stability_margin(physics, theta, [], FLOOR, ("fixed", "fixed"), REST, length=LENGTH)
 
 
 def pinch_margin(physics: Physics, height: float) -> float | None:
     """A unit block in the air, pinched by two fingers on its left and right faces at the given height."""
-    fingers = [[-0.5, height], [0.5, height]]
-    return stability_margin(physics, 0.0, fingers, SIDES, NONE, NONE, (), REST, length=LENGTH)
+    fingers = list(zip([(-0.5, height), (0.5, height)], SIDES))
+    return stability_margin(physics, 0.0, fingers, NO_CONTACTS, (), REST, length=LENGTH)
 
 
 # -- the margin ------------------------------------------------------------------------------------------------
@@ -77,8 +78,8 @@ def test_sliding_gives_up_the_friction_cone():
     physics = vertical()
 
     def pressed(modes: tuple[str, str]) -> float | None:
-        return stability_margin(physics, 0.0, [[0.0, 0.5]], [[0.0, -1.0]], *FLOOR, modes,
-                                np.array([0.1, 0.0, 0.0]), length=LENGTH)
+        return stability_margin(physics, 0.0, [((0.0, 0.5), (0.0, -1.0))], FLOOR, modes, np.array([0.1, 0.0, 0.0]),
+                                length=LENGTH)
 
     assert pressed(("fixed", "fixed")) > 2.0 * resting_margin(physics, 0.0)
     assert 0.0 < pressed(("right", "right")) < 0.2 * pressed(("fixed", "fixed"))
@@ -88,17 +89,16 @@ def test_caged_object_has_unbounded_margin_and_an_unbalanced_one_none():
     corners = [[-0.5, -0.5], [0.5, -0.5], [-0.5, 0.5], [0.5, 0.5]]
     points = [corners[i] for i in (0, 1, 2, 3, 0, 2, 1, 3)]            # floor, ceiling, left wall, right wall
     normals = [[0.0, 1.0]] * 2 + [[0.0, -1.0]] * 2 + [[1.0, 0.0]] * 2 + [[-1.0, 0.0]] * 2
-    walls = (points, normals)
-    assert stability_margin(vertical(), 0.0, NONE, NONE, *walls, ("fixed",) * 8, REST, length=LENGTH) == math.inf
-    assert stability_margin(vertical(), 0.0, NONE, NONE, NONE, NONE, (), REST, length=LENGTH) is None
+    walls = LocalContacts(list(zip(points, normals)), [0.0] * 8)
+    assert stability_margin(vertical(), 0.0, [], walls, ("fixed",) * 8, REST, length=LENGTH) == math.inf
+    assert stability_margin(vertical(), 0.0, [], NO_CONTACTS, (), REST, length=LENGTH) is None
 
 
 def test_tabletop_push_uses_capacity_that_rest_leaves_free():
     physics = Physics("tabletop", 10.0, 0.3, 0.8, 10.0, 5.0, 5.0 * 0.38)
-    fingers = [[-0.5, 0.0], [0.5, 0.0]]
-    at_rest = stability_margin(physics, 0.0, fingers, SIDES, NONE, NONE, (), REST, length=LENGTH)
-    pushed = stability_margin(physics, 0.0, fingers, SIDES, NONE, NONE, (), np.array([0.0, 0.1, 0.0]),
-                              length=LENGTH)
+    fingers = list(zip([(-0.5, 0.0), (0.5, 0.0)], SIDES))
+    at_rest = stability_margin(physics, 0.0, fingers, NO_CONTACTS, (), REST, length=LENGTH)
+    pushed = stability_margin(physics, 0.0, fingers, NO_CONTACTS, (), np.array([0.0, 0.1, 0.0]), length=LENGTH)
     assert at_rest > pushed > 0.0
 
 
@@ -106,10 +106,10 @@ def test_tabletop_push_uses_capacity_that_rest_leaves_free():
 def test_margin_reaches_agrees_with_the_lp(height):
     physics = vertical()
     margin = pinch_margin(physics, height)
-    fingers = [[-0.5, height], [0.5, height]]
+    fingers = list(zip([(-0.5, height), (0.5, height)], SIDES))
 
     def reaches(radius: float) -> bool:
-        return margin_reaches(physics, 0.0, fingers, SIDES, NONE, NONE, (), REST, radius, length=LENGTH)
+        return margin_reaches(physics, 0.0, fingers, NO_CONTACTS, (), REST, radius, length=LENGTH)
 
     assert reaches(0.0) and reaches(margin * (1.0 - 1e-6))
     assert not reaches(margin * (1.0 + 1e-3))
