@@ -1,7 +1,7 @@
 """cmg_ompl: contact-mode guided sampling-based planning for quasistatic dexterous manipulation in 2D.
 
-The physics (geometry, modes, mechanics, integrate, search) imports no OMPL; the OMPL pieces and the verifier
-(scipy) load on first use.
+The physics (polygons, contacts, modes, mechanics, qp, stability, integrate, search) imports no OMPL; the OMPL pieces
+and the verifier (scipy) load on first use.
 """
 
 from .errors import ProblemError
