@@ -15,7 +15,8 @@ if __package__ in (None, ""):  # run as a file: this checkout's packages, as wit
 
 import numpy as np  # noqa: E402
 
-from cmg_ompl.geometry import Environment, Polygon  # noqa: E402
+from cmg_ompl.contacts import Environment  # noqa: E402
+from cmg_ompl.polygons import Polygon  # noqa: E402
 
 P7_BOXES = [(-4.5, -4.0, 4.5, -2.5), (-4.5, -2.5, -3.0, 4.0), (-1.0, -2.5, 3.0, 0.0), (3.0, -2.5, 4.5, 4.0),
             (-1.2, 1.3, 1.2, 4.0), (-4.5, 4.0, 4.5, 5.5)]

@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Callable, Sequence
 
 from .integrate import World
+from .modes import Mode
 from .trajectory import Step, Trajectory, contacts_at, fingers_at
 from .tree import Tree
 
@@ -22,7 +23,7 @@ def path_trajectory(tree: Tree, world: World, margins: Margins | None, seed: int
     for parent, child in zip(path, path[1:]):
         before, node = tree.nodes[parent], tree.nodes[child]
         if node.relocation is not None:
-            rest = ("fixed",) * len(before.contacts)
+            rest = (Mode.FIXED,) * len(before.contacts)
             steps.append(Step(tuple(before.q), fingers_at(before.fingers, node.relocation.finger_forces),
                               contacts_at(before.contacts, rest, node.relocation.env_forces)))
         segment = node.segment
@@ -33,7 +34,7 @@ def path_trajectory(tree: Tree, world: World, margins: Margins | None, seed: int
     last = tree.nodes[path[-1]]
     hold = world.hold(last.q, last.fingers, last.contacts)
     steps.append(Step(tuple(last.q), fingers_at(last.fingers, hold.finger_forces if hold.feasible else None),
-                      contacts_at(last.contacts, ("fixed",) * len(last.contacts),
+                      contacts_at(last.contacts, (Mode.FIXED,) * len(last.contacts),
                                   hold.env_forces if hold.feasible else None)))
     return Trajectory(problem=tree.problem.name, solved=tree.goal_index is not None, seed=seed,
                       planning_time_s=planning_time_s, steps=tuple(steps),

@@ -23,10 +23,12 @@ from typing import Callable, Sequence
 import numpy as np
 
 from . import se2
-from .fingers import Finger, fingers_ok
-from .geometry import Contacts, Environment, Polygon
-from .mechanics import (DEFAULT_SOLVER, Physics, Solution, closest_feasible_velocity_pairs,
-                         mode_velocity_pairs)
+from .contacts import Contacts, Environment
+from .fingers import Finger, finger_pairs, fingers_ok
+from .mechanics import Physics, Solution, closest_feasible_velocity, mode_velocity
+from .modes import Mode
+from .polygons import Polygon
+from .qp import DEFAULT_SOLVER
 from .tolerances import CONTACT_DISTANCE, PENETRATION, ZERO_VELOCITY
 
 REACHED_DISTANCE = 1e-2
@@ -65,18 +67,16 @@ class World:
         """Environment contacts of the object at pose q (world frame)."""
         return self.env.contacts(self.obj, q)
 
-    def solve(self, q, fingers: Sequence[Finger], contacts: Contacts, modes: Sequence[str], v_desired) -> Solution:
+    def solve(self, q, fingers: Sequence[Finger], contacts: Contacts, modes: Sequence[Mode], v_desired) -> Solution:
         """CLOSEST-FEASIBLE-VEL at pose q: eq. 5 with the fingers fixed and the contacts under `modes`."""
-        return closest_feasible_velocity_pairs(self.physics, float(q[2]), [(f.point, f.normal) for f in fingers],
-                                               contacts.object_frame_pairs(q), contacts.distances.tolist(),
-                                               tuple(modes), v_desired, self.solver)
+        return closest_feasible_velocity(self.physics, float(q[2]), finger_pairs(fingers), contacts.in_object_frame(q),
+                                         tuple(modes), v_desired, self.solver)
 
-    def mode_velocity(self, q, contacts: Contacts, modes: Sequence[str], v_desired) -> np.ndarray | None:
+    def mode_velocity(self, q, contacts: Contacts, modes: Sequence[Mode], v_desired) -> np.ndarray | None:
         """mechanics.mode_velocity at pose q: the desired twist projected on the mode's velocity constraints."""
-        return mode_velocity_pairs(contacts.object_frame_pairs(q), contacts.distances.tolist(), tuple(modes),
-                                   v_desired, self.solver)
+        return mode_velocity(contacts.in_object_frame(q), tuple(modes), v_desired, self.solver)
 
-    def follows_mode(self, q, contacts: Contacts, modes: Sequence[str], v_desired, v, min_tracking: float) -> bool:
+    def follows_mode(self, q, contacts: Contacts, modes: Sequence[Mode], v_desired, v, min_tracking: float) -> bool:
         """cos(v, p) >= min_tracking, p = mode_velocity(v_desired): the twist v follows the motion the mode allows
         toward the target; false when that motion is shorter than ZERO_VELOCITY (its direction is then noise).
         Always true with min_tracking -1, and in the vertical plane, where eq. 5's twist is p whatever the fingers."""
@@ -91,7 +91,7 @@ class World:
     def hold(self, q, fingers: Sequence[Finger], contacts: Contacts) -> Solution:
         """Static equilibrium at q with forces: every contact sticking (gaps ignored), the fingers fixed, v = 0."""
         touching = Contacts(contacts.points, contacts.normals, np.zeros(len(contacts)))
-        return self.solve(q, fingers, touching, ("fixed",) * len(contacts), np.zeros(3))
+        return self.solve(q, fingers, touching, (Mode.FIXED,) * len(contacts), np.zeros(3))
 
 
 @dataclass(frozen=True, eq=False)
@@ -100,7 +100,7 @@ class Segment:
 
     poses: np.ndarray                    # (N + 1, 3)
     contacts: tuple[Contacts, ...]       # N: the contacts at poses[k] the motion k used
-    modes: tuple[tuple[str, ...], ...]   # N: their modes
+    modes: tuple[tuple[Mode, ...], ...]  # N: their modes
     solutions: tuple[Solution, ...]      # N: velocities and forces of motion k
     end_contacts: Contacts               # the contacts at poses[-1]
     stop: Stop
@@ -118,8 +118,10 @@ def desired_twist(q, q_target) -> np.ndarray:
     turn = float(q_target[2] - q[2])
     if abs(turn) <= math.pi:
         return se2.body_twist(q, q_target, wrap=False)
-    dp = se2.rotate(-float(q[2]), np.asarray(q_target[:2], dtype=float) - np.asarray(q[:2], dtype=float))
-    return np.array([dp[0], dp[1], turn])
+    x, y, theta = se2.floats(q)
+    x_target, y_target, _ = se2.floats(q_target)
+    ((dx, dy),) = se2.rotate(-theta, [(x_target - x, y_target - y)])
+    return np.array([dx, dy, turn])
 
 
 def _length(xi: np.ndarray) -> float:
@@ -151,13 +153,10 @@ def match_contacts(old: Contacts, q_old, new: Contacts, q_new) -> list[int]:
         return match
     xo, yo, to = se2.floats(q_old)
     xn, yn, tn = se2.floats(q_new)
-    c, s = math.cos(tn - to), math.sin(tn - to)
-    predictions = []
-    for (px, py), (nx, ny) in zip(old.points.tolist(), old.normals.tolist()):
-        dx, dy = px - xo, py - yo
-        moving = ((xn + c * dx - s * dy, yn + s * dx + c * dy), (nx, ny))
-        turned = ((px, py), (c * nx - s * ny, s * nx + c * ny))
-        predictions.append((moving, turned))
+    points, normals = old.points.tolist(), old.normals.tolist()
+    moved = se2.to_world((xn, yn, tn - to), [(px - xo, py - yo) for px, py in points])
+    turned = se2.rotate(tn - to, normals)
+    predictions = [((m, n), (p, t)) for m, n, p, t in zip(moved, normals, points, turned)]
     best = []
     for (px, py), (nx, ny) in zip(new.points.tolist(), new.normals.tolist()):
         gaps = []
@@ -192,17 +191,18 @@ def _back_off(world: World, q, v) -> np.ndarray | None:
     return se2.step(q, lo * v) if lo > 0.0 else None
 
 
-def _supported(modes: tuple[str, ...], match: list[int]) -> bool:
-    """Whether every contact the mode keeps (not "separate") is continued by a new one (match_contacts)."""
-    return all([m == "separate" or i in match for i, m in enumerate(modes)])
+def _supported(modes: tuple[Mode, ...], match: list[int]) -> bool:
+    """Whether every contact the mode keeps (not separate) is continued by a new one (match_contacts)."""
+    separate = Mode.SEPARATE
+    return all([m == separate or i in match for i, m in enumerate(modes)])
 
 
-def _keeps_support(world: World, q, contacts: Contacts, modes: tuple[str, ...], q_next) -> bool:
+def _keeps_support(world: World, q, contacts: Contacts, modes: tuple[Mode, ...], q_next) -> bool:
     """_supported for the move from q to q_next."""
     return _supported(modes, match_contacts(contacts, q, world.contacts(q_next), q_next))
 
 
-def _before_loss(world: World, q, v, contacts: Contacts, modes: tuple[str, ...]) -> np.ndarray | None:
+def _before_loss(world: World, q, v, contacts: Contacts, modes: tuple[Mode, ...]) -> np.ndarray | None:
     """The pose q * exp(t v), t in (0, 1), nearest the event where a contact the mode keeps is lost, still touching
     it (bisection); None when it is lost at once."""
     lo, hi = 0.0, 1.0
@@ -215,7 +215,7 @@ def _before_loss(world: World, q, v, contacts: Contacts, modes: tuple[str, ...])
     return se2.step(q, lo * v) if lo > 0.0 else None
 
 
-def _step_solution(world: World, q, fingers: Sequence[Finger], contacts: Contacts, modes: tuple[str, ...],
+def _step_solution(world: World, q, fingers: Sequence[Finger], contacts: Contacts, modes: tuple[Mode, ...],
                    remaining: np.ndarray, h: float, reach: float) -> tuple[Solution, float]:
     """Eq. 5 toward the remaining twist r shortened to the length whose answer should be h long, and that length.
 
@@ -252,7 +252,7 @@ class Stepping:
 
 
 def forward_integrate(world: World, q_start, q_target, fingers: Sequence[Finger], contacts: Contacts,
-                      modes: Sequence[str], stepping: Stepping = Stepping(), first: Solution | None = None
+                      modes: Sequence[Mode], stepping: Stepping = Stepping(), first: Solution | None = None
                       ) -> Segment:
     """FORWARD-INTEGRATE(q_start, q_target, fingers, mode): the dense path and the reason it ended. `first`, when
     given, is the caller's solution of the first step's QP (the steered twist toward q_target at q_start), already

@@ -6,7 +6,7 @@ enumerates each node's environment contact modes and EXTENDs under each: CLOSEST
 fingers; when that is zero, or strays from the motion the mode allows (min_tracking), or there are no fingers, or
 they collided, CHANGE-MANIP-CONTACT relocates fingers; FORWARD-INTEGRATE projects the sample on the mode's
 manifold and the end pose becomes a new node. With `stability_margin_min` set (paper Section V-A), a motion step
-whose stability margin (mechanics.stability_margin) is below it counts as infeasible, and a new edge keeps only its
+whose stability margin (stability.stability_margin) is below it counts as infeasible, and a new edge keeps only its
 leading waypoint pieces whose every step reaches it.
 """
 
@@ -19,15 +19,15 @@ from typing import Callable
 import numpy as np
 
 from . import se2
-from .fingers import Finger, FingerSampler, finger_arrays, fingers_ok, initial_fingers
+from .contacts import Contacts, LocalContacts, Pair
+from .fingers import Finger, FingerSampler, finger_arrays, finger_pairs, fingers_ok, initial_fingers
 from .equilibrium import held
 from .export import path_trajectory
-from .geometry import Contacts
 from .integrate import Segment, Stepping, Stop, World, desired_twist, forward_integrate, steered_twist
-from .mechanics import (Physics, Solution, feasibility_depends_on_twist, margin_reaches, mean_distance,
-                         stability_margin)
-from .modes import enumerate_modes
+from .mechanics import Physics, Solution, feasibility_depends_on_twist, mean_distance
+from .modes import Mode, enumerate_modes
 from .settings import Settings
+from .stability import margin_reaches, stability_margin
 from .tolerances import ZERO_VELOCITY
 from .trajectory import Trajectory
 from .tree import Node, Tree
@@ -49,10 +49,9 @@ def turn_targets(q_near, q_rand) -> tuple[np.ndarray, ...]:
     return short, short - np.array([0.0, 0.0, math.copysign(2.0 * math.pi, turn)])
 
 
-def _object_frame(q, fingers: tuple[Finger, ...], contacts: Contacts) -> tuple:
-    """(theta, finger points, finger normals, contact points, contact normals), all in the object frame at q."""
-    local = contacts.in_object_frame(q)
-    return (float(q[2]), *finger_arrays(fingers), local.points, local.normals)
+def _object_frame(q, fingers: tuple[Finger, ...], contacts: Contacts) -> tuple[float, list[Pair], LocalContacts]:
+    """(theta, the fingers, the contacts), the fingers and contacts in the object frame at q."""
+    return float(q[2]), finger_pairs(fingers), contacts.in_object_frame(q)
 
 
 class Search:
@@ -137,7 +136,7 @@ class Search:
             return []
         return [i for i, n in enumerate(self.tree.nodes) if not n.expanded]
 
-    def modes_of(self, index: int) -> list[tuple[str, ...]]:
+    def modes_of(self, index: int) -> list[tuple[Mode, ...]]:
         """CONTACT-MODE-ENUMERATION at a node, cached."""
         node = self.tree.nodes[index]
         if node.modes is None:
@@ -150,7 +149,7 @@ class Search:
                 return
             self.extend(index, q_rand, mode, should_stop)
 
-    def extend(self, index: int, q_rand, mode: tuple[str, ...], should_stop=lambda: False) -> int | None:
+    def extend(self, index: int, q_rand, mode: tuple[Mode, ...], should_stop=lambda: False) -> int | None:
         """EXTEND(m, q_near, q_rand): the index of the new node, or None when the object did not move (or, with
         stability_margin_min, its first piece of motion was not stable enough)."""
         node = self.tree.nodes[index]
@@ -300,7 +299,7 @@ class Search:
     # -- stability margins (paper Section V-A) ------------------------------------------------------------------
 
     def step_margin(self, q, fingers, contacts: Contacts, modes, v) -> float:
-        """The stability margin of the motion step at q with twist v (mechanics.stability_margin, in weights).
+        """The stability margin of the motion step at q with twist v (stability.stability_margin, in weights).
         The step's forces passed the QP within QP_RESIDUAL: an LP that, at its tighter tolerance, finds them
         infeasible means a margin of zero to that accuracy."""
         margin = stability_margin(self.world.physics, *_object_frame(q, fingers, contacts), modes, v,

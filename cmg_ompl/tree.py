@@ -14,9 +14,10 @@ import numpy as np
 
 from . import se2
 from .fingers import Finger
-from .geometry import Contacts
+from .contacts import Contacts
 from .integrate import Segment
 from .mechanics import Solution
+from .modes import Mode
 
 Holds = Callable[[np.ndarray, tuple[Finger, ...]], bool]
 """holds(q, fingers): whether the object can stay at q under the fingers and the environment."""
@@ -34,7 +35,7 @@ class Node:
     relocation: Solution | None = None      # forces at the parent's pose while the fingers changed
     waypoint: bool = False
     expanded: bool = False
-    modes: list[tuple[str, ...]] | None = field(default=None, repr=False)
+    modes: list[tuple[Mode, ...]] | None = field(default=None, repr=False)
     holds: dict[tuple[int, ...], Solution] = field(default_factory=dict, repr=False)  # by kept finger positions
     margins: tuple[float, ...] | None = field(default=None, repr=False)  # of the segment's steps, when computed
     rests: bool | None = field(default=None, repr=False)  # whether the object can stay at q (see Tree.rests)

@@ -78,6 +78,7 @@ import numpy as np
 from . import se2
 from .equilibrium import balance_residual, load_wrench, rest_residual, slack
 from .mechanics import Physics
+from .modes import Mode
 from .problem import Problem
 from .tolerances import GEOMETRY_EPS, PENETRATION, PENETRATION_INTERPOLATED
 from .trajectory import Step, Trajectory
@@ -223,14 +224,14 @@ def _check_fingers(problem: Problem, k: int, step: Step) -> list[Failure]:
             failures.append(Failure(k, "finger-index", f"finger {finger.finger} is listed twice"))
         seen.add(finger.finger)
         failures.extend(_check_placement(problem, k, finger.finger, np.array(finger.p), np.array(finger.n)))
-    world = se2.to_world(step.q, np.array([f.p for f in step.fingers], dtype=float).reshape(-1, 2))
+    world = se2.to_world_arrays(step.q, np.array([f.p for f in step.fingers], dtype=float).reshape(-1, 2))
     if spec.workspaces is not None:
         for finger, point in zip(step.fingers, world):
             if 0 <= finger.finger < spec.count and not _in_box(point, spec.workspaces[finger.finger]):
                 failures.append(Failure(k, "finger-workspace", f"finger {finger.finger} at world {_fmt(point)} is "
                                                                f"outside its workspace "
                                                                f"{_fmt(spec.workspaces[finger.finger])}"))
-    clear = problem.environment.square_clear(world, spec.size)
+    clear = problem.environment.square_clear(world.tolist(), spec.size)
     for finger, point, ok in zip(step.fingers, world, clear):
         if not ok:
             failures.append(Failure(k, "finger-clearance", f"finger {finger.finger}'s square of side {spec.size:g} "
@@ -343,19 +344,19 @@ def contact_velocities(points: np.ndarray, normals: np.ndarray, xi: np.ndarray) 
     return np.einsum("ij,ij->i", u, normals), np.einsum("ij,ij->i", u, tangents)
 
 
-def infer_modes(vn: np.ndarray, vt: np.ndarray, distances: np.ndarray, tol: float) -> tuple[str, ...]:
+def infer_modes(vn: np.ndarray, vt: np.ndarray, distances: np.ndarray, tol: float) -> tuple[Mode, ...]:
     """Each contact's behaviour: "separate" if vn > max(0, -d) + tol, else "right" if vt > tol, "left" if
     vt < -tol, "fixed" otherwise."""
     modes = []
     for normal, tangential, d in zip(vn.tolist(), vt.tolist(), np.asarray(distances).tolist()):
         if normal > max(0.0, -d) + tol:
-            modes.append("separate")
+            modes.append(Mode.SEPARATE)
         elif tangential > tol:
-            modes.append("right")
+            modes.append(Mode.RIGHT)
         elif tangential < -tol:
-            modes.append("left")
+            modes.append(Mode.LEFT)
         else:
-            modes.append("fixed")
+            modes.append(Mode.FIXED)
     return tuple(modes)
 
 
@@ -413,19 +414,20 @@ def _check_motion(problem: Problem, physics: Physics, k: int, step: Step, xi: np
     """The contacts at step k behave as the twist says, and forces exist for that behaviour (module docstring)."""
     q = np.asarray(step.q, dtype=float)
     contacts = problem.environment.contacts(problem.obj, q).in_object_frame(q)
-    vn, vt = contact_velocities(contacts.points, contacts.normals, xi)
+    env_points, env_normals = contacts.points, contacts.normals
+    vn, vt = contact_velocities(env_points, env_normals, xi)
     tol = velocity_tolerance(xi)
     failures = []
-    bounds = -np.maximum(contacts.distances, 0.0) - tol
+    bounds = -np.maximum(contacts.gaps, 0.0) - tol
     for i in np.flatnonzero(vn < bounds).tolist():
         failures.append(Failure(k, "penetrating-motion",
-                                f"the contact at object point {_fmt(contacts.points[i])} (normal "
-                                f"{_fmt(contacts.normals[i])}, distance {contacts.distances[i]:.3g}) moves into the "
+                                f"the contact at object point {_fmt(env_points[i])} (normal "
+                                f"{_fmt(env_normals[i])}, distance {contacts.gaps[i]:.3g}) moves into the "
                                 f"environment at vn = {vn[i]:.3g}, below -max(d, 0) - tol = {bounds[i]:.3g}"))
-    modes = infer_modes(vn, vt, contacts.distances, tol)
+    modes = infer_modes(vn, vt, contacts.gaps, tol)
     points, normals = _finger_arrays(step)
     wrench = load_wrench(physics, float(q[2]), xi)
-    residual = balance_residual(physics, points, normals, contacts.points, contacts.normals, modes, wrench)
+    residual = balance_residual(physics, points, normals, env_points, env_normals, modes, wrench)
     if residual > slack(physics):
         listed = f"; the plan lists {_mode_text(c.mode for c in step.env_contacts)}" if step.env_contacts else ""
         failures.append(Failure(k, "quasistatic",

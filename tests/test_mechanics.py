@@ -7,6 +7,7 @@ model, since the original's was the linear diag(1, 1, 5) model (docs/original_co
 
 from __future__ import annotations
 
+import functools
 import math
 from types import SimpleNamespace
 
@@ -19,8 +20,12 @@ import quadprog
 from scipy.integrate import dblquad
 
 from cmg_ompl import mechanics as m
-from cmg_ompl.mechanics import EPS, Physics, closest_feasible_velocity, mean_distance, static_equilibrium
+from cmg_ompl import qp
+from cmg_ompl.contacts import LocalContacts
+from cmg_ompl.mechanics import (EPS, Physics, closest_feasible_velocity_arrays, mean_distance,
+                                static_equilibrium_arrays)
 from cmg_ompl.modes import enumerate_modes
+from cmg_ompl.qp import qpsolvers_
 
 from conftest import load_benchmark
 
@@ -41,7 +46,7 @@ def tabletop(f_max=math.inf, support_mu=0.3, r=UNIT_SQUARE_MEAN) -> Physics:
 
 def solve(physics, fingers, env, modes, v, solver="proxqp", theta=0.0) -> m.Solution:
     """closest_feasible_velocity with fingers [(point, normal)] and env [(point, normal, distance)]."""
-    return closest_feasible_velocity(
+    return closest_feasible_velocity_arrays(
         physics, theta,
         np.array([p for p, _ in fingers], dtype=float).reshape(-1, 2),
         np.array([n for _, n in fingers], dtype=float).reshape(-1, 2),
@@ -53,7 +58,7 @@ def solve(physics, fingers, env, modes, v, solver="proxqp", theta=0.0) -> m.Solu
 
 def holds(physics, fingers, env, solver="proxqp", theta=0.0) -> bool:
     """static_equilibrium with fingers [(point, normal)] and env [(point, normal)]."""
-    return static_equilibrium(
+    return static_equilibrium_arrays(
         physics, theta,
         np.array([p for p, _ in fingers], dtype=float).reshape(-1, 2),
         np.array([n for _, n in fingers], dtype=float).reshape(-1, 2),
@@ -301,7 +306,8 @@ def test_mode_velocity_is_the_vertical_twist_whatever_the_fingers(solver):
             v_d = rng.normal(size=3) * 0.2
             result = solve(vertical(100), fingers, [(p, n, d) for (p, n, _), d in zip(env, distances)], mode, v_d,
                            solver)
-            alone = m.mode_velocity(points, normals, distances, mode, v_d, solver)
+            local = LocalContacts(m.contact_pairs(points, normals), distances.tolist())
+            alone = m.mode_velocity(local, mode, v_d, solver)
             if result.feasible:
                 compared += 1
                 np.testing.assert_array_equal(result.v, alone)
@@ -474,7 +480,7 @@ def test_qpsolvers_route_gives_the_same_answers(monkeypatch):
     solver = "daqp"
     cases = list(random_cases(40))
     direct = [solve(*case, solver=solver) for case in cases]
-    monkeypatch.delitem(m._BACKENDS, solver)
+    monkeypatch.setitem(qp._BACKENDS, solver, functools.partial(qpsolvers_.solve, solver=solver))
     for case, expected in zip(cases, direct):
         result = solve(*case, solver=solver)
         assert result.feasible == expected.feasible
@@ -496,7 +502,7 @@ def test_bad_backend_answers_are_infeasible(solver, answer, monkeypatch):
             return None
         return np.zeros(len(qp.q)) if answer == "zeros" else np.full(len(qp.q), np.nan)
 
-    monkeypatch.setitem(m._BACKENDS, solver, fake)
+    monkeypatch.setitem(qp._BACKENDS, solver, fake)
     assert not solve(*PUSH_LEFT, solver=solver).feasible
     assert not holds(vertical(100), [((0.5, 0.0), FROM_RIGHT)], [(p, n) for p, n, _ in BLOCK_ON_FLOOR], solver)
 
@@ -529,7 +535,7 @@ def test_quadprog_inconsistent_error_is_infeasible_other_errors_are_logged(monke
         raise ValueError("matrix G is not positive definite")
 
     monkeypatch.setattr(quadprog, "solve_qp", broken)
-    monkeypatch.setattr(m, "_LOGGED_ERRORS", set())
+    monkeypatch.setattr(qp, "_LOGGED_ERRORS", set())
     assert not solve(*PUSH_LEFT, solver="quadprog").feasible
     assert "positive definite" in caplog.text
 
@@ -541,7 +547,7 @@ def test_qpsolvers_failure_is_infeasible(outcome, monkeypatch):
             raise qpsolvers.SolverError("solver failed")
         return None
 
-    monkeypatch.delitem(m._BACKENDS, "daqp")
+    monkeypatch.setitem(qp._BACKENDS, "daqp", functools.partial(qpsolvers_.solve, solver="daqp"))
     monkeypatch.setattr(qpsolvers, "solve_qp", failing)
     assert not solve(*PUSH_LEFT, solver="daqp").feasible
     assert not solve(tabletop(), PUSHER_RIGHT, [], [], (-0.2, 0, 0), solver="daqp").feasible

@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cmg_ompl import mechanics
+from cmg_ompl import qp
 from cmg_ompl.api import plan
 from cmg_ompl.cli import main
 from cmg_ompl.errors import ProblemError
@@ -255,7 +255,7 @@ def test_a_qp_backend_that_never_answers_leaves_the_problem_unsolved(p1, monkeyp
         calls.append(qp)
         return None
 
-    monkeypatch.setitem(mechanics._BACKENDS, mechanics.DEFAULT_SOLVER, no_answer)
+    monkeypatch.setitem(qp._BACKENDS, qp.DEFAULT_SOLVER, no_answer)
     started = time.perf_counter()
     result = assert_clean_plan(p1, FAULT_TIME_LIMIT)
     assert time.perf_counter() - started <= FAULT_TIME_LIMIT + 1.0
@@ -268,7 +268,7 @@ def test_a_raising_qp_backend_gives_a_status_not_an_exception(p1, monkeypatch):
     def explode(qp):
         raise RuntimeError("QP backend exploded")
 
-    monkeypatch.setitem(mechanics._BACKENDS, mechanics.DEFAULT_SOLVER, explode)
+    monkeypatch.setitem(qp._BACKENDS, qp.DEFAULT_SOLVER, explode)
     with deadline(FAULT_TIME_LIMIT + 10.0):
         result = plan(p1, time_limit=FAULT_TIME_LIMIT)
     assert result.status in ("Crash", "Timeout", "Approximate solution")
@@ -277,14 +277,14 @@ def test_a_raising_qp_backend_gives_a_status_not_an_exception(p1, monkeypatch):
 
 
 def test_a_qp_backend_failing_every_other_call_terminates_with_a_verified_result(p1, monkeypatch):
-    real = mechanics._BACKENDS[mechanics.DEFAULT_SOLVER]
+    real = qp.backend(qp.DEFAULT_SOLVER)
     calls = []
 
     def flaky(qp):
         calls.append(qp)
         return None if len(calls) % 2 else real(qp)
 
-    monkeypatch.setitem(mechanics._BACKENDS, mechanics.DEFAULT_SOLVER, flaky)
+    monkeypatch.setitem(qp._BACKENDS, qp.DEFAULT_SOLVER, flaky)
     started = time.perf_counter()
     assert_clean_plan(p1, FAULT_TIME_LIMIT)
     assert time.perf_counter() - started <= FAULT_TIME_LIMIT + 1.0
