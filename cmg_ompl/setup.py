@@ -17,6 +17,9 @@ DEFAULT_W_R = 1.0
 GOAL_SAMPLES = 1000
 """Goal states a planner may draw: BIT* draws them all before planning, so an unbounded count hangs it."""
 
+GOAL_TRIES = 100
+"""Poses drawn from the goal ellipse per goal sample before the least violating one is taken instead of a valid one."""
+
 _CELL_SIZE = 0.2
 _GOAL_EPS = 1e-12
 
@@ -53,7 +56,8 @@ class PoseProjection(ob.ProjectionEvaluator):
 
 
 class EllipseGoal(ob.GoalSampleableRegion):
-    """The task's goal ellipse; distanceGoal is the ellipse norm beyond 1 (0 inside the region)."""
+    """The task's goal ellipse; distanceGoal is the ellipse norm beyond 1 (0 inside the region); sampleGoal draws
+    valid poses (sample_valid_goal_pose) from its own Generator, seeded by `seed`."""
 
     def __init__(self, si, problem: Problem, seed: int = 0):
         super().__init__(si)
@@ -65,7 +69,7 @@ class EllipseGoal(ob.GoalSampleableRegion):
         return max(0.0, self.problem.goal_distance(pose_of(state)) - 1.0)
 
     def sampleGoal(self, state) -> None:
-        set_pose(state, sample_goal_pose(self.problem, self._rng))
+        set_pose(state, sample_valid_goal_pose(self.problem, self._rng))
 
     def maxSampleCount(self) -> int:
         return GOAL_SAMPLES
@@ -83,6 +87,29 @@ def sample_goal_pose(problem: Problem, rng: np.random.Generator) -> np.ndarray:
         offset = direction / np.linalg.norm(direction) * radius * tolerance[finite]
         q[finite] = np.asarray(problem.goal, dtype=float)[finite] + offset
     return np.clip(q, bounds[:, 0], bounds[:, 1])
+
+
+def violation(problem: Problem, q) -> float:
+    """How far pose q is from valid: inf when theta leaves the task's range (unless it spans a full turn), else
+    the penetration depth; q is valid iff violation(q) <= PENETRATION (the setup's validity checker)."""
+    low, high = problem.bounds[2].tolist()
+    if high - low < 2.0 * math.pi and not low <= float(q[2]) <= high:
+        return math.inf
+    return float(problem.environment.penetration(problem.obj, q))
+
+
+def sample_valid_goal_pose(problem: Problem, rng: np.random.Generator, tries: int = GOAL_TRIES) -> np.ndarray:
+    """The first valid pose of up to `tries` (>= 1) draws of sample_goal_pose, or, when none is valid, the draw of least
+    violation (the first of equals)."""
+    best, least = None, math.inf
+    for _ in range(tries):
+        q = sample_goal_pose(problem, rng)
+        amount = violation(problem, q)
+        if amount <= PENETRATION:
+            return q
+        if best is None or amount < least:
+            best, least = q, amount
+    return best
 
 
 def make_space(problem: Problem, w_r: float = DEFAULT_W_R) -> ob.SE2StateSpace:
@@ -103,14 +130,9 @@ def make_setup(problem: Problem, w_r: float = DEFAULT_W_R, seed: int = 0) -> og.
     ellipse, the start state and the default (x, y, w_r theta) projection."""
     space = make_space(problem, w_r)
     ss = og.SimpleSetup(space)
-    env, obj = problem.environment, problem.obj
-    theta_low, theta_high = (float(b) for b in problem.bounds[2])
-    full_turn = theta_high - theta_low >= 2.0 * math.pi
 
     def valid(state) -> bool:
-        q = pose_of(state)
-        in_range = full_turn or theta_low <= q[2] <= theta_high
-        return bool(in_range and env.penetration(obj, q) <= PENETRATION)
+        return violation(problem, pose_of(state)) <= PENETRATION
 
     ss.setStateValidityChecker(valid)
     si = ss.getSpaceInformation()

@@ -5,6 +5,7 @@ OMPL objects are created inside the test functions only (module globals make nan
 
 from __future__ import annotations
 
+import dataclasses
 import gc
 import json
 import math
@@ -13,11 +14,13 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 from ompl import base as ob
 from ompl import geometric as og
 
 from cmg_ompl.baseline import NOT_QUASISTATIC, PENETRATING, QuasistaticMotionValidator, make_baseline_setup
-from cmg_ompl.setup import set_pose
+from cmg_ompl.setup import make_setup, pose_of, sample_goal_pose, sample_valid_goal_pose, set_pose, violation
+from cmg_ompl.tolerances import PENETRATION
 
 ROOT = Path(__file__).resolve().parent.parent
 ON_FLOOR = (3.0, 0.5, 0.0)  # P1's start: the box resting on the floor
@@ -38,6 +41,37 @@ def check_motion(ss: og.SimpleSetup, q1, q2) -> bool:
     set_pose(s1, q1)
     set_pose(s2, q2)
     return si.checkMotion(s1, s2)
+
+
+def goal_samples(ss: og.SimpleSetup, count: int) -> list[np.ndarray]:
+    """`count` poses from the setup goal's sampleGoal, each asserted valid by the setup's validity checker."""
+    si = ss.getSpaceInformation()
+    state = si.allocState()
+    samples = []
+    for _ in range(count):
+        ss.getGoal().sampleGoal(state)
+        assert si.isValid(state)
+        samples.append(pose_of(state))
+    return samples
+
+
+def test_goal_samples_are_valid_in_the_goal_and_reproducible(p1):
+    rng = np.random.default_rng(0)
+    assert sum(violation(p1, sample_goal_pose(p1, rng)) > PENETRATION for _ in range(300)) > 100  # the raw draws
+    first, second = goal_samples(make_setup(p1, seed=0), 300), goal_samples(make_setup(p1, seed=0), 300)
+    assert all(p1.in_goal(q) for q in first)
+    np.testing.assert_array_equal(first, second)
+    assert not np.array_equal(first, goal_samples(make_setup(p1, seed=1), 300))
+
+
+def test_goal_sampler_takes_the_least_penetrating_draw_when_none_is_valid(p1):
+    in_the_wall = dataclasses.replace(p1, goal=np.array([-0.5, 2.0, 0.0]))  # x is clipped to 0: half in the wall
+    rng = np.random.default_rng(7)
+    draws = [sample_goal_pose(in_the_wall, rng) for _ in range(5)]
+    depths = [violation(in_the_wall, q) for q in draws]
+    assert min(depths) > PENETRATION and len(set(depths)) == 5
+    chosen = sample_valid_goal_pose(in_the_wall, np.random.default_rng(7), tries=5)
+    np.testing.assert_array_equal(chosen, draws[int(np.argmin(depths))])
 
 
 def test_two_weak_fingers_cannot_lift_the_box(p1):
