@@ -106,9 +106,9 @@ class RunRecorder:
         self.cmg_runs = 0
 
     def pre_run(self, planner: ob.Planner) -> None:
-        """Zero the validator's counters; give CMG run k the seed k."""
+        """Zero the validator's counters and forget its carriers; give CMG run k the seed k."""
         try:
-            _validator(planner).reset_counts()
+            _validator(planner).reset()
             if isinstance(planner, CMGPlanner):
                 planner.seed = self.cmg_runs
                 self.cmg_runs += 1

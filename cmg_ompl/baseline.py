@@ -27,7 +27,10 @@ What a baseline is allowed, exactly:
 CMGPlanner ignores the motion validator: it integrates the physics itself and checks every step.
 
 OMPL's built-in motion counters do not increment for a Python validator, so this one counts its own
-(`valid_motions`, `invalid_motions`).
+(`valid_motions`, `invalid_motions`). It also remembers the placement that carried each accepted motion (`carriers`,
+keyed by the motion's two poses), so that `baseline_trajectory` can turn a baseline's path into a
+`cmg_ompl.trajectory.Trajectory` for `cmg_ompl.verify`: the verifier, not the validator, then judges the plan,
+including the free relocations.
 """
 
 from __future__ import annotations
@@ -41,10 +44,11 @@ from ompl import geometric as og
 from . import se2
 from .fingers import Finger, FingerSampler, finger_arrays, fingers_ok
 from .geometry import Contacts
-from .mechanics import DEFAULT_SOLVER, Physics, closest_feasible_velocity
+from .mechanics import DEFAULT_SOLVER, Physics, Solution, closest_feasible_velocity
 from .modes import enumerate_modes
 from .problem import Problem
 from .setup import DEFAULT_W_R, make_setup, pose_of, set_pose
+from .trajectory import Step, Trajectory, contacts_at, fingers_at
 
 PLACEMENTS = 8
 """Finger placements sampled per motion (K)."""
@@ -62,11 +66,15 @@ PENETRATING = "penetration"
 NOT_QUASISTATIC = "quasistatic"
 """Rejection reason: no sampled finger placement makes every sub-step quasistatically feasible."""
 
+Motion = tuple[float, float, float, float, float, float]
+"""A motion's key: the poses (x1, y1, theta1, x2, y2, theta2) of its two states, as OMPL passed them."""
+
 
 class QuasistaticMotionValidator(ob.MotionValidator):
     """Accepts a straight SE(2) motion when it is penetration-free and quasistatically feasible for one of
     `placements` sampled finger placements, fixed along it (module docstring).
 
+    `carriers` maps each accepted motion to the placement that carried it (the first of the sampled ones that does).
     Poses are checked with the validity checker `si` has at construction. The validator keeps no reference to
     `si` itself (nor a state allocated by it): `si` owns the validator, and that cycle, invisible to Python's
     garbage collector, would make nanobind report leaks at exit.
@@ -86,35 +94,57 @@ class QuasistaticMotionValidator(ob.MotionValidator):
         self.solver = solver
         self.valid_motions = 0
         self.invalid_motions = 0
+        self.carriers: dict[Motion, tuple[Finger, ...]] = {}
         self._scratch = si.getStateSpace().allocState()
 
     def checkMotion(self, s1, s2) -> bool:
-        """OMPL's motion check: True when `rejection` finds nothing wrong; counts the answer."""
-        valid = self.rejection(pose_of(s1), pose_of(s2)) is None
+        """OMPL's motion check: True when some placement carries the motion (`judge`); counts the answer."""
+        valid = self.carrier(pose_of(s1), pose_of(s2)) is not None
         if valid:
             self.valid_motions += 1
         else:
             self.invalid_motions += 1
         return valid
 
-    def reset_counts(self) -> None:
-        """Zero the valid/invalid motion counters."""
+    def reset(self) -> None:
+        """Zero the valid/invalid motion counters and forget the carriers."""
         self.valid_motions = 0
         self.invalid_motions = 0
+        self.carriers.clear()
 
     def rejection(self, q1, q2) -> str | None:
         """Why the motion from pose q1 to q2 is invalid (PENETRATING or NOT_QUASISTATIC), or None if it is valid."""
+        return self.judge(q1, q2)[0]
+
+    def carrier(self, q1, q2) -> tuple[Finger, ...] | None:
+        """The placement that carries the motion from pose q1 to q2 (remembered in `carriers` once accepted), or
+        None when the motion is invalid. Not counted."""
+        key = motion_key(q1, q2)
+        if key not in self.carriers:
+            reason, fingers = self.judge(q1, q2)
+            if reason is not None:
+                return None
+            self.carriers[key] = fingers
+        return self.carriers[key]
+
+    def judge(self, q1, q2) -> tuple[str | None, tuple[Finger, ...] | None]:
+        """(None, the first sampled placement that carries the motion from q1 to q2) when it is valid, else
+        (PENETRATING or NOT_QUASISTATIC, None)."""
         poses = self.interpolated(q1, q2)
         if not all(self._valid_pose(q) for q in poses):
-            return PENETRATING
-        steps = [_SubStep(self, a, b) for a, b in zip(poses, poses[1:])]
+            return PENETRATING, None
+        steps = self.sub_steps(poses)
         rng = np.random.default_rng(_motion_seed(self.seed, q1, q2))
         indices = range(self.problem.fingers.count)
         for _ in range(self.placements):
             fingers = self.sampler.sample(rng, indices)
             if self._carries(fingers, poses, steps):
-                return None
-        return NOT_QUASISTATIC
+                return None, fingers
+        return NOT_QUASISTATIC, None
+
+    def sub_steps(self, poses: list[np.ndarray]) -> list[_SubStep]:
+        """The sub-steps between consecutive poses."""
+        return [_SubStep(self, a, b) for a, b in zip(poses, poses[1:])]
 
     def interpolated(self, q1, q2) -> list[np.ndarray]:
         """The poses q1 exp(t xi), t = k / n, k = 0..n, xi = body_twist(q1, q2): n is the twist's arc length
@@ -135,25 +165,29 @@ class QuasistaticMotionValidator(ob.MotionValidator):
         if not all(fingers_ok(self.problem, env, fingers, q) for q in poses):
             return False
         points, normals = finger_arrays(fingers)
-        return all(step.feasible(points, normals) for step in steps)
+        return all(step.carry(points, normals) is not None for step in steps)
 
 
 class _SubStep:
-    """One sub-step q -> q_next of a checked motion: its twist, and its contacts and modes, computed on demand."""
+    """One sub-step q -> q_next of a checked motion: its twist, and its contacts (world and object frame) and modes,
+    computed on demand."""
 
     def __init__(self, validator: QuasistaticMotionValidator, q: np.ndarray, q_next: np.ndarray):
         self.validator = validator
         self.q = q
         self.twist = se2.body_twist(q, q_next)
         self.tolerance = VELOCITY_ABS_TOL + VELOCITY_REL_TOL * float(np.linalg.norm(self.twist))
+        self.world_contacts: Contacts | None = None
         self._contacts: Contacts | None = None
         self._modes: list[tuple[str, ...]] | None = None
 
-    def feasible(self, finger_points: np.ndarray, finger_normals: np.ndarray) -> bool:
-        """Whether some contact mode lets these fingers move the object by the sub-step's twist."""
+    def carry(self, finger_points: np.ndarray, finger_normals: np.ndarray) -> tuple[tuple[str, ...], Solution] | None:
+        """The first contact mode (with its QP solution) that lets these fingers move the object by the sub-step's
+        twist, None if there is none."""
         if self._modes is None:
             problem = self.validator.problem
-            self._contacts = problem.environment.contacts(problem.obj, self.q).in_object_frame(self.q)
+            self.world_contacts = problem.environment.contacts(problem.obj, self.q)
+            self._contacts = self.world_contacts.in_object_frame(self.q)
             self._modes = enumerate_modes(self._contacts.points, self._contacts.normals)
         c = self._contacts
         for mode in self._modes:
@@ -161,8 +195,13 @@ class _SubStep:
                                                  finger_normals, c.points, c.normals, c.distances, mode, self.twist,
                                                  solver=self.validator.solver)
             if solution.feasible and np.linalg.norm(solution.v - self.twist) <= self.tolerance:
-                return True
-        return False
+                return mode, solution
+        return None
+
+
+def motion_key(q1, q2) -> Motion:
+    """The key of the motion from pose q1 to q2 in `QuasistaticMotionValidator.carriers`."""
+    return (*(float(x) for x in q1), *(float(x) for x in q2))
 
 
 def _motion_seed(seed: int, q1, q2) -> list[int]:
@@ -181,3 +220,59 @@ def make_baseline_setup(problem: Problem, seed: int = 0) -> og.SimpleSetup:
     si = ss.getSpaceInformation()
     si.setMotionValidator(QuasistaticMotionValidator(si, problem, seed=seed))
     return ss
+
+
+def path_poses(path: og.PathGeometric) -> list[np.ndarray]:
+    """The poses of the path's states, copied (its states are borrowed views)."""
+    return [pose_of(path.getState(i)) for i in range(path.getStateCount())]
+
+
+def baseline_trajectory(validator: QuasistaticMotionValidator, poses: list[np.ndarray], *, solved: bool,
+                        seed: int = 0, planning_time_s: float = 0.0, tree_nodes: int = 0) -> Trajectory:
+    """A baseline's path through `poses` as the validator accepted it, for cmg_ompl.verify.
+
+    Each motion q_i -> q_i+1 becomes the steps at its interpolated poses q_i exp(k/n xi), k = 0..n-1
+    (`interpolated`), with the placement that carried it (`carrier`) fixed on the object and, per sub-step, the
+    environment contacts with the mode and forces of the first feasible QP. Where consecutive motions have different
+    placements, the fingers relocate at q_i+1: a step with the old placement, then the next motion's first step with
+    the new one, at the same pose. The last step holds the last placement. Relocation and last steps carry zero
+    forces and sticking contacts: the validator computes no holding forces. A motion that no placement carries
+    (one the planner took unchecked, such as RRT*'s reverse of a checked motion) gets steps without fingers or
+    contacts, which the verifier rejects.
+    """
+    problem = validator.problem
+    steps: list[Step] = []
+    previous: tuple[Finger, ...] | None = None
+    for q1, q2 in zip(poses, poses[1:]):
+        fingers = validator.carrier(q1, q2)
+        if steps and fingers != previous:
+            steps.append(_resting_step(problem, q1, previous))
+        steps.extend(_motion_steps(validator, q1, q2, fingers))
+        previous = fingers
+    steps.append(_resting_step(problem, poses[-1], previous))
+    return Trajectory(problem=problem.name, solved=solved, seed=seed, planning_time_s=planning_time_s,
+                      steps=tuple(steps), tree_nodes=tree_nodes, path_nodes=len(poses))
+
+
+def _pose(q) -> tuple[float, float, float]:
+    return float(q[0]), float(q[1]), float(q[2])
+
+
+def _motion_steps(validator: QuasistaticMotionValidator, q1, q2, fingers: tuple[Finger, ...] | None) -> list[Step]:
+    """The steps of one motion but its end pose (baseline_trajectory)."""
+    poses = validator.interpolated(q1, q2)
+    if fingers is None:
+        return [Step(_pose(q), (), ()) for q in poses[:-1]]
+    points, normals = finger_arrays(fingers)
+    steps = []
+    for sub in validator.sub_steps(poses):
+        mode, solution = sub.carry(points, normals)
+        steps.append(Step(_pose(sub.q), fingers_at(fingers, solution.finger_forces),
+                          contacts_at(sub.world_contacts, mode, solution.env_forces)))
+    return steps
+
+
+def _resting_step(problem: Problem, q, fingers: tuple[Finger, ...] | None) -> Step:
+    """The object at q with these fingers, its environment contacts sticking, all forces zero."""
+    contacts = problem.environment.contacts(problem.obj, q)
+    return Step(_pose(q), fingers_at(fingers or (), None), contacts_at(contacts, ("fixed",) * len(contacts), None))

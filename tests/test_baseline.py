@@ -18,9 +18,11 @@ import numpy as np
 from ompl import base as ob
 from ompl import geometric as og
 
-from cmg_ompl.baseline import NOT_QUASISTATIC, PENETRATING, QuasistaticMotionValidator, make_baseline_setup
+from cmg_ompl.baseline import (NOT_QUASISTATIC, PENETRATING, QuasistaticMotionValidator, baseline_trajectory,
+                               make_baseline_setup, motion_key, path_poses)
 from cmg_ompl.setup import make_setup, pose_of, sample_goal_pose, sample_valid_goal_pose, set_pose, violation
 from cmg_ompl.tolerances import PENETRATION
+from cmg_ompl.verifier import verify
 
 ROOT = Path(__file__).resolve().parent.parent
 ON_FLOOR = (3.0, 0.5, 0.0)  # P1's start: the box resting on the floor
@@ -105,6 +107,85 @@ def test_motions_are_checked_at_the_resolution(p1):
     assert len(poses) == 21
     assert all(abs(b[0] - a[0]) <= 0.1 + 1e-12 for a, b in zip(poses, poses[1:]))
     assert validator.rejection(ON_FLOOR, (2.0, 0.5, 0.0)) == validator.rejection(ON_FLOOR, (2.0, 0.5, 0.0))
+
+
+def test_accepted_motions_remember_the_placement_that_carried_them(p1):
+    ss = make_baseline_setup(p1)
+    validator = validator_of(ss)
+    pushed, lifted = (2.0, 0.5, 0.0), (3.0, 1.5, 0.0)
+    assert check_motion(ss, ON_FLOOR, pushed) and not check_motion(ss, ON_FLOOR, lifted)
+    assert list(validator.carriers) == [motion_key(ON_FLOOR, pushed)]
+    fingers = validator.carriers[motion_key(ON_FLOOR, pushed)]
+    assert [f.index for f in fingers] == list(range(p1.fingers.count))
+    assert validator.carrier(ON_FLOOR, pushed) == fingers and validator.carrier(ON_FLOOR, lifted) is None
+    assert validator.rejection(ON_FLOOR, pushed) is None
+    assert (validator.valid_motions, validator.invalid_motions) == (1, 1)  # carrier and rejection do not count
+    validator.reset()
+    assert (validator.valid_motions, validator.invalid_motions, validator.carriers) == (0, 0, {})
+
+
+def motion_starts(validator: QuasistaticMotionValidator, poses) -> list[int]:
+    """Index in a baseline trajectory's steps of each motion's first step, and of the last step."""
+    starts, k, previous = [], 0, None
+    for q1, q2 in zip(poses, poses[1:]):
+        fingers = validator.carrier(q1, q2)
+        if starts and fingers != previous:
+            k += 1  # the relocation step before this motion
+        starts.append(k)
+        k += len(validator.interpolated(q1, q2)) - 1
+        previous = fingers
+    return starts + [k]
+
+
+def test_a_floor_push_becomes_a_trajectory_the_verifier_accepts(p1):
+    validator = validator_of(make_baseline_setup(p1))
+    poses = [np.array(q) for q in (ON_FLOOR, (2.5, 0.5, 0.0), (2.0, 0.5, 0.0), (1.75, 0.5, 0.0))]
+    trajectory = baseline_trajectory(validator, poses, solved=False, tree_nodes=7)
+    carriers = [validator.carrier(a, b) for a, b in zip(poses, poses[1:])]
+    assert None not in carriers and len(set(carriers)) == 3
+    assert len(trajectory.steps) == 5 + 5 + 3 + 2 + 1  # sub-steps <= 0.1, 2 relocations, the end
+    assert (trajectory.path_nodes, trajectory.tree_nodes, trajectory.finger_relocations) == (4, 7, 2)
+    starts = motion_starts(validator, poses)
+    for q, k in zip(poses, starts):
+        assert trajectory.steps[k].q == tuple(q)
+    for fingers, first, end in zip(carriers, starts, starts[1:]):
+        assert all(step.finger_key() == tuple((f.index, f.point, f.normal) for f in fingers)
+                   for step in trajectory.steps[first:end])
+    report = verify(p1, trajectory)  # the floor holds the box while the fingers relocate
+    assert report.valid and report.steps_checked == len(trajectory.steps)
+
+
+def test_a_motion_no_placement_carries_has_no_fingers_and_fails_verification(p1):
+    validator = validator_of(make_baseline_setup(p1))
+    trajectory = baseline_trajectory(validator, [np.array(ON_FLOOR), np.array((3.0, 0.7, 0.0))], solved=False)
+    assert [s.q for s in trajectory.steps] == [ON_FLOOR, (3.0, 0.6, 0.0), (3.0, 0.7, 0.0)]
+    assert all(s.fingers == () for s in trajectory.steps)
+    report = verify(p1, trajectory)
+    assert not report.valid and [(f.step, f.check) for f in report.failures] == [(0, "quasistatic"),
+                                                                                (1, "quasistatic")]
+
+
+def test_an_rrt_plan_on_p1_becomes_a_trajectory_the_verifier_judges(p1):
+    ss = make_baseline_setup(p1)
+    si = ss.getSpaceInformation()
+    rrt = og.RRT(si)
+    rrt.setRange(0.2)
+    ss.setPlanner(rrt)
+    ss.solve(10.0)
+    pdef = ss.getProblemDefinition()
+    assert pdef.hasSolution()
+    poses = path_poses(pdef.getSolutionPath())
+    validator = validator_of(ss)
+    assert all(motion_key(a, b) in validator.carriers for a, b in zip(poses, poses[1:]))  # RRT checked each
+    trajectory = baseline_trajectory(validator, poses, solved=pdef.hasExactSolution())
+    starts = motion_starts(validator, poses)
+    assert [trajectory.steps[k].q for k in starts] == [tuple(q) for q in poses]
+    relocations = {k - 1 for k in starts[1:-1] if trajectory.steps[k - 1].q == trajectory.steps[k].q}
+    assert len(relocations) == trajectory.finger_relocations
+    report = verify(p1, trajectory)
+    assert report.solved == pdef.hasExactSolution() and report.steps_checked == len(trajectory.steps)
+    assert {f.step for f in report.failures if f.check == "relocation-equilibrium"} <= relocations
+    assert not any(f.check in ("start", "jump", "finger-moved", "finger-boundary") for f in report.failures)
 
 
 def test_rrt_runs_on_the_p2_baseline_setup(p2):
