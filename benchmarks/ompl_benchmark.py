@@ -5,9 +5,14 @@ validity checker, goal and start, plus the QuasistaticMotionValidator that makes
 physics (see cmg_ompl/baseline.py for exactly what the baselines are allowed). CMGPlanner ignores the motion
 validator: it integrates the physics itself. Same time limit and run count for all; no path simplification.
 
+Each OMPL planner with a range (RRT, RRTConnect, KPIECE1, RRTstar) runs once per --ranges entry, as its own planner
+configuration: "default" keeps OMPL's range (0.2 of the space's longest extent, set up by the planner) under OMPL's
+name ("RRT"); a number r sets the range and names the configuration "RRT[range=r]", so that Planner Arena shows
+them side by side (0.2 is CMGPlanner's step h). BITstar has no range and runs once.
+
 Run from the repository root:
   python -m benchmarks.ompl_benchmark [--problems p1,p2] [--planners cmg,rrt,rrtconnect,kpiece1,rrtstar,bitstar]
-                                      [--runs N] [--time-limit S] [--seed N] [--out DIR]
+                                      [--ranges default,0.2,0.5] [--runs N] [--time-limit S] [--seed N] [--out DIR]
 
 It writes DIR/<problem>.log (OMPL's benchmark log), converts all logs into DIR/benchmark.db (ompl.tools'
 readBenchmarkLog, as ompl_benchmark_statistics does) and prints a Markdown summary per problem read back from the
@@ -16,9 +21,14 @@ DB. Extra run columns, patched into the recorded experiment after each benchmark
              (cmg_ompl.verify of the plan, or of the path to the closest node when unsolved), planner_seed
              (run k uses seed k); its settings (without the seed) go into plannerConfigs.settings.
   baselines: valid_motions, invalid_motions and valid_segment_fraction from the validator's own counters (OMPL's
-             stay at 0 for a Python validator). They include OMPL's check of the solution path after the run.
+             stay at 0 for a Python validator). They include OMPL's check of the solution path after the run. When
+             the run left a path (exact or approximate), nodes_in_path, modes_in_path, relocations and verified of
+             its trajectory (cmg_ompl.baseline.baseline_trajectory: the validator's sub-steps, the placement that
+             carried each motion, relocations between motions).
+  both:      failed_checks ("check count" pairs, comma-separated) and relocation_failures from the verifier.
 OMPL's correct_solution re-checks each path with the motion validator, so for CMG it only says whether the
-baseline validator accepts CMG's steps; `verified` is CMG's correctness.
+baseline validator accepts CMG's steps; `verified` is every planner's correctness, `solved` only says that the path
+ends in the goal.
 
 BIT*'s ImplicitGraph::updateStartAndGoalStates pulls every goal sample before planning, which is why the goal
 offers setup.GOAL_SAMPLES (1000) samples, not an unbounded count (with 2^31 - 1 a 1 s solve never returned).
@@ -32,6 +42,7 @@ import logging
 import sqlite3
 import statistics
 import sys
+from collections import Counter
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -41,9 +52,10 @@ from ompl import tools as ot
 from ompl import util as ou
 
 from benchmarks.table1 import parse_problems
-from cmg_ompl.baseline import QuasistaticMotionValidator, make_baseline_setup
+from cmg_ompl.baseline import QuasistaticMotionValidator, baseline_trajectory, make_baseline_setup, path_poses
 from cmg_ompl.planner import CMGPlanner
 from cmg_ompl.problem import Problem, load_problem
+from cmg_ompl.trajectory import Trajectory
 from cmg_ompl.verifier import verify
 
 log = logging.getLogger("benchmarks.ompl_benchmark")
@@ -55,9 +67,14 @@ OMPL_PLANNERS: dict[str, Callable[[ob.SpaceInformation], ob.Planner]] = {
     "rrtstar": og.RRTstar,
     "bitstar": og.BITstar,
 }
+RANGED = ("rrt", "rrtconnect", "kpiece1", "rrtstar")
+"""The OMPL planners that have a range (setRange)."""
 PLANNERS = ("cmg", *OMPL_PLANNERS)
+DEFAULT_RANGE = "default"
+RANGES = (DEFAULT_RANGE, 0.2, 0.5)
 CMG_NAME = "CMG"
 DATABASE = "benchmark.db"
+RELOCATION_CHECK = "relocation-equilibrium"
 
 
 def parse_planners(text: str) -> list[str]:
@@ -68,6 +85,45 @@ def parse_planners(text: str) -> list[str]:
         raise argparse.ArgumentTypeError(f"unknown planner {unknown[0] if unknown else text!r}; "
                                          f"known: {', '.join(PLANNERS)}")
     return names
+
+
+def parse_ranges(text: str) -> list[str | float]:
+    """Ranges from a comma-separated list, each DEFAULT_RANGE or a number > 0."""
+    ranges: list[str | float] = []
+    for item in (part.strip().lower() for part in text.split(",") if part.strip()):
+        ranges.append(item if item == DEFAULT_RANGE else positive(float)(item))
+    if not ranges:
+        raise argparse.ArgumentTypeError(f"no range in {text!r}")
+    return ranges
+
+
+def configuration_name(base: str, range_: str | float) -> str:
+    """The planner configuration's name: OMPL's name for the default range, else "<name>[range=<r>]"."""
+    return base if range_ == DEFAULT_RANGE else f"{base}[range={range_:g}]"
+
+
+def ranged(factory: Callable[[ob.SpaceInformation], ob.Planner], range_: float
+           ) -> Callable[[ob.SpaceInformation], ob.Planner]:
+    """An allocator of factory's planner with the range set and named by configuration_name."""
+    def allocate(si: ob.SpaceInformation) -> ob.Planner:
+        planner = factory(si)
+        planner.setName(configuration_name(planner.getName(), range_))
+        planner.setRange(range_)
+        return planner
+    return allocate
+
+
+def allocators(planners: Sequence[str], ranges: Sequence[str | float]
+               ) -> list[Callable[[ob.SpaceInformation], ob.Planner]]:
+    """The OMPL planner configurations to benchmark, in order: each ranged planner once per range, the others once."""
+    configurations = []
+    for name in planners:
+        if name == "cmg":
+            continue
+        factory = OMPL_PLANNERS[name]
+        for range_ in (ranges if name in RANGED else [DEFAULT_RANGE]):
+            configurations.append(factory if range_ == DEFAULT_RANGE else ranged(factory, range_))
+    return configurations
 
 
 def positive(kind: type) -> Callable[[str], float | int]:
@@ -89,6 +145,9 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
                         help="comma-separated problem names, matched by prefix in problems/ (default p1,p2)")
     parser.add_argument("--planners", type=parse_planners, default=list(PLANNERS),
                         help=f"comma-separated, of {', '.join(PLANNERS)} (default all)")
+    parser.add_argument("--ranges", type=parse_ranges, default=list(RANGES),
+                        help="comma-separated ranges for RRT, RRTConnect, KPIECE1 and RRTstar, each 'default' "
+                             "(OMPL's) or a number (default default,0.2,0.5)")
     parser.add_argument("--runs", type=positive(int), default=3, help="runs per planner (default 3)")
     parser.add_argument("--time-limit", type=positive(float), default=10.0, help="seconds per run (default 10)")
     parser.add_argument("--seed", type=positive(int), default=1, help="OMPL's global seed (default 1)")
@@ -119,21 +178,43 @@ class RunRecorder:
         """Record this run's extras: exactly one entry per run, so that they line up with the recorded runs."""
         extras: dict[str, str] = {}
         try:
-            extras = self._cmg_extras(planner) if isinstance(planner, CMGPlanner) else _baseline_extras(planner)
+            extras = self._cmg_extras(planner) if isinstance(planner, CMGPlanner) else self._baseline_extras(planner)
         except Exception:  # an exception here would abort the whole benchmark
             log.exception("post-run event failed; the run's extra columns stay empty")
         self.extras.setdefault(planner.getName(), []).append(extras)
 
     def _cmg_extras(self, planner: CMGPlanner) -> dict[str, str]:
         self.cmg_settings = {key: str(value) for key, value in planner.settings().items() if key != "seed"}
-        trajectory = planner.trajectory()
-        report = verify(self.problem, trajectory)
         nodes = len(planner.tree)
         return {"graph states INTEGER": str(nodes), "graph motions INTEGER": str(max(0, nodes - 1)),
-                "nodes in path INTEGER": str(trajectory.path_nodes),
+                **self._verification(planner.trajectory()), "planner seed INTEGER": str(planner.seed)}
+
+    def _baseline_extras(self, planner: ob.Planner) -> dict[str, str]:
+        """The validator's counters and, when the run left a path, its trajectory's statistics and verdict."""
+        validator = _validator(planner)
+        valid, invalid = validator.valid_motions, validator.invalid_motions
+        fraction = valid / (valid + invalid) if valid + invalid else 0.0
+        extras = {"valid motions INTEGER": str(valid), "invalid motions INTEGER": str(invalid),
+                  "valid segment fraction REAL": f"{fraction:.6g}"}
+        pdef = planner.getProblemDefinition()
+        if pdef.hasSolution():
+            data = ob.PlannerData(planner.getSpaceInformation())
+            planner.getPlannerData(data)
+            trajectory = baseline_trajectory(validator, path_poses(pdef.getSolutionPath()),
+                                             solved=pdef.hasExactSolution(), tree_nodes=data.numVertices())
+            extras.update(self._verification(trajectory))
+        return extras
+
+    def _verification(self, trajectory: Trajectory) -> dict[str, str]:
+        """The trajectory's path statistics and cmg_ompl.verify's verdict, with the failures counted by check."""
+        report = verify(self.problem, trajectory)
+        failed = Counter(f.check for f in report.failures)
+        return {"nodes in path INTEGER": str(trajectory.path_nodes),
                 "modes in path INTEGER": str(trajectory.contact_modes_in_path),
                 "relocations INTEGER": str(trajectory.finger_relocations),
-                "verified BOOLEAN": str(int(report.valid)), "planner seed INTEGER": str(planner.seed)}
+                "verified BOOLEAN": str(int(report.valid)),
+                "relocation failures INTEGER": str(failed[RELOCATION_CHECK]),
+                "failed checks VARCHAR(512)": ", ".join(f"{check} {n}" for check, n in sorted(failed.items()))}
 
     def patch(self, experiment) -> None:
         """Write the extras into the recorded runs and CMG's settings into its common properties."""
@@ -151,24 +232,16 @@ def _validator(planner: ob.Planner) -> QuasistaticMotionValidator:
     return planner.getSpaceInformation().getMotionValidator()
 
 
-def _baseline_extras(planner: ob.Planner) -> dict[str, str]:
-    validator = _validator(planner)
-    valid, invalid = validator.valid_motions, validator.invalid_motions
-    fraction = valid / (valid + invalid) if valid + invalid else 0.0
-    return {"valid motions INTEGER": str(valid), "invalid motions INTEGER": str(invalid),
-            "valid segment fraction REAL": f"{fraction:.6g}"}
-
-
-def run_problem(path: Path, planners: Sequence[str], runs: int, time_limit: float, out: Path) -> Path:
-    """Benchmark the planners on one problem; returns the log file written."""
+def run_problem(path: Path, planners: Sequence[str], ranges: Sequence[str | float], runs: int, time_limit: float,
+                out: Path) -> Path:
+    """Benchmark the planners (the ranged ones once per range) on one problem; returns the log file written."""
     problem = load_problem(path)
     ss = make_baseline_setup(problem)
     benchmark = ot.Benchmark(ss, problem.name)
-    for name in planners:
-        if name == "cmg":
-            benchmark.addPlannerAllocator(lambda si: CMGPlanner(si, problem, name=CMG_NAME))
-        else:
-            benchmark.addPlannerAllocator(OMPL_PLANNERS[name])
+    if "cmg" in planners:
+        benchmark.addPlannerAllocator(lambda si: CMGPlanner(si, problem, name=CMG_NAME))
+    for allocator in allocators(planners, ranges):
+        benchmark.addPlannerAllocator(allocator)
     recorder = RunRecorder(problem)
     benchmark.setPreRunEvent(recorder.pre_run)
     benchmark.setPostRunEvent(recorder.post_run)
@@ -199,15 +272,27 @@ def _number(value: float | None, digits: int = 2) -> str:
     return "–" if value is None else f"{value:.{digits}f}"
 
 
+def _failed_checks(texts: list[str | None]) -> str:
+    """The "check count" lists of several runs, summed per check."""
+    total: Counter[str] = Counter()
+    for text in texts:
+        for item in (text or "").split(", "):
+            if item:
+                check, count = item.rsplit(" ", 1)
+                total[check] += int(count)
+    return ", ".join(f"{check} {n}" for check, n in sorted(total.items())) or "–"
+
+
 def summary(database: Path) -> str:
-    """Markdown tables, one per experiment: success rate, median time and graph size per planner, read from the
-    DB; CMG's verified plans; the baselines' median valid motion fraction."""
+    """Markdown tables, one per experiment, read from the DB, per planner configuration: runs solved, solved runs
+    verified, median time and graph size, the baselines' median valid motion fraction, and the verifier's failures
+    summed over the solved runs."""
     with sqlite3.connect(database) as db:
         columns = {row[1] for row in db.execute("PRAGMA table_info(runs)")}
-        verified = "r.verified" if "verified" in columns else "NULL"
-        fraction = "r.valid_segment_fraction" if "valid_segment_fraction" in columns else "NULL"
+        optional = [f"r.{c}" if c in columns else "NULL" for c in ("verified", "valid_segment_fraction",
+                                                                     "failed_checks")]
         rows = db.execute(
-            f"SELECT e.name, e.timelimit, p.name, r.solved, r.time, r.graph_states, {verified}, {fraction} "
+            f"SELECT e.name, e.timelimit, p.name, r.solved, r.time, r.graph_states, {', '.join(optional)} "
             "FROM runs r JOIN experiments e ON r.experimentid = e.id JOIN plannerConfigs p ON r.plannerid = p.id "
             "ORDER BY e.id, p.id, r.id").fetchall()
     tables: dict[tuple[str, float], dict[str, list[tuple]]] = {}
@@ -216,16 +301,15 @@ def summary(database: Path) -> str:
     lines = []
     for (experiment, limit), planners in tables.items():
         lines += [f"### {experiment} (time limit {limit:g} s)", "",
-                  "| planner | solved | median time (s) | median graph states | valid motion fraction | verified |",
-                  "|---|---|---|---|---|---|"]
+                  "| planner | solved | verified | median time (s) | median graph states | valid motion fraction "
+                  "| failed checks (solved runs) |",
+                  "|---|---|---|---|---|---|---|"]
         for planner, runs in planners.items():
-            solved = sum(bool(r[0]) for r in runs)
-            checks = [r[3] for r in runs if r[0] and r[3] is not None]
-            is_cmg = planner == CMG_NAME
-            lines.append(f"| {planner} | {solved}/{len(runs)} | {_number(_median([r[1] for r in runs]))} "
-                         f"| {_number(_median([r[2] for r in runs]), 0)} "
-                         f"| {'–' if is_cmg else _number(_median([r[4] for r in runs]), 3)} "
-                         f"| {f'{sum(bool(c) for c in checks)}/{solved}' if is_cmg else '–'} |")
+            solved = [r for r in runs if r[0]]
+            fraction = "–" if planner == CMG_NAME else _number(_median([r[4] for r in runs]), 3)
+            lines.append(f"| {planner} | {len(solved)}/{len(runs)} | {sum(bool(r[3]) for r in solved)}/{len(solved)} "
+                         f"| {_number(_median([r[1] for r in runs]))} | {_number(_median([r[2] for r in runs]), 0)} "
+                         f"| {fraction} | {_failed_checks([r[5] for r in solved])} |")
         lines.append("")
     return "\n".join(lines)
 
@@ -240,7 +324,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     for path in args.problems:
         print(f"benchmarking {path.stem}: {', '.join(args.planners)}, {args.runs} runs x {args.time_limit:g} s",
               file=sys.stderr, flush=True)
-        logs.append(run_problem(path, args.planners, args.runs, args.time_limit, args.out))
+        logs.append(run_problem(path, args.planners, args.ranges, args.runs, args.time_limit, args.out))
     database = args.out / DATABASE
     write_database(logs, database)
     print(summary(database))
