@@ -283,33 +283,44 @@ def _failed_checks(texts: list[str | None]) -> str:
     return ", ".join(f"{check} {n}" for check, n in sorted(total.items())) or "–"
 
 
+def _first_solutions(db: sqlite3.Connection) -> dict[int, float]:
+    """Run id -> the earliest progress time with a finite best cost (planners that report progress: RRT*, BIT*)."""
+    if "best_cost" not in {row[1] for row in db.execute("PRAGMA table_info(progress)")}:
+        return {}
+    return dict(db.execute("SELECT runid, MIN(time) FROM progress WHERE best_cost < 1e300 GROUP BY runid"))
+
+
 def summary(database: Path) -> str:
     """Markdown tables, one per experiment, read from the DB, per planner configuration: runs solved, solved runs
-    verified, median time and graph size, the baselines' median valid motion fraction, and the verifier's failures
-    summed over the solved runs."""
+    verified, median time and graph size, the median time to the first solution of the solved runs (the progress
+    record's for planners that keep optimizing until the limit, else the run's time), the baselines' median valid
+    motion fraction, and the verifier's failures summed over the solved runs."""
     with sqlite3.connect(database) as db:
         columns = {row[1] for row in db.execute("PRAGMA table_info(runs)")}
         optional = [f"r.{c}" if c in columns else "NULL" for c in ("verified", "valid_segment_fraction",
                                                                      "failed_checks")]
         rows = db.execute(
-            f"SELECT e.name, e.timelimit, p.name, r.solved, r.time, r.graph_states, {', '.join(optional)} "
+            f"SELECT e.name, e.timelimit, p.name, r.solved, r.time, r.graph_states, {', '.join(optional)}, r.id "
             "FROM runs r JOIN experiments e ON r.experimentid = e.id JOIN plannerConfigs p ON r.plannerid = p.id "
             "ORDER BY e.id, p.id, r.id").fetchall()
+        first = _first_solutions(db)
     tables: dict[tuple[str, float], dict[str, list[tuple]]] = {}
     for experiment, limit, planner, *values in rows:
         tables.setdefault((experiment, limit), {}).setdefault(planner.removeprefix("geometric_"), []).append(values)
     lines = []
     for (experiment, limit), planners in tables.items():
         lines += [f"### {experiment} (time limit {limit:g} s)", "",
-                  "| planner | solved | verified | median time (s) | median graph states | valid motion fraction "
-                  "| failed checks (solved runs) |",
-                  "|---|---|---|---|---|---|---|"]
+                  "| planner | solved | verified | median time (s) | median first solution (s) | median graph states "
+                  "| valid motion fraction | failed checks (solved runs) |",
+                  "|---|---|---|---|---|---|---|---|"]
         for planner, runs in planners.items():
             solved = [r for r in runs if r[0]]
             fraction = "–" if planner == CMG_NAME else _number(_median([r[4] for r in runs]), 3)
+            first_solution = _median([first.get(r[6], r[1]) for r in solved])
             lines.append(f"| {planner} | {len(solved)}/{len(runs)} | {sum(bool(r[3]) for r in solved)}/{len(solved)} "
-                         f"| {_number(_median([r[1] for r in runs]))} | {_number(_median([r[2] for r in runs]), 0)} "
-                         f"| {fraction} | {_failed_checks([r[5] for r in solved])} |")
+                         f"| {_number(_median([r[1] for r in runs]))} | {_number(first_solution)} "
+                         f"| {_number(_median([r[2] for r in runs]), 0)} | {fraction} "
+                         f"| {_failed_checks([r[5] for r in solved])} |")
         lines.append("")
     return "\n".join(lines)
 
