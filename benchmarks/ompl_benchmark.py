@@ -302,7 +302,7 @@ def summary(database: Path) -> str:
         rows = db.execute(
             f"SELECT e.name, e.timelimit, p.name, r.solved, r.time, r.graph_states, {', '.join(optional)}, r.id "
             "FROM runs r JOIN experiments e ON r.experimentid = e.id JOIN plannerConfigs p ON r.plannerid = p.id "
-            "ORDER BY e.id, p.id, r.id").fetchall()
+            "ORDER BY e.id, r.id").fetchall()
         first = _first_solutions(db)
     tables: dict[tuple[str, float], dict[str, list[tuple]]] = {}
     for experiment, limit, planner, *values in rows:
