@@ -5,6 +5,8 @@ OMPL objects are created inside the test functions only (module globals make nan
 
 from __future__ import annotations
 
+import argparse
+import dataclasses
 import gc
 import json
 import math
@@ -13,11 +15,17 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
+import pytest
 from ompl import base as ob
 from ompl import geometric as og
 
-from cmg_ompl.baseline import NOT_QUASISTATIC, PENETRATING, QuasistaticMotionValidator, make_baseline_setup
-from cmg_ompl.setup import set_pose
+from benchmarks.ompl_benchmark import allocators, parse_ranges
+from cmg_ompl.baseline import (NOT_QUASISTATIC, PENETRATING, QuasistaticMotionValidator, baseline_trajectory,
+                               make_baseline_setup, motion_key, path_poses)
+from cmg_ompl.setup import make_setup, pose_of, sample_goal_pose, sample_valid_goal_pose, set_pose, violation
+from cmg_ompl.tolerances import PENETRATION
+from cmg_ompl.verifier import verify
 
 ROOT = Path(__file__).resolve().parent.parent
 ON_FLOOR = (3.0, 0.5, 0.0)  # P1's start: the box resting on the floor
@@ -38,6 +46,37 @@ def check_motion(ss: og.SimpleSetup, q1, q2) -> bool:
     set_pose(s1, q1)
     set_pose(s2, q2)
     return si.checkMotion(s1, s2)
+
+
+def goal_samples(ss: og.SimpleSetup, count: int) -> list[np.ndarray]:
+    """`count` poses from the setup goal's sampleGoal, each asserted valid by the setup's validity checker."""
+    si = ss.getSpaceInformation()
+    state = si.allocState()
+    samples = []
+    for _ in range(count):
+        ss.getGoal().sampleGoal(state)
+        assert si.isValid(state)
+        samples.append(pose_of(state))
+    return samples
+
+
+def test_goal_samples_are_valid_in_the_goal_and_reproducible(p1):
+    rng = np.random.default_rng(0)
+    assert sum(violation(p1, sample_goal_pose(p1, rng)) > PENETRATION for _ in range(300)) > 100  # the raw draws
+    first, second = goal_samples(make_setup(p1, seed=0), 300), goal_samples(make_setup(p1, seed=0), 300)
+    assert all(p1.in_goal(q) for q in first)
+    np.testing.assert_array_equal(first, second)
+    assert not np.array_equal(first, goal_samples(make_setup(p1, seed=1), 300))
+
+
+def test_goal_sampler_takes_the_least_penetrating_draw_when_none_is_valid(p1):
+    in_the_wall = dataclasses.replace(p1, goal=np.array([-0.5, 2.0, 0.0]))  # x is clipped to 0: half in the wall
+    rng = np.random.default_rng(7)
+    draws = [sample_goal_pose(in_the_wall, rng) for _ in range(5)]
+    depths = [violation(in_the_wall, q) for q in draws]
+    assert min(depths) > PENETRATION and len(set(depths)) == 5
+    chosen = sample_valid_goal_pose(in_the_wall, np.random.default_rng(7), tries=5)
+    np.testing.assert_array_equal(chosen, draws[int(np.argmin(depths))])
 
 
 def test_two_weak_fingers_cannot_lift_the_box(p1):
@@ -73,6 +112,86 @@ def test_motions_are_checked_at_the_resolution(p1):
     assert validator.rejection(ON_FLOOR, (2.0, 0.5, 0.0)) == validator.rejection(ON_FLOOR, (2.0, 0.5, 0.0))
 
 
+def test_accepted_motions_remember_the_placement_that_carried_them(p1):
+    ss = make_baseline_setup(p1)
+    validator = validator_of(ss)
+    pushed, lifted = (2.0, 0.5, 0.0), (3.0, 1.5, 0.0)
+    assert check_motion(ss, ON_FLOOR, pushed) and not check_motion(ss, ON_FLOOR, lifted)
+    assert list(validator.carriers) == [motion_key(ON_FLOOR, pushed)]
+    fingers = validator.carriers[motion_key(ON_FLOOR, pushed)]
+    assert [f.index for f in fingers] == list(range(p1.fingers.count))
+    assert validator.carrier(ON_FLOOR, pushed) == fingers and validator.carrier(ON_FLOOR, lifted) is None
+    assert validator.rejection(ON_FLOOR, pushed) is None
+    assert (validator.valid_motions, validator.invalid_motions) == (1, 1)  # carrier and rejection do not count
+    validator.reset()
+    assert (validator.valid_motions, validator.invalid_motions, validator.carriers) == (0, 0, {})
+
+
+def motion_starts(validator: QuasistaticMotionValidator, poses) -> list[int]:
+    """Index in a baseline trajectory's steps of each motion's first step, and of the last step."""
+    starts, k, previous = [], 0, None
+    for q1, q2 in zip(poses, poses[1:]):
+        fingers = validator.carrier(q1, q2)
+        if starts and fingers != previous:
+            k += 1  # the relocation step before this motion
+        starts.append(k)
+        k += len(validator.interpolated(q1, q2)) - 1
+        previous = fingers
+    return starts + [k]
+
+
+def test_a_floor_push_becomes_a_trajectory_the_verifier_accepts(p1):
+    validator = validator_of(make_baseline_setup(p1))
+    poses = [np.array(q) for q in (ON_FLOOR, (2.5, 0.5, 0.0), (2.0, 0.5, 0.0), (1.75, 0.5, 0.0))]
+    trajectory = baseline_trajectory(validator, poses, solved=False, tree_nodes=7)
+    carriers = [validator.carrier(a, b) for a, b in zip(poses, poses[1:])]
+    assert None not in carriers and len(set(carriers)) == 3
+    assert len(trajectory.steps) == 5 + 5 + 3 + 2 + 1  # sub-steps <= 0.1, 2 relocations, the end
+    assert (trajectory.path_nodes, trajectory.tree_nodes, trajectory.finger_relocations) == (4, 7, 2)
+    starts = motion_starts(validator, poses)
+    for q, k in zip(poses, starts):
+        assert trajectory.steps[k].q == tuple(q)
+    for fingers, first, end in zip(carriers, starts, starts[1:]):
+        assert all(step.finger_key() == tuple((f.index, f.point, f.normal) for f in fingers)
+                   for step in trajectory.steps[first:end])
+    report = verify(p1, trajectory)  # the floor holds the box while the fingers relocate
+    assert report.valid and report.steps_checked == len(trajectory.steps)
+
+
+def test_a_motion_no_placement_carries_has_no_fingers_and_fails_verification(p1):
+    validator = validator_of(make_baseline_setup(p1))
+    trajectory = baseline_trajectory(validator, [np.array(ON_FLOOR), np.array((3.0, 0.7, 0.0))], solved=False)
+    assert [s.q for s in trajectory.steps] == [ON_FLOOR, (3.0, 0.6, 0.0), (3.0, 0.7, 0.0)]
+    assert all(s.fingers == () for s in trajectory.steps)
+    report = verify(p1, trajectory)
+    assert not report.valid and [(f.step, f.check) for f in report.failures] == [(0, "quasistatic"),
+                                                                                (1, "quasistatic"),
+                                                                                (2, "final-equilibrium")]
+
+
+def test_an_rrt_plan_on_p1_becomes_a_trajectory_the_verifier_judges(p1):
+    ss = make_baseline_setup(p1)
+    si = ss.getSpaceInformation()
+    rrt = og.RRT(si)
+    rrt.setRange(0.2)
+    ss.setPlanner(rrt)
+    ss.solve(10.0)
+    pdef = ss.getProblemDefinition()
+    assert pdef.hasSolution()
+    poses = path_poses(pdef.getSolutionPath())
+    validator = validator_of(ss)
+    assert all(motion_key(a, b) in validator.carriers for a, b in zip(poses, poses[1:]))  # RRT checked each
+    trajectory = baseline_trajectory(validator, poses, solved=pdef.hasExactSolution())
+    starts = motion_starts(validator, poses)
+    assert [trajectory.steps[k].q for k in starts] == [tuple(q) for q in poses]
+    relocations = {k - 1 for k in starts[1:-1] if trajectory.steps[k - 1].q == trajectory.steps[k].q}
+    assert len(relocations) == trajectory.finger_relocations
+    report = verify(p1, trajectory)
+    assert report.solved == pdef.hasExactSolution() and report.steps_checked == len(trajectory.steps)
+    assert {f.step for f in report.failures if f.check == "relocation-equilibrium"} <= relocations
+    assert not any(f.check in ("start", "jump", "finger-moved", "finger-boundary") for f in report.failures)
+
+
 def test_rrt_runs_on_the_p2_baseline_setup(p2):
     ss = make_baseline_setup(p2)
     ss.setPlanner(og.RRT(ss.getSpaceInformation()))
@@ -83,20 +202,30 @@ def test_rrt_runs_on_the_p2_baseline_setup(p2):
     assert validator.valid_motions + validator.invalid_motions > 0
 
 
+def test_benchmark_ranges_name_their_planner_configurations(p1):
+    assert parse_ranges("default, 0.2,0.5") == ["default", 0.2, 0.5]
+    with pytest.raises(argparse.ArgumentTypeError):
+        parse_ranges("0.2,-1")
+    si = make_setup(p1).getSpaceInformation()
+    names = [allocate(si).getName() for allocate in allocators(["cmg", "rrt", "bitstar"], ["default", 0.2, 0.5])]
+    assert names == ["RRT", "RRT[range=0.2]", "RRT[range=0.5]", "kBITstar"]
+    assert allocators(["rrtconnect"], [0.5])[0](si).getRange() == 0.5
+
+
 def test_benchmark_smoke_run_writes_a_log_and_a_database(tmp_path):
     command = [sys.executable, "-m", "benchmarks.ompl_benchmark", "--problems", "p1", "--planners", "cmg,rrt",
-               "--runs", "1", "--time-limit", "1", "--out", str(tmp_path)]
+               "--ranges", "default,0.2", "--runs", "1", "--time-limit", "1", "--out", str(tmp_path)]
     result = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, timeout=60)
     assert result.returncode == 0, result.stderr
     assert (tmp_path / "p1_move_pivot.log").is_file()
     with sqlite3.connect(tmp_path / "benchmark.db") as db:
-        planners = {name for (name,) in db.execute(
-            "SELECT DISTINCT p.name FROM runs r JOIN plannerConfigs p ON r.plannerid = p.id")}
-        verified = db.execute("SELECT r.verified FROM runs r JOIN plannerConfigs p ON r.plannerid = p.id "
-                              "WHERE p.name = 'geometric_CMG'").fetchall()
-    assert planners == {"geometric_CMG", "geometric_RRT"}
-    assert len(verified) == 1 and verified[0][0] is not None
-    assert "| CMG | " in result.stdout and "| RRT | " in result.stdout
+        rows = dict(db.execute("SELECT p.name, r.verified FROM runs r JOIN plannerConfigs p ON r.plannerid = p.id"))
+        settings = dict(db.execute("SELECT name, settings FROM plannerConfigs"))
+    assert set(rows) == {"geometric_CMG", "geometric_RRT", "geometric_RRT[range=0.2]"}
+    assert rows["geometric_CMG"] is not None
+    assert "range = 0.2\n" in settings["geometric_RRT[range=0.2]"]
+    assert "range = 0.2\n" not in settings["geometric_RRT"]
+    assert "| CMG | " in result.stdout and "| RRT | " in result.stdout and "| RRT[range=0.2] | " in result.stdout
 
 
 def test_table1_smoke_run_prints_the_table_and_writes_the_records(tmp_path):
