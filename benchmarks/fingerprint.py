@@ -1,6 +1,7 @@
 """Fingerprints of trees and trajectories, to prove a refactor changes no result.
 
-For every task and seed it plans with the default parameters (a node cap, no time limit that could fire first) and
+For every task and seed it plans with the default parameters but a single tree (restarts off: the node cap ends
+every run, so no time limit has to, and a result never depends on the machine's speed) and
 prints one line: the task, the seed, a hash of the tree (every node's pose, parent and fingers, as repr of floats)
 and a hash of the trajectory file without its planning time. Two runs of the same code print the same lines; a
 refactor that keeps the results must too:
@@ -44,7 +45,7 @@ def digest(text: str) -> str:
 def fingerprint(path: Path, seed: int) -> str:
     """'<task> s<seed> tree <hash> trajectory <hash>' for one planning run."""
     problem = load_problem(path)
-    result = plan(problem, seed=seed, time_limit=1e5)
+    result = plan(problem, seed=seed, time_limit=1e5, restarts=False)
     tree = repr([(tuple(q.tolist()), int(p)) for q, p in zip(result.poses, result.parents)])
     data = json.loads(result.trajectory.to_json())
     data.pop("planning_time_s")

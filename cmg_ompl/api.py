@@ -29,7 +29,7 @@ class PlanResult:
     parents: np.ndarray        # (N,) parent index, -1 for the root
     path_indices: tuple[int, ...]
     settings: dict
-    stopped_by: str | None = None  # unsolved: "max_nodes" (the node cap) or "time_limit"; solved: None
+    stopped_by: str | None = None  # unsolved: "max_nodes" (the node cap, without restarts) or "time_limit"
 
 
 def plan(problem: Problem, *, seed: int = Settings.seed, time_limit: float = 60.0, max_nodes: int | None = None,
@@ -51,6 +51,7 @@ def plan(problem: Problem, *, seed: int = Settings.seed, time_limit: float = 60.
     nodes = cmg.search.tree.nodes
     poses = np.array([n.q for n in nodes])
     parents = np.array([-1 if n.parent is None else n.parent for n in nodes])
-    stopped_by = None if cmg.search.solved else "max_nodes" if cmg.search.exhausted else "time_limit"
+    exhausted = cmg.runner.current.exhausted and not cmg.runner.restarts
+    stopped_by = None if cmg.search.solved else "max_nodes" if exhausted else "time_limit"
     return PlanResult(cmg.trajectory(), str(status), poses, parents, tuple(cmg.search.tree.path_indices()),
                       cmg.settings(), stopped_by)

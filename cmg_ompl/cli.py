@@ -144,7 +144,7 @@ def _plan(args) -> int:
     margin = trajectory.min_stability_margin
     margin_text = "" if margin is None else f" | min stability margin {margin:.3f}"
     print(f"{problem.name}: {'solved' if trajectory.solved else 'NOT solved'} in {trajectory.planning_time_s:.2f} s"
-          f" | tree nodes {stats['tree_nodes']} | path nodes {stats['path_nodes']}"
+          f" | trees {stats['trees']} | tree nodes {stats['tree_nodes']} | path nodes {stats['path_nodes']}"
           f" | contact modes {stats['contact_modes_in_path']} | relocations {stats['finger_relocations']}"
           f"{margin_text} | status {result.status}")
     if result.stopped_by is not None:

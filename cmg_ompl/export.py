@@ -13,8 +13,8 @@ Margins = Callable[[int], Sequence[float]]
 """margins(index): the stability margin of every motion step of the node's segment."""
 
 
-def path_trajectory(tree: Tree, world: World, margins: Margins | None, seed: int, planning_time_s: float
-                    ) -> Trajectory:
+def path_trajectory(tree: Tree, world: World, margins: Margins | None, seed: int, planning_time_s: float,
+                    trees: int = 1) -> Trajectory:
     """Every step of the path to the tree's best node, start to end: a relocation step at the old pose where the
     fingers change, the segment's motion steps (with margins(index) when margins is given), and a last step with
     the forces that hold the object at the end pose (World.hold, none if infeasible)."""
@@ -38,4 +38,4 @@ def path_trajectory(tree: Tree, world: World, margins: Margins | None, seed: int
                                   hold.env_forces if hold.feasible else None)))
     return Trajectory(problem=tree.problem.name, solved=tree.goal_index is not None, seed=seed,
                       planning_time_s=planning_time_s, steps=tuple(steps),
-                      tree_nodes=sum(1 for n in tree.nodes if not n.waypoint), path_nodes=len(path))
+                      tree_nodes=sum(1 for n in tree.nodes if not n.waypoint), path_nodes=len(path), trees=trees)

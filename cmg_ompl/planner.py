@@ -18,6 +18,7 @@ from dataclasses import replace
 from ompl import base as ob
 from ompl import geometric as og
 
+from .restarts import Restarts
 from .search import RandomTreeSearch, Search
 from .settings import PARAMS, Settings
 from .setup import pose_of, set_pose
@@ -40,7 +41,8 @@ class CMGPlanner(ob.Planner):
             raise ValueError(f"unknown planner parameter {unknown[0]!r}; known: {', '.join(PARAMS)}")
         for key, value in replace(defaults, **params).__dict__.items():
             setattr(self, key, value)
-        self._settings()
+        self._current = self._settings()
+        self.runner: Restarts | None = None
         self.search: Search | None = None
         self._trajectory: Trajectory | None = None
         self.planning_time_s = 0.0
@@ -64,13 +66,15 @@ class CMGPlanner(ob.Planner):
 
     def clear(self) -> None:
         super().clear()
+        self.runner = None
         self.search = None
         self.planning_time_s = 0.0
         self._trajectory = None
 
     @property
     def tree(self) -> list:
-        """The tree's nodes (pose, fingers, contacts, parent, segment), or [] before solve."""
+        """The nodes (pose, fingers, contacts, parent, segment) of the tree that produced the path (with restarts:
+        the solved tree, else the one closest to the goal), or [] before solve."""
         return [] if self.search is None else self.search.tree.nodes
 
     def solve(self, ptc) -> ob.PlannerStatus:
@@ -84,18 +88,25 @@ class CMGPlanner(ob.Planner):
 
     def _solve(self, ptc) -> ob.PlannerStatus:
         started = time.perf_counter()
-        if self.search is None:
+        settings = self._settings()
+        if self.runner is None:
             start = self.getPlannerInputStates().nextStart()
             if start is None:
                 return ob.PlannerStatus(ob.PlannerStatus.INVALID_START)
-            self.search = self.search_type(self.problem, self._settings(), start=pose_of(start))
-        else:
-            self.search.configure(self._settings())
+            q0 = pose_of(start)
+            self.runner = Restarts(lambda k, cap: self.search_type(self.problem, replace(self._current, max_nodes=cap),
+                                                                   start=q0, stream=k),
+                                   settings.max_nodes, settings.restart_schedule, settings.restarts)
+        self._current = settings
+        self.runner.configure(settings.max_nodes, settings.restart_schedule, settings.restarts)
+        if self.runner.current is not None:
+            self.runner.current.configure(replace(settings, max_nodes=self.runner.current_cap()))
         self._trajectory = None
-        solved = self.search.run(should_stop=lambda: bool(ptc()))
+        solved = self.runner.run(should_stop=lambda: bool(ptc()))
+        self.search = self.runner.best
         self.planning_time_s += time.perf_counter() - started
         best = self.search.tree.best_index()
-        self._trajectory = self.search.trajectory(self.planning_time_s)
+        self._trajectory = self.trajectory()
         self._add_path(best, solved)
         if solved:
             return ob.PlannerStatus(ob.PlannerStatus.EXACT_SOLUTION)
@@ -118,7 +129,7 @@ class CMGPlanner(ob.Planner):
         if self.search is None:
             raise RuntimeError(f"{type(self).__name__}.trajectory() needs a solve() first")
         if self._trajectory is None:
-            self._trajectory = self.search.trajectory(self.planning_time_s)
+            self._trajectory = self.search.trajectory(self.planning_time_s, self.runner.trees)
         return self._trajectory
 
     def planner_data(self) -> ob.PlannerData:

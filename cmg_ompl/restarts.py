@@ -64,8 +64,20 @@ class Restarts:
         self.best: Tree | None = None
         self.trees = 0
 
+    def configure(self, max_nodes: int, schedule: str, restarts: bool) -> None:
+        """Take new parameters for the trees to come (a resumed run)."""
+        self.max_nodes, self.schedule, self.restarts = max_nodes, schedule, restarts
+
+    def cap(self, k: int) -> int:
+        """The extension cap of tree k: max_nodes c_k."""
+        return self.max_nodes * cap_factor(self.schedule, k)
+
+    def current_cap(self) -> int:
+        """The cap of the tree growing now."""
+        return self.cap(self.trees - 1)
+
     def _next(self) -> Tree:
-        tree = self.new_tree(self.trees, self.max_nodes * cap_factor(self.schedule, self.trees))
+        tree = self.new_tree(self.trees, self.cap(self.trees))
         self.trees += 1
         return tree
 

@@ -55,14 +55,15 @@ def _object_frame(q, fingers: tuple[Finger, ...], contacts: Contacts) -> tuple[f
 
 
 class Search:
-    """Algorithm 1 over one problem; `run` may be called again to grow the same tree."""
+    """Algorithm 1 over one problem; `run` may be called again to grow the same tree. Tree `stream` k > 0 of a run
+    with restarts draws from the random stream (seed, k); stream 0 from the seed alone."""
 
-    def __init__(self, problem, settings: Settings, start=None):
+    def __init__(self, problem, settings: Settings, start=None, stream: int = 0):
         self.problem = problem
         self.settings = settings.validated()
         self.sampler = FingerSampler(problem)
         self.world = World(problem.obj, problem.environment, Physics.from_problem(problem), problem, settings.solver)
-        self.rng = np.random.default_rng(settings.seed)
+        self.rng = np.random.default_rng(settings.seed if stream == 0 else [settings.seed, stream])
         q0 = np.array(problem.start if start is None else start, dtype=float)
         self.tree = Tree(problem, Node(q0, initial_fingers(problem), self.world.contacts(q0)), settings.w_r,
                          self.holds_at)
@@ -90,6 +91,10 @@ class Search:
     @property
     def exhausted(self) -> bool:
         return self.extensions >= self.settings.max_nodes
+
+    def best_goal_distance(self) -> float:
+        """The goal-ellipse distance of the best node (Tree.best_index)."""
+        return float(self.tree.goal_distances()[self.tree.best_index()])
 
     # -- the loop ----------------------------------------------------------------------------------------------
 
@@ -322,11 +327,11 @@ class Search:
                                  for k, solution in enumerate(s.solutions))
         return node.margins
 
-    def trajectory(self, planning_time_s: float = 0.0) -> Trajectory:
-        """The path to the best node as a Trajectory (export.path_trajectory); the motion steps carry their
-        stability margins when stability_margin_min is set."""
+    def trajectory(self, planning_time_s: float = 0.0, trees: int = 1) -> Trajectory:
+        """The path to the best node as a Trajectory (export.path_trajectory) of a run that grew `trees` trees; the
+        motion steps carry their stability margins when stability_margin_min is set."""
         margins = None if self.settings.stability_margin_min is None else self.motion_margins
-        return path_trajectory(self.tree, self.world, margins, self.settings.seed, planning_time_s)
+        return path_trajectory(self.tree, self.world, margins, self.settings.seed, planning_time_s, trees)
 
 
 class RandomTreeSearch(Search):

@@ -14,7 +14,8 @@ from typing import Any
 
 import qpsolvers
 
-from .mechanics import DEFAULT_SOLVER
+from .qp import DEFAULT_SOLVER
+from .restarts import SCHEDULES
 
 
 @dataclass(frozen=True)
@@ -57,7 +58,7 @@ class Interval:
             raise argparse.ArgumentTypeError(f"{text} is out of range: {self}")
         return value
 
-    def argparse_options(self) -> dict[str, Any]:
+    def argparse_options(self, default: Any) -> dict[str, Any]:
         """The add_argument keywords that parse a value in the interval."""
         return {"type": self.parse, "metavar": "N" if self.integer else "X"}
 
@@ -76,21 +77,37 @@ class Choice:
     def __str__(self) -> str:
         return self.text or ", ".join(f'"{option}"' for option in self.options)
 
-    def argparse_options(self) -> dict[str, Any]:
+    def argparse_options(self, default: Any) -> dict[str, Any]:
         """The add_argument keywords that accept one of the options."""
         return {"choices": self.options}
+
+
+@dataclass(frozen=True)
+class Switch:
+    """True or False; its flag (--name for a default of False, --no-name for True) sets the other value."""
+
+    def contains(self, value: Any) -> bool:
+        """Whether value is a boolean."""
+        return isinstance(value, bool)
+
+    def __str__(self) -> str:
+        return "true or false"
+
+    def argparse_options(self, default: Any) -> dict[str, Any]:
+        """The add_argument keywords of a flag without a value that stores the opposite of the default."""
+        return {"action": "store_const", "const": not default}
 
 
 @dataclass(frozen=True)
 class Param:
     """How one Settings field is checked, set from the command line and documented."""
 
-    range: Interval | Choice
+    range: Interval | Choice | Switch
     flag: str
     meaning: str
 
 
-def _param(default: Any, range_: Interval | Choice, flag: str, meaning: str) -> Any:
+def _param(default: Any, range_: Interval | Choice | Switch, flag: str, meaning: str) -> Any:
     """A Settings field: its default and its Param in the field's metadata."""
     return field(default=default, metadata={"param": Param(range_, flag, meaning)})
 
@@ -134,6 +151,12 @@ class Settings:
     min_tracking: float = _param(0.9, Interval(-1.0, 1.0), "--min-tracking",
                                  "Least cosine between a step's twist and the motion its mode allows toward the "
                                  "target (-1: the paper's rule).")
+    restarts: bool = _param(True, Switch(), "--no-restarts",
+                            "When a tree exhausts its node cap unsolved and time remains, grow a fresh one (False: "
+                            "the paper's single tree).")
+    restart_schedule: str = _param("luby", Choice(SCHEDULES), "--restart-schedule",
+                                   "Node caps of the successive trees in units of max_nodes: luby 1, 1, 2, 1, 1, 2, "
+                                   "4, ... or fixed 1, 1, 1, ...")
 
     def validated(self) -> Settings:
         """Self, or ValueError naming the first parameter outside its declared range, its value and the range."""
@@ -161,7 +184,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     for name, param in PARAMS.items():
         help_text = f"{param.meaning} Range {param.range}; default {_shown(DEFAULTS[name])}."
         parser.add_argument(param.flag, dest=name, default=None, help=help_text.replace("%", "%%"),
-                            **param.range.argparse_options())
+                            **param.range.argparse_options(DEFAULTS[name]))
 
 
 def given(args: argparse.Namespace) -> dict[str, Any]:

@@ -6,12 +6,13 @@ relocation is two consecutive steps with the same pose and different fingers; th
 that hold the object while the released fingers are lifted (zero on those).
 
 File format "cmg-ompl-trajectory/1" (JSON): {"format", "problem", "solved", "seed", "planning_time_s",
-"stats": {"tree_nodes", "path_nodes", "contact_modes_in_path", "finger_relocations"}, "steps": [{"q",
+"stats": {"trees", "tree_nodes", "path_nodes", "contact_modes_in_path", "finger_relocations"}, "steps": [{"q",
 "fingers": [{"finger", "p", "n", "force"}], "env_contacts": [{"p", "n", "mode", "force"}]}]}. Finger p and n are
 in the object frame, contact p and n in the world frame; a force is (normal, tangential) with the tangent
 t = (n_y, -n_x). Optional, when the planner computed stability margins: each motion step's "margin" (in units of
 the object's weight, see stability.stability_margin; null: unbounded) and stats "min_stability_margin", their
-minimum.
+minimum. "trees" counts the trees the run grew (restarts); "tree_nodes" describes the one that produced the path.
+A file without "trees" reads as one tree.
 """
 
 from __future__ import annotations
@@ -78,6 +79,7 @@ class Trajectory:
     steps: tuple[Step, ...]
     tree_nodes: int
     path_nodes: int
+    trees: int = 1
     extra: dict = field(default_factory=dict)
 
     @property
@@ -100,7 +102,7 @@ class Trajectory:
     def stats(self) -> dict:
         """The statistics block of the file ("min_stability_margin" only when margins were computed)."""
         margin = self.min_stability_margin
-        return {"tree_nodes": self.tree_nodes, "path_nodes": self.path_nodes,
+        return {"trees": self.trees, "tree_nodes": self.tree_nodes, "path_nodes": self.path_nodes,
                 "contact_modes_in_path": self.contact_modes_in_path,
                 "finger_relocations": self.finger_relocations,
                 **({} if margin is None else {"min_stability_margin": _margin_value(margin)}), **self.extra}
@@ -215,14 +217,16 @@ def _parse(data, source: str) -> Trajectory:
                                        _vector(c, "force", 2, cw, source)))
         steps.append(Step(_vector(s, "q", 3, where, source), tuple(fingers), tuple(contacts),
                           _margin(s, where, source)))
-    known = {"tree_nodes", "path_nodes", "contact_modes_in_path", "finger_relocations", "min_stability_margin"}
+    known = {"trees", "tree_nodes", "path_nodes", "contact_modes_in_path", "finger_relocations",
+             "min_stability_margin"}
     for key in ("tree_nodes", "path_nodes"):
         _require(stats, key, int, "stats.", source)
+    trees = _require(stats, "trees", int, "stats.", source) if "trees" in stats else 1
     return Trajectory(problem=_require(data, "problem", str, "", source),
                       solved=_require(data, "solved", bool, "", source),
                       seed=_require(data, "seed", int, "", source),
                       planning_time_s=_require(data, "planning_time_s", float, "", source),
-                      steps=tuple(steps), tree_nodes=stats["tree_nodes"], path_nodes=stats["path_nodes"],
+                      steps=tuple(steps), tree_nodes=stats["tree_nodes"], path_nodes=stats["path_nodes"], trees=trees,
                       extra={k: v for k, v in stats.items() if k not in known})
 
 

@@ -163,10 +163,11 @@ def test_plan_p1_writes_trajectory_and_picture(tmp_path, capsys):
 
 def test_plan_node_cap_exits_one_and_still_writes(tmp_path, capsys):
     out = tmp_path / "p3.json"
-    assert main(["plan", P3, "--max-nodes", "1", "--out", str(out)]) == 1
+    assert main(["plan", P3, "--max-nodes", "1", "--no-restarts", "--out", str(out)]) == 1
     printed = capsys.readouterr().out
     assert "NOT solved" in printed
     assert "stopped at the node cap (--max-nodes 1); a larger one searches further" in printed
+    assert json.loads(out.read_text())["stats"]["trees"] == 1
     data = json.loads(out.read_text())
     assert data["solved"] is False
     assert data["format"] == FORMAT
@@ -211,7 +212,7 @@ def test_plan_infinite_time_limit_is_rejected(tmp_path, capsys):
 def test_plan_json_has_the_usual_file_mode(tmp_path):
     """write_atomic goes through mkstemp (mode 0600); the file must still get the umask's mode like the PNG."""
     out, picture = tmp_path / "x.json", tmp_path / "x.png"
-    assert main(["plan", P3, "--max-nodes", "1", "--out", str(out), "--plot", str(picture)]) == 1
+    assert main(["plan", P3, "--max-nodes", "1", "--no-restarts", "--out", str(out), "--plot", str(picture)]) == 1
     assert out.stat().st_mode & 0o777 == picture.stat().st_mode & 0o777
 
 
@@ -260,7 +261,7 @@ def test_verify_exit_status_tells_a_complete_plan_from_one_that_stops_short(p2_p
     assert main(["verify", P2, str(p2_plan)]) == 0
     assert "VALID" in capsys.readouterr().out
     short = tmp_path / "p3.json"
-    assert main(["plan", P3, "--max-nodes", "1", "--out", str(short)]) == 1
+    assert main(["plan", P3, "--max-nodes", "1", "--no-restarts", "--out", str(short)]) == 1
     capsys.readouterr()
     assert main(["verify", P3, str(short)]) == 1
     assert "valid, but it stops short of the goal" in capsys.readouterr().out

@@ -140,7 +140,7 @@ def test_time_limit_is_honoured(p5):
 
 
 def test_node_cap_gives_an_unsolved_trajectory(p3):
-    ss, planner = setup_with_planner(p3, seed=0, max_nodes=1)
+    ss, planner = setup_with_planner(p3, seed=0, max_nodes=1, restarts=False)
     status = ss.solve(SOLVE_TIME)
 
     assert status in (ob.PlannerStatus.APPROXIMATE_SOLUTION, ob.PlannerStatus.TIMEOUT)
@@ -152,7 +152,7 @@ def test_node_cap_gives_an_unsolved_trajectory(p3):
 
 def test_plan_names_the_limit_that_stopped_it(p1, p3, p5):
     assert plan(p1, seed=0, time_limit=SOLVE_TIME).stopped_by is None
-    assert plan(p3, seed=0, time_limit=SOLVE_TIME, max_nodes=1).stopped_by == "max_nodes"
+    assert plan(p3, seed=0, time_limit=SOLVE_TIME, max_nodes=1, restarts=False).stopped_by == "max_nodes"
     unreachable = dataclasses.replace(p5, goal=np.array([2.5, 0.0, 0.0]))  # inside the floor, as above
     assert plan(unreachable, seed=0, time_limit=0.2).stopped_by == "time_limit"
 
@@ -213,7 +213,7 @@ def test_bad_parameter_set_after_construction_becomes_crash(p1, name, value, mes
 
 
 def test_second_solve_continues_the_tree(p3):
-    ss, planner = setup_with_planner(p3, seed=0, max_nodes=1)
+    ss, planner = setup_with_planner(p3, seed=0, max_nodes=1, restarts=False)
     ss.solve(SOLVE_TIME)
     first = tree_poses(planner)
     ss.solve(SOLVE_TIME)               # the node cap is reached: nothing to add
@@ -230,7 +230,7 @@ def test_second_solve_continues_the_tree(p3):
 def test_a_resumed_solve_takes_the_new_settings(p3):
     """Parameters set between solves reach the search (the world's QP backend its solver); a w_r the space does not
     share is refused, as at construction."""
-    ss, planner = setup_with_planner(p3, seed=0, max_nodes=1)
+    ss, planner = setup_with_planner(p3, seed=0, max_nodes=1, restarts=False)
     ss.solve(SOLVE_TIME)
     assert planner.search.world.solver == "daqp"
     planner.solver, planner.max_nodes = "quadprog", 2

@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 
 import pytest
 
+from cmg_ompl import verify
+from cmg_ompl.api import plan
 from cmg_ompl.restarts import Restarts, cap_factor, luby
+from cmg_ompl.search import Search
+from cmg_ompl.settings import Settings
 
 
 def test_luby_sequence():
@@ -66,3 +71,35 @@ def test_unsolved_the_tree_closest_to_the_goal_is_kept():
     restarts = Restarts(make([999] * 3, [3.0, 1.5, 2.0], made), 100, "fixed", True)
     assert not restarts.run(lambda: len(made) >= 3)
     assert restarts.trees == 3 and restarts.best.distance == 1.5
+
+
+def json_without_time(result) -> dict:
+    data = json.loads(result.trajectory.to_json())
+    data.pop("planning_time_s")
+    return data
+
+
+def test_a_tree_that_exhausts_its_cap_is_followed_by_fresh_ones_until_one_solves(p3):
+    first = plan(p3, seed=0, time_limit=60.0, max_nodes=1)
+    assert first.trajectory.solved and first.trajectory.trees > 1
+    assert verify(p3, first.trajectory).complete
+    assert json_without_time(first) == json_without_time(plan(p3, seed=0, time_limit=60.0, max_nodes=1))
+    # tree_nodes and the tree arrays describe the tree that produced the path
+    assert first.trajectory.tree_nodes <= len(first.poses) and first.path_indices[-1] < len(first.poses)
+
+
+def test_a_first_tree_that_solves_is_the_single_tree(p1):
+    with_restarts = plan(p1, seed=0, time_limit=60.0)
+    assert with_restarts.trajectory.trees == 1
+    assert json_without_time(with_restarts) == json_without_time(plan(p1, seed=0, time_limit=60.0, restarts=False))
+
+
+def test_the_next_tree_draws_from_the_next_stream_of_the_same_seed(p3):
+    trees = [Search(p3, Settings(seed=4, max_nodes=3), stream=k) for k in (0, 1)]
+    for tree in trees:
+        tree.run()
+    poses = [[tuple(n.q) for n in tree.tree.nodes] for tree in trees]
+    assert poses[0] != poses[1]
+    single = Search(p3, Settings(seed=4, max_nodes=3))
+    single.run()
+    assert [tuple(n.q) for n in single.tree.nodes] == poses[0]
