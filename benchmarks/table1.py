@@ -1,25 +1,26 @@
 """Reproduce the paper's Table I: every problem with every seed, each plan checked by cmg_ompl.verify.
 
-Each run is cmg_ompl.api.plan(problem, seed=s, time_limit=S) with the task file's node cap, in a pool of spawned
-worker processes; then verify(problem, trajectory). A run succeeds when it is solved AND its plan verifies; a solved
-plan that fails verification is a failure and is listed with its first failure reason. Time is the planner's own
-planning time (Trajectory.planning_time_s). A Markdown table puts our numbers next to the paper's, followed by the
-machine, the command line and the failed runs; --out writes every run's record as JSON.
+Each run is cmg_ompl.api.plan(problem, seed=s, time_limit=S) with the task file's node cap, on Dask
+(cmg_ompl.sweep: a LocalCluster of --jobs processes, or --scheduler). The paper's criterion is the default: one
+tree per run (restarts off), so a run ends at the node cap; --restarts plans with the product's defaults instead. A
+run succeeds when it is solved AND its plan verifies; a solved plan that fails verification is a failure and is
+listed with its first failure reason. Time is the planner's own planning time. --rate-seeds adds a column: the
+success rate over more seeds with its 95 % Wilson interval. A Markdown table puts our numbers next to the paper's,
+followed by the machine, the command line and the failed runs; --out writes every run's record as JSON.
 
 Run from the repository root:
-  python -m benchmarks.table1 [--problems p1,p2,...] [--seeds 0-9] [--time-limit S] [--jobs N] [--out results.json]
+  python benchmarks/table1.py [--problems p1,p2,...] [--seeds 0-9] [--rate-seeds 0-99] [--time-limit S]
+                              [--restarts] [--jobs N | --scheduler ADDRESS] [--out results.json]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import multiprocessing
-import os
+import math
 import shlex
 import sys
-import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
+import tomllib
 from pathlib import Path
 
 if __package__ in (None, ""):  # run as a file: this checkout's packages, as with python -m
@@ -28,6 +29,8 @@ if __package__ in (None, ""):  # run as a file: this checkout's packages, as wit
 import numpy as np  # noqa: E402
 
 from benchmarks.bench_mechanics import machine  # noqa: E402
+from cmg_ompl.problem import load_problem  # noqa: E402
+from cmg_ompl.sweep import Progress, Run, stream  # noqa: E402
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
 PAPER = {  # Table I: successes of 10, time min/median/max (s), medians of nodes in tree, nodes in path, modes in path
@@ -67,75 +70,67 @@ def parse_seeds(text: str) -> list[int]:
     return seeds
 
 
-def run_one(path: str, seed: int, time_limit: float) -> dict:
-    """Plan one problem with one seed and verify the plan: the run's JSON record (executed in a worker)."""
-    from ompl import util as ou
-
-    from cmg_ompl.api import plan
-    from cmg_ompl.problem import load_problem
-    from cmg_ompl.verifier import verify
-
-    ou.setLogLevel(ou.LogLevel.LOG_WARN)  # OMPL's info lines would go to stdout, between the table's lines
-    problem = load_problem(path)
-    record = {"problem": problem.name, "seed": seed, "solved": False, "verified": False, "planning_time_s": None,
-              "tree_nodes": None, "path_nodes": None, "contact_modes_in_path": None, "finger_relocations": None,
-              "first_failure": None}
-    try:
-        trajectory = plan(problem, seed=seed, time_limit=time_limit).trajectory
-        report = verify(problem, trajectory)
-    except Exception as error:  # a crashed run is a failed run, reported with its error
-        record["first_failure"] = f"error: {type(error).__name__}: {error}"
-        return record
-    stats = trajectory.stats()
-    record.update(solved=trajectory.solved, verified=report.valid, planning_time_s=trajectory.planning_time_s,
-                  first_failure=str(report.failures[0]) if report.failures else None,
-                  **{key: stats[key] for key in ("tree_nodes", "path_nodes", "contact_modes_in_path",
-                                                 "finger_relocations")})
-    return record
-
-
 def succeeded(record: dict) -> bool:
-    return record["solved"] and record["verified"]
+    return record["solved"] is True and record["valid"] is True
 
 
 def failure_text(record: dict) -> str:
-    """Why a run failed: the verification's first failure (or the error), else that it was not solved."""
-    if record["first_failure"] is not None:
-        prefix = "solved but invalid: " if record["solved"] else ""
+    """Why a run failed: the error, the verification's first failure, else that it was not solved."""
+    if record["error"]:
+        return f"error: {record['error']}"
+    if record["first_failure"]:
+        prefix = "solved but invalid: " if record["solved"] else "invalid: "
         return prefix + record["first_failure"]
-    return f"not solved in {record['planning_time_s']:.2f} s ({record['tree_nodes']} tree nodes)"
+    return (f"not solved in {record['planning_time_s']:.2f} s ({record['trees']} tree(s), "
+            f"{record['tree_nodes']} nodes in the last)")
 
 
-def run_all(tasks: list[tuple[str, int]], time_limit: float, jobs: int) -> list[dict]:
-    """Every (task file, seed) in a spawned process pool, with a progress line on stderr."""
-    records, failures, started = [], 0, time.perf_counter()
-    context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
-        futures = [pool.submit(run_one, path, seed, time_limit) for path, seed in tasks]
-        for future in as_completed(futures):
-            records.append(future.result())
-            failures += not succeeded(records[-1])
-            elapsed = time.perf_counter() - started
-            left = elapsed / len(records) * (len(tasks) - len(records))
-            print(f"\rruns {len(records)}/{len(tasks)}, failures {failures}, elapsed {elapsed:.0f} s, "
-                  f"left ~{left:.0f} s   ", end="", file=sys.stderr, flush=True)
+def runs_of(paths: list[Path], seeds: list[int], time_limit: float, restarts: bool) -> list[Run]:
+    """One run per problem and seed (each problem validated first)."""
+    runs = []
+    for path in paths:
+        name = load_problem(path).name
+        with path.open("rb") as handle:
+            task = tomllib.load(handle)
+        runs += [Run(name, str(path), task, seed, time_limit, (("restarts", restarts),)) for seed in seeds]
+    return runs
+
+
+def run_all(runs: list[Run], jobs: int | None, scheduler: str | None) -> list[dict]:
+    """Every run on Dask, with a progress line on stderr; the records sorted by problem and seed."""
+    records, progress = [], Progress(total=len(runs))
+    for row in stream(runs, jobs=jobs, scheduler=scheduler):
+        row.pop("trajectory", None)
+        records.append(row)
+        progress.count(row)
+        print(f"\r{progress.line()}", end="", file=sys.stderr, flush=True)
     print(file=sys.stderr)
-    return sorted(records, key=lambda r: (r["problem"], r["seed"]))
+    return sorted(records, key=lambda r: (r["task"], r["seed"]))
+
+
+def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """The Wilson score interval of a binomial proportion (95 % for z = 1.96)."""
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return centre - half, centre + half
 
 
 def median(values) -> str:
     return f"{np.median(values):g}" if values else "-"
 
 
-def table(records: list[dict], names: list[str]) -> list[str]:
-    """The Markdown rows of Table I, ours next to the paper's, one per problem."""
-    lines = ["Table I, ours vs the paper. Success: solved and verified runs. Time (planning time, s) and node "
-             "counts: over the successful runs only, as in the paper.", "",
-             "| Problem | Success | paper | Time min/med/max (s) | paper | Nodes in tree | paper "
-             "| Nodes in path | paper | Contact modes in path | paper |",
-             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+def table(records: list[dict], names: list[str], seeds: list[int], rate_seeds: list[int]) -> list[str]:
+    """The Markdown rows of Table I, ours next to the paper's, one per problem; with rate_seeds, the success rate
+    over them and its 95 % Wilson interval."""
+    rate_head = f" Success, seeds {rate_seeds[0]}-{rate_seeds[-1]} (95 % CI) |" if rate_seeds else ""
+    lines = ["Success: solved and verified runs. Time (planning time, s) and node counts: over the successful runs "
+             "only, as in the paper.", "",
+             f"| Problem | Success | paper | Time min/med/max (s) | paper | Nodes in tree | paper "
+             f"| Nodes in path | paper | Contact modes in path | paper |{rate_head}",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|" + ("---:|" if rate_seeds else "")]
     for name in names:
-        runs = [r for r in records if r["problem"] == name]
+        runs = [r for r in records if r["task"] == name and r["seed"] in seeds]
         good = [r for r in runs if succeeded(r)]
         times = [r["planning_time_s"] for r in good]
         ours_time = f"{min(times):.2f}/{np.median(times):.2f}/{max(times):.2f}" if times else "-"
@@ -143,10 +138,16 @@ def table(records: list[dict], names: list[str]) -> list[str]:
         p_success, p_time, p_tree, p_path, p_modes = (
             (f"{paper[0]}/10", "/".join(f"{t:g}" for t in paper[1]), *(f"{x:g}" for x in paper[2:]))
             if paper else ("-",) * 5)
+        rate = ""
+        if rate_seeds:
+            pool = [r for r in records if r["task"] == name and r["seed"] in rate_seeds]
+            wins = sum(succeeded(r) for r in pool)
+            low, high = wilson(wins, len(pool))
+            rate = f" {wins}/{len(pool)} = {100 * wins / len(pool):.0f} % ({100 * low:.0f}-{100 * high:.0f} %) |"
         lines.append(f"| {name} | {len(good)}/{len(runs)} | {p_success} | {ours_time} | {p_time} "
                      f"| {median([r['tree_nodes'] for r in good])} | {p_tree} "
                      f"| {median([r['path_nodes'] for r in good])} | {p_path} "
-                     f"| {median([r['contact_modes_in_path'] for r in good])} | {p_modes} |")
+                     f"| {median([r['contact_modes_in_path'] for r in good])} | {p_modes} |{rate}")
     return lines
 
 
@@ -155,26 +156,35 @@ def main() -> None:
     parser.add_argument("--problems", type=parse_problems, default=sorted(PROBLEMS.glob("p*.toml")),
                         help="comma-separated problem names or prefixes, e.g. p1,p2 (default: all)")
     parser.add_argument("--seeds", type=parse_seeds, default=list(range(10)), help="e.g. 0-9 or 0,3,5 (default 0-9)")
+    parser.add_argument("--rate-seeds", type=parse_seeds, default=[],
+                        help="also report the success rate over these seeds with its 95 %% Wilson interval")
     parser.add_argument("--time-limit", type=float, default=60.0, help="seconds per run (default 60)")
-    parser.add_argument("--jobs", type=int, default=os.cpu_count(), help="worker processes (default: CPU count)")
+    parser.add_argument("--restarts", action="store_true",
+                        help="plan with restarts (the product's default) instead of the paper's single tree")
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument("--jobs", type=int, help="worker processes of a local cluster (default: CPU count)")
+    where.add_argument("--scheduler", help="address of a running Dask scheduler, e.g. tcp://host:8786")
     parser.add_argument("--out", type=Path, help="write the run records to this JSON file")
     args = parser.parse_args()
-    if not args.time_limit > 0 or args.jobs < 1:
+    if not args.time_limit > 0 or (args.jobs is not None and args.jobs < 1):
         parser.error("--time-limit must be > 0 and --jobs >= 1")
-    tasks = [(str(path), seed) for path in args.problems for seed in args.seeds]
-    records = run_all(tasks, args.time_limit, args.jobs)
-    command = shlex.join(["python", "-m", "benchmarks.table1", *sys.argv[1:]])
-    names = sorted({r["problem"] for r in records})
-    print("\n".join(table(records, names)))
-    print(f"\nmachine: {machine()}; {args.jobs} worker processes\ncommand: {command}")
-    failed = [r for r in records if not succeeded(r)]
+    seeds = sorted(set(args.seeds) | set(args.rate_seeds))
+    records = run_all(runs_of(args.problems, seeds, args.time_limit, args.restarts), args.jobs, args.scheduler)
+    command = shlex.join(["python", "benchmarks/table1.py", *sys.argv[1:]])
+    names = sorted({r["task"] for r in records})
+    criterion = "restarts (the defaults)" if args.restarts else "the paper's criterion: one tree per run"
+    print(f"Table I, ours vs the paper, under {criterion}.")
+    print("\n".join(table(records, names, args.seeds, args.rate_seeds)))
+    print(f"\nmachine: {machine()}\ncommand: {command}")
+    failed = [r for r in records if not succeeded(r) and r["seed"] in args.seeds]
     if failed:
         print("\nfailed runs:")
         for r in failed:
-            print(f"- {r['problem']} seed {r['seed']}: {failure_text(r)}")
+            print(f"- {r['task']} seed {r['seed']}: {failure_text(r)}")
     if args.out:
         args.out.write_text(json.dumps({"command": command, "machine": machine(), "time_limit_s": args.time_limit,
-                                        "runs": records}, indent=1) + "\n")
+                                        "restarts": args.restarts, "runs": records}, indent=1) + "\n")
+        print(f"wrote {args.out}", file=sys.stderr)
 
 
 if __name__ == "__main__":

@@ -73,7 +73,8 @@ def make_runs(paths: Iterable[Path], seeds: Iterable[int], time_limit: float | N
 
 
 def execute(run: Run) -> dict[str, Any]:
-    """Plan and verify one run (in a worker): the summary row's values and the trajectory's JSON text."""
+    """Plan and verify one run (in a worker): the summary row's values, the verifier's first failure (or "") and
+    the trajectory's JSON text."""
     from ompl import util as ou
 
     from .api import plan
@@ -86,7 +87,8 @@ def execute(run: Run) -> dict[str, Any]:
     report = verify(problem, trajectory)
     return {"task": run.name, "seed": run.seed, "solved": trajectory.solved, "valid": report.valid,
             "planning_time_s": round(trajectory.planning_time_s, 4), **trajectory.stats(), "error": "",
-            "run_key": run.run_key, "trajectory": trajectory.to_json()}
+            "run_key": run.run_key, "first_failure": str(report.failures[0]) if report.failures else "",
+            "trajectory": trajectory.to_json()}
 
 
 def _crashed(run: Run, error: BaseException) -> dict[str, Any]:

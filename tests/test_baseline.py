@@ -230,11 +230,14 @@ def test_benchmark_smoke_run_writes_a_log_and_a_database(tmp_path):
 
 def test_table1_smoke_run_prints_the_table_and_writes_the_records(tmp_path):
     out = tmp_path / "runs.json"
-    command = [sys.executable, "-m", "benchmarks.table1", "--problems", "p1", "--seeds", "0-1", "--time-limit", "5",
-               "--jobs", "1", "--out", str(out)]
-    result = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, timeout=120)
+    command = [sys.executable, "-m", "benchmarks.table1", "--problems", "p1", "--seeds", "0-1", "--rate-seeds", "0-2",
+               "--time-limit", "5", "--jobs", "1", "--out", str(out)]
+    result = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, timeout=180)
     assert result.returncode == 0, result.stderr
     assert "| p1_move_pivot | 2/2 | 10/10 |" in result.stdout
-    runs = json.loads(out.read_text())["runs"]
-    assert [(r["problem"], r["seed"], r["solved"], r["verified"]) for r in runs] == [
-        ("p1_move_pivot", 0, True, True), ("p1_move_pivot", 1, True, True)]
+    assert "3/3 = 100 % (44-100 %) |" in result.stdout           # Wilson's 95 % interval for 3 of 3
+    assert "one tree per run" in result.stdout
+    records = json.loads(out.read_text())
+    assert records["restarts"] is False
+    assert [(r["task"], r["seed"], r["solved"], r["valid"], r["trees"]) for r in records["runs"]] == [
+        ("p1_move_pivot", s, True, True, 1) for s in range(3)]
