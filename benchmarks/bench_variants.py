@@ -26,7 +26,8 @@ if __package__ in (None, ""):  # run as a file: this checkout's packages, as wit
 import numpy as np  # noqa: E402
 
 from benchmarks.bench_mechanics import machine  # noqa: E402
-from benchmarks.table1 import parse_seeds, problem_file  # noqa: E402
+from benchmarks.table1 import problem_file  # noqa: E402
+from cmg_ompl.sweep import parse_seeds  # noqa: E402
 
 STABILITY_PROBLEMS = ("p4", "p5")
 ALGORITHM_PROBLEMS = ("p1", "p2", "p3")

@@ -26,16 +26,9 @@ if __package__ in (None, ""):
 from ompl import util as ou  # noqa: E402
 
 from cmg_ompl import load_problem, plan  # noqa: E402
+from cmg_ompl.sweep import parse_seeds  # noqa: E402
 
 DEFAULT_TASKS = sorted((ROOT / "problems").glob("p*.toml")) + sorted((ROOT / "examples").glob("*.toml"))
-
-
-def seeds(text: str) -> list[int]:
-    """'0-2' -> [0, 1, 2]; '0,3' -> [0, 3]."""
-    if "-" in text:
-        lo, hi = text.split("-")
-        return list(range(int(lo), int(hi) + 1))
-    return [int(s) for s in text.split(",")]
 
 
 def digest(text: str) -> str:
@@ -55,7 +48,7 @@ def fingerprint(path: Path, seed: int) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("tasks", nargs="*", type=Path, default=DEFAULT_TASKS)
-    parser.add_argument("--seeds", type=seeds, default=[0, 1, 2], help="e.g. 0-2 (default) or 0,5")
+    parser.add_argument("--seeds", type=parse_seeds, default=[0, 1, 2], help="e.g. 0-2 (default) or 0,5")
     args = parser.parse_args()
     ou.setLogLevel(ou.LOG_WARN)
     for path in args.tasks:

@@ -28,7 +28,7 @@ if __package__ in (None, ""):  # run as a file: this checkout's packages, as wit
 import numpy as np  # noqa: E402
 
 from benchmarks.bench_mechanics import machine  # noqa: E402
-from benchmarks.table1 import parse_seeds  # noqa: E402
+from cmg_ompl.sweep import parse_seeds  # noqa: E402
 from cmg_ompl.problem import load_problem  # noqa: E402
 from cmg_ompl.search import Search  # noqa: E402
 from cmg_ompl.settings import Settings  # noqa: E402

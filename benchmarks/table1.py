@@ -30,7 +30,7 @@ import numpy as np  # noqa: E402
 
 from benchmarks.bench_mechanics import machine  # noqa: E402
 from cmg_ompl.problem import load_problem  # noqa: E402
-from cmg_ompl.sweep import Progress, Run, stream  # noqa: E402
+from cmg_ompl.sweep import Progress, Run, parse_seeds, stream  # noqa: E402
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
 PAPER = {  # Table I: successes of 10, time min/median/max (s), medians of nodes in tree, nodes in path, modes in path
@@ -54,20 +54,6 @@ def problem_file(name: str) -> Path:
 
 def parse_problems(text: str) -> list[Path]:
     return [problem_file(name.strip()) for name in text.split(",") if name.strip()]
-
-
-def parse_seeds(text: str) -> list[int]:
-    """Seeds from a list of integers and ranges: "0-9", "0,3,5", "0-4,7"."""
-    seeds = []
-    try:
-        for part in text.split(","):
-            low, _, high = part.strip().partition("-")
-            seeds.extend(range(int(low), int(high or low) + 1))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"bad seed list {text!r}; expected e.g. 0-9 or 0,3,5") from None
-    if not seeds:
-        raise argparse.ArgumentTypeError(f"empty seed list {text!r}")
-    return seeds
 
 
 def succeeded(record: dict) -> bool:

@@ -26,16 +26,10 @@ if __package__ in (None, ""):
 import numpy as np  # noqa: E402
 
 from benchmarks.bench_mechanics import machine  # noqa: E402
-from cmg_ompl.sweep import Progress, Run, stream  # noqa: E402
+from cmg_ompl.sweep import Progress, Run, parse_seeds, stream  # noqa: E402
 from cmg_ompl.variants import FAMILIES, variants  # noqa: E402
 
 DEFAULT_TASKS = sorted((ROOT / "problems").glob("p*.toml")) + sorted((ROOT / "examples").glob("*.toml"))
-
-
-def parse_seeds(text: str) -> list[int]:
-    """'0-2' -> [0, 1, 2]; '0,3' -> [0, 3]."""
-    low, _, high = text.partition("-")
-    return list(range(int(low), int(high) + 1)) if high else [int(s) for s in text.split(",")]
 
 
 def variant_runs(paths: list[Path], families: list[str], seeds: list[int], time_limit: float

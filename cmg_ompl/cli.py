@@ -6,6 +6,9 @@ Exit status: 0 success (a plan found / a plan valid), 1 not solved or invalid, 2
 from __future__ import annotations
 
 import argparse
+import importlib.util
+import logging
+import os
 import sys
 from pathlib import Path
 
@@ -14,6 +17,7 @@ from .api import MAX_TIME_LIMIT, PLANNERS
 from .atomic import write_atomic
 from .errors import ProblemError
 from .settings import Interval, add_arguments, given
+from .sweep import parse_seeds
 from .trajectory import Trajectory, TrajectoryError
 
 
@@ -22,6 +26,12 @@ class UsageError(Exception):
 
 
 class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are UsageErrors and which takes no abbreviated flags (sweep's --seed would
+    otherwise pass for --seeds)."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, allow_abbrev=False, **kwargs)
+
     def error(self, message: str):
         raise UsageError(f"{self.prog}: {message}")
 
@@ -62,6 +72,23 @@ def build_parser() -> argparse.ArgumentParser:
     plan.add_argument("--plot", metavar="PLAN.png", help="draw the plan here")
     plan.add_argument("--gif", metavar="PLAN.gif", help="animate the plan here")
     plan.add_argument("--tree", metavar="TREE.png", help="draw the explored tree here")
+
+    sweep = commands.add_parser("sweep", help="plan many tasks and seeds on Dask, every plan verified",
+                                description="Plan every task with every seed on a Dask cluster (a local one of "
+                                "--jobs processes, or --scheduler's), verify each plan, and write DIR/<task>-s<seed>"
+                                ".json and DIR/summary.csv. A rerun into the same DIR skips the runs already done "
+                                "with the same task and parameters. Exit 0 when every run finished (solved or not), "
+                                "1 when a run crashed, 2 bad input (nothing is run).")
+    sweep.add_argument("tasks", nargs="+", metavar="TASK.toml", help="the task files")
+    sweep.add_argument("--seeds", type=parse_seeds, required=True, metavar="A-B", help="e.g. 0-99 or 0,3,5")
+    sweep.add_argument("--time-limit", type=_seconds, metavar="SECONDS",
+                       help="per run (default: each task file's, else 60)")
+    add_arguments(sweep.add_argument_group("planner parameters"), exclude=("seed",))
+    where = sweep.add_mutually_exclusive_group()
+    where.add_argument("--jobs", type=Interval(1, integer=True).parse, metavar="N",
+                       help="worker processes of the local cluster (default: the number of cores)")
+    where.add_argument("--scheduler", metavar="ADDRESS", help="a running Dask scheduler, e.g. tcp://host:8786")
+    sweep.add_argument("--out", metavar="DIR", required=True, help="the folder for the plans and summary.csv")
 
     verify = commands.add_parser("verify", help="check a plan file's physics independently of the planner",
                                  description="Recompute contacts from geometry and check every step: start and "
@@ -197,6 +224,45 @@ def _verify(args) -> int:
     return 0 if report.complete else 1
 
 
+def _sweep(args) -> int:
+    from .sweep import make_runs, sweep
+
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {args.out}: is a file, expected a folder")
+    if importlib.util.find_spec("distributed") is None:
+        raise UsageError("sweep needs Dask distributed: pip install 'cmg-ompl[sweep]'")
+
+    logging.getLogger("distributed").setLevel(logging.ERROR)
+    runs = make_runs([Path(task) for task in args.tasks], args.seeds, args.time_limit, given(args))
+    where = f"the scheduler at {args.scheduler}" if args.scheduler else \
+        f"a local cluster of {args.jobs or os.cpu_count()} processes"
+    print(f"{len(runs)} runs ({len(args.tasks)} task(s) x {len(args.seeds)} seed(s)) on {where}")
+    rows = sweep(runs, out, jobs=args.jobs, scheduler=args.scheduler, on_progress=_progress_printer())
+    good = sum(1 for r in rows if str(r["solved"]) == "True" and str(r["valid"]) == "True")
+    crashed = [r for r in rows if r["error"]]
+    print(f"{good} of {len(rows)} runs solved and verified, {len(crashed)} crashed; wrote {out / 'summary.csv'}")
+    for row in crashed:
+        print(f"crashed: {row['task']} seed {row['seed']}: {row['error']}", file=sys.stderr)
+    return 1 if crashed else 0
+
+
+def _progress_printer():
+    """A Progress callback: a line redrawn in place on a terminal, else a line every 5 % of the runs."""
+    tty = sys.stderr.isatty()
+    shown = []
+
+    def show(progress) -> None:
+        step = max(1, progress.total // 20)
+        if tty:
+            print(f"\r{progress.line()}", end="\n" if progress.done == progress.total else "", file=sys.stderr,
+                  flush=True)
+        elif progress.done == progress.total or progress.done // step > len(shown):
+            shown.append(progress.done)
+            print(progress.line(), file=sys.stderr, flush=True)
+    return show
+
+
 def check_matches(problem, trajectory: Trajectory, source: str) -> None:
     """A TrajectoryError when the plan file was made for another problem."""
     if trajectory.problem != problem.name:
@@ -230,7 +296,7 @@ def _animate(args) -> int:
     return 0
 
 
-_COMMANDS = {"show": _show, "plan": _plan, "verify": _verify, "plot": _plot, "animate": _animate}
+_COMMANDS = {"show": _show, "plan": _plan, "sweep": _sweep, "verify": _verify, "plot": _plot, "animate": _animate}
 
 
 def main(argv: list[str] | None = None) -> int:

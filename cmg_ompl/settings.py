@@ -179,9 +179,12 @@ def _shown(value: Any) -> str:
     return f'"{value}"' if isinstance(value, str) else repr(value)
 
 
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Add every parameter's flag to parser (type or choices from its range); an omitted flag parses as None."""
+def add_arguments(parser: argparse.ArgumentParser, exclude: tuple[str, ...] = ()) -> None:
+    """Add every parameter's flag but those of `exclude` to parser (type or choices from its range); an omitted
+    flag parses as None."""
     for name, param in PARAMS.items():
+        if name in exclude:
+            continue
         help_text = f"{param.meaning} Range {param.range}; default {_shown(DEFAULTS[name])}."
         parser.add_argument(param.flag, dest=name, default=None, help=help_text.replace("%", "%%"),
                             **param.range.argparse_options(DEFAULTS[name]))
@@ -189,7 +192,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def given(args: argparse.Namespace) -> dict[str, Any]:
     """The parameters set on the command line by the flags of add_arguments, by name."""
-    return {name: getattr(args, name) for name in PARAMS if getattr(args, name) is not None}
+    return {name: getattr(args, name) for name in PARAMS if getattr(args, name, None) is not None}
 
 
 def markdown_table() -> str:

@@ -12,6 +12,7 @@ the package version): a sweep into a folder that already holds a run's plan unde
 
 from __future__ import annotations
 
+import argparse
 import csv
 import hashlib
 import io
@@ -54,6 +55,21 @@ class Run:
 
         blob = json.dumps([self.task, self.seed, self.time_limit, sorted(self.params), __version__], sort_keys=True)
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def parse_seeds(text: str) -> list[int]:
+    """Seeds (>= 0) from a list of integers and ranges: "0-9", "0,3,5", "0-4,7"; argparse.ArgumentTypeError if
+    the text is none."""
+    seeds = []
+    try:
+        for part in text.split(","):
+            low, _, high = part.strip().partition("-")
+            seeds.extend(range(int(low), int(high or low) + 1))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"bad seed list {text!r}; expected e.g. 0-9 or 0,3,5") from None
+    if not seeds:
+        raise argparse.ArgumentTypeError(f"empty seed list {text!r}")
+    return seeds
 
 
 def make_runs(paths: Iterable[Path], seeds: Iterable[int], time_limit: float | None,
@@ -123,14 +139,15 @@ class Progress:
 
 @contextmanager
 def _client(jobs: int | None, scheduler: str | None) -> Iterator[Any]:
-    """A Dask client on the given scheduler, or on a new LocalCluster of `jobs` single-threaded processes."""
+    """A Dask client on the given scheduler, or on a new LocalCluster of `jobs` single-threaded processes (its
+    dashboard on a free port: None would still claim 8787, dask/distributed#8136)."""
     from distributed import Client, LocalCluster
 
     if scheduler:
         with Client(scheduler, timeout="20s") as client:
             yield client
         return
-    with LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+    with LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster, \
             Client(cluster) as client:
         yield client
 

@@ -116,3 +116,22 @@ def test_a_bad_task_is_refused_before_anything_runs(tmp_path):
     bad.write_text(P1.read_text().replace("mu = 0.3", "mu = -1"))
     with pytest.raises(Exception, match="object.mu"):
         make_runs([P1, bad], [0], 20.0, {})
+
+
+def test_the_sweep_command_plans_verifies_and_refuses_bad_input(tmp_path, capsys):
+    from cmg_ompl.cli import main
+
+    out = tmp_path / "sweep"
+    assert main(["sweep", str(P1), "--seeds", "0-1", "--max-nodes", "100", "--jobs", "1", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "2 runs (1 task(s) x 2 seed(s))" in printed and "2 of 2 runs solved and verified" in printed
+    assert sorted(p.name for p in out.iterdir()) == ["p1_move_pivot-s0.json", "p1_move_pivot-s1.json", "summary.csv"]
+    bad = tmp_path / "bad.toml"
+    bad.write_text(P1.read_text().replace("mu = 0.3", "mu = -1"))
+    for argv, words in ((["sweep", str(P1), str(bad), "--seeds", "0", "--out", str(out)], "object.mu"),
+                        (["sweep", str(P1), "--seeds", "x", "--out", str(out)], "--seeds"),
+                        (["sweep", str(P1), "--seeds", "0", "--seed", "3", "--out", str(out)], "--seed")):
+        assert main(argv) == 2
+        err = capsys.readouterr().err.splitlines()
+        assert len(err) == 1 and words in err[0]
+    assert sorted(p.name for p in out.iterdir()) == ["p1_move_pivot-s0.json", "p1_move_pivot-s1.json", "summary.csv"]
