@@ -1,11 +1,10 @@
 """cmg_ompl: contact-mode guided sampling-based planning for quasistatic dexterous manipulation in 2D.
 
 The physics (polygons, contacts, modes, mechanics, qp, stability, integrate, search) imports no OMPL; the OMPL pieces
-and the verifier (scipy) load on first use.
+and the verifier load on first use, and so does anything slow to import that a command may not need (matplotlib,
+scipy, qpsolvers).
 """
 
-import tomllib
-from importlib import metadata
 from pathlib import Path
 
 from .errors import ProblemError
@@ -15,14 +14,15 @@ from .trajectory import Trajectory, TrajectoryError
 
 def _version() -> str:
     """The installed distribution's version, else (a bare checkout) the one in pyproject.toml."""
+    import tomllib
+    from importlib import metadata
+
     try:
         return metadata.version("cmg-ompl")
     except metadata.PackageNotFoundError:
         with open(Path(__file__).resolve().parent.parent / "pyproject.toml", "rb") as handle:
             return tomllib.load(handle)["project"]["version"]
 
-
-__version__ = _version()
 
 _LAZY = {"CMGPlanner": "planner", "CMGRandomTree": "planner", "make_setup": "setup", "plan": "api", "PlanResult": "api",
          "verify": "verifier", "Report": "verifier"}
@@ -31,6 +31,10 @@ __all__ = ["ProblemError", "Problem", "load_problem", "Trajectory", "TrajectoryE
 
 
 def __getattr__(name: str):
+    """The OMPL layer and the verifier on first use, and `__version__` (importlib.metadata costs ~50 ms)."""
+    if name == "__version__":
+        globals()[name] = version = _version()
+        return version
     if name in _LAZY:
         from importlib import import_module
 

@@ -2,16 +2,17 @@
 
 One piece of physics serves three callers, so that they cannot disagree: the verifier (every motion step, every
 relocation, the first and the last pose), task validation (a start nothing holds is refused) and the search's goal
-test (a node reaches the goal only if it is held there). It uses scipy's HiGHS and shares nothing with the
-planner's QPs.
+test (a node reaches the goal only if it is held there). It calls HiGHS through highspy, with the options of
+scipy's `linprog(method="highs")`, and shares nothing with the planner's QPs; highspy imports in a few
+milliseconds where scipy.optimize takes most of a second.
 """
 
 from __future__ import annotations
 
 import math
 
+import highspy
 import numpy as np
-from scipy.optimize import linprog
 
 from .mechanics import Physics
 from .modes import Mode
@@ -85,8 +86,35 @@ def balance_residual(physics: Physics, finger_points, finger_normals, env_points
         b_ub.append(np.full(len(finger_points), physics.finger_fn_max))
     cost = np.zeros(m + 1)
     cost[-1] = 1.0
-    result = linprog(cost, A_ub=np.vstack(a_ub), b_ub=np.concatenate(b_ub), bounds=(0.0, None), method="highs")
-    return float(result.fun) if result.status == 0 else math.inf
+    return _least_cost(cost, np.vstack(a_ub), np.concatenate(b_ub))
+
+
+def _least_cost(cost: np.ndarray, a_ub: np.ndarray, b_ub: np.ndarray) -> float:
+    """min cost x s.t. a_ub x <= b_ub, x >= 0 by HiGHS (dual simplex, presolve on, as scipy's linprog passes it);
+    inf unless HiGHS reports an optimum."""
+    lp = highspy.HighsLp()
+    lp.num_col_, lp.num_row_ = len(cost), len(b_ub)
+    lp.col_cost_ = cost
+    lp.col_lower_ = np.zeros(len(cost))
+    lp.col_upper_ = np.full(len(cost), highspy.kHighsInf)
+    lp.row_lower_ = np.full(len(b_ub), -highspy.kHighsInf)
+    lp.row_upper_ = b_ub
+    columns, rows = np.nonzero(a_ub.T)  # column-wise nonzeros, as scipy's csc_array stores them
+    matrix = lp.a_matrix_
+    matrix.format_ = highspy.MatrixFormat.kColwise
+    matrix.num_col_, matrix.num_row_ = lp.num_col_, lp.num_row_
+    matrix.start_ = np.searchsorted(columns, np.arange(len(cost) + 1)).astype(np.int32)
+    matrix.index_ = rows.astype(np.int32)
+    matrix.value_ = a_ub[rows, columns]
+    highs = highspy._Highs()  # the bare bindings, as scipy uses them: Highs() sets up 30 callbacks per LP
+    highs.setOptionValue("output_flag", False)
+    highs.setOptionValue("presolve", "on")
+    highs.setOptionValue("simplex_strategy", int(highspy.simplex_constants.SimplexStrategy.kSimplexStrategyDual))
+    highs.passModel(lp)
+    highs.run()
+    if highs.getModelStatus() != highspy.HighsModelStatus.kOptimal:
+        return math.inf
+    return float(highs.getInfo().objective_function_value)
 
 
 def slack(physics: Physics) -> float:

@@ -10,11 +10,9 @@ import argparse
 import math
 from dataclasses import dataclass, field, fields
 from numbers import Integral, Real
-from typing import Any
+from typing import Any, Callable
 
-import qpsolvers
-
-from .mechanics import DEFAULT_SOLVER
+from .qp import DEFAULT_SOLVER, DIRECT_SOLVERS
 
 
 @dataclass(frozen=True)
@@ -64,21 +62,30 @@ class Interval:
 
 @dataclass(frozen=True)
 class Choice:
-    """One of the given strings; `text`, when given, describes them in place of their list."""
+    """One of the given strings; `text`, when given, describes them in place of their list. `others`, when given,
+    lists further strings, asked only for a value not among the options (it may be slow: qpsolvers' backends)."""
 
     options: tuple[str, ...]
     text: str = ""
+    others: Callable[[], tuple[str, ...]] | None = None
 
     def contains(self, value: Any) -> bool:
-        """Whether value is one of the options."""
-        return isinstance(value, str) and value in self.options
+        """Whether value is one of the options (or of the others)."""
+        return isinstance(value, str) and (value in self.options or self.others is not None and value in self.others())
+
+    def parse(self, text: str) -> str:
+        """A command-line value that contains() admits, or argparse.ArgumentTypeError."""
+        if not self.contains(text):
+            known = dict.fromkeys(self.options + self.others())
+            raise argparse.ArgumentTypeError(f"{text!r} is not {self}; installed: {', '.join(known)}")
+        return text
 
     def __str__(self) -> str:
         return self.text or ", ".join(f'"{option}"' for option in self.options)
 
     def argparse_options(self) -> dict[str, Any]:
-        """The add_argument keywords that accept one of the options."""
-        return {"choices": self.options}
+        """The add_argument keywords that accept one of the options (or of the others)."""
+        return {"choices": self.options} if self.others is None else {"type": self.parse, "metavar": "NAME"}
 
 
 @dataclass(frozen=True)
@@ -95,8 +102,15 @@ def _param(default: Any, range_: Interval | Choice, flag: str, meaning: str) -> 
     return field(default=default, metadata={"param": Param(range_, flag, meaning)})
 
 
-_SOLVERS = Choice(tuple(qpsolvers.available_solvers), '"daqp", "proxqp", "quadprog" or another installed qpsolvers '
-                  'backend')
+def _qpsolvers_backends() -> tuple[str, ...]:
+    """The backends qpsolvers finds installed; importing it takes most of a second, hence only on demand."""
+    import qpsolvers
+
+    return tuple(qpsolvers.available_solvers)
+
+
+_SOLVERS = Choice(DIRECT_SOLVERS, '"daqp", "proxqp", "quadprog" or another installed qpsolvers backend',
+                  _qpsolvers_backends)
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,6 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-from scipy.optimize import linprog
 
 from cmg_ompl.contacts import LocalContacts, Pair
 from cmg_ompl.mechanics import (Forces, Physics, check_modes, force_model, gravity_wrench, least_forces,
@@ -59,6 +58,8 @@ def stability_margin(physics: Physics, theta: float, fingers: Sequence[Pair], en
     max rho  s.t.  W alpha_k = w + rho d_k,  G alpha_k <= h,  alpha_k >= 0  (k = 1..8). Returns inf when rho is
     unbounded (the contacts resist every disturbance), None when even w alone cannot be balanced or the LP fails.
     """
+    from scipy.optimize import linprog  # most of a second to import: only where margins are asked for
+
     forces, w, d = _margin_problem(physics, theta, fingers, env, modes, v, length)
     n, k = len(d), len(forces.weight)
     cost = np.zeros(n * k + 1)

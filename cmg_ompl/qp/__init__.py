@@ -29,6 +29,9 @@ Backend = Callable[[QP], np.ndarray | None]
 _DIRECT = {"daqp": "daqp_", "proxqp": "proxqp_", "quadprog": "quadprog_"}
 """The backend module of each solver called directly; every other name goes through qpsolvers_."""
 
+DIRECT_SOLVERS: tuple[str, ...] = tuple(_DIRECT)
+"""The solvers called directly, without qpsolvers."""
+
 _BACKENDS: dict[str, Backend] = {}
 """The backend of each solver asked for so far (see backend)."""
 
