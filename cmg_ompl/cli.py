@@ -7,9 +7,9 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from pathlib import Path
 
-from . import __version__
 from .api import MAX_TIME_LIMIT, PLANNERS
 from .atomic import write_atomic
 from .errors import ProblemError
@@ -19,6 +19,20 @@ from .trajectory import Trajectory, TrajectoryError
 
 class UsageError(Exception):
     """A bad command-line argument."""
+
+
+class _Version(argparse.Action):
+    """--version: print the version and exit; the version is looked up only then."""
+
+    def __init__(self, option_strings: list[str], dest: str, **kwargs) -> None:
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS,
+                         help="show the version and exit")
+
+    def __call__(self, parser, namespace, values, option_string=None) -> None:
+        from . import __version__
+
+        print(f"{parser.prog} {__version__}")
+        parser.exit()
 
 
 class _Parser(argparse.ArgumentParser):
@@ -36,11 +50,31 @@ def _seconds(text: str) -> float:
     return value
 
 
+def _pixels(text: str) -> tuple[int, int]:
+    """'800x600' -> (800, 600)."""
+    width, _, height = text.lower().partition("x")
+    try:
+        size = int(width), int(height)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT in pixels, e.g. 800x600, got {text!r}") from None
+    if not all(16 <= n <= 10000 for n in size):
+        raise argparse.ArgumentTypeError(f"each side must be 16 to 10000 pixels, got {text}")
+    return size
+
+
+def _add_picture_size(parser: argparse.ArgumentParser, default: str) -> None:
+    """--size and --dpi of a picture whose default size is `default`."""
+    parser.add_argument("--size", type=_pixels, metavar="WxH",
+                        help=f"picture size in pixels, the layout scaled to it (default {default})")
+    parser.add_argument("--dpi", type=Interval(10, 1000, integer=True).parse,
+                        help="dots per inch: alone it scales the whole picture; with --size it sets the text size")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every subcommand."""
     parser = _Parser(prog="cmg-ompl", description="Contact-mode guided planning for quasistatic dexterous "
                      "manipulation in 2D (Cheng et al., ICRA 2021) as an OMPL planner.")
-    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    parser.add_argument("--version", action=_Version)
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser, metavar="COMMAND")
 
     show = commands.add_parser("show", help="draw a task: environment, start, goal, workspaces",
@@ -62,6 +96,8 @@ def build_parser() -> argparse.ArgumentParser:
     plan.add_argument("--plot", metavar="PLAN.png", help="draw the plan here")
     plan.add_argument("--gif", metavar="PLAN.gif", help="animate the plan here")
     plan.add_argument("--tree", metavar="TREE.png", help="draw the explored tree here")
+    plan.add_argument("--quiet", action="store_true",
+                      help="no live progress line on stderr (shown on a terminal once a run lasts 1 s)")
 
     verify = commands.add_parser("verify", help="check a plan file's physics independently of the planner",
                                  description="Recompute contacts from geometry and check every step: start and "
@@ -77,6 +113,7 @@ def build_parser() -> argparse.ArgumentParser:
     plot.add_argument("problem", metavar="PROBLEM.toml")
     plot.add_argument("trajectory", metavar="PLAN.json")
     plot.add_argument("-o", "--out", metavar="OUT.png", required=True)
+    _add_picture_size(plot, "700x550")
 
     animate = commands.add_parser("animate", help="animate a plan file as a GIF",
                                   description="Animate a trajectory file (object, fingers with forces, contacts "
@@ -86,6 +123,7 @@ def build_parser() -> argparse.ArgumentParser:
     animate.add_argument("-o", "--out", metavar="OUT.gif", required=True)
     animate.add_argument("--fps", type=Interval(1, integer=True).parse, default=10,
                          help="frames per second (default 10)")
+    _add_picture_size(animate, "640x512")
     return parser
 
 
@@ -133,12 +171,16 @@ def _plan(args) -> int:
     _output_ok(args.plot, "--plot", PICTURE_SUFFIXES)
     _output_ok(args.gif, "--gif", (".gif",))
     _output_ok(args.tree, "--tree", PICTURE_SUFFIXES)
-    from ompl import util as ou
+    from .progress import ProgressLine
 
     problem = load_problem(args.problem)
-    ou.setLogLevel(ou.LOG_WARN)
     time_limit = args.time_limit or problem.time_limit or 60.0
-    result = plan(problem, time_limit=time_limit, planner=args.planner, **given(args))
+    line = None if args.quiet or not sys.stderr.isatty() else ProgressLine(sys.stderr)
+    try:
+        result = plan(problem, time_limit=time_limit, planner=args.planner, progress=line, **given(args))
+    finally:
+        if line is not None:
+            line.clear()
     trajectory = result.trajectory
     stats = trajectory.stats()
     margin = trajectory.min_stability_margin
@@ -149,8 +191,10 @@ def _plan(args) -> int:
           f"{margin_text} | status {result.status}")
     if result.stopped_by is not None:
         print(_stop_text(result, time_limit))
+    started = time.perf_counter()
     report = verify(problem, trajectory)
-    print(f"verifier: {report.verdict} ({report.steps_checked} steps checked)")
+    print(f"verifier: {report.verdict} ({report.steps_checked} steps checked in "
+          f"{time.perf_counter() - started:.2f} s)")
     if not report.valid:
         print(report.summary())
     if args.out:
@@ -172,7 +216,9 @@ def _stop_text(result, time_limit: float) -> str:
 
 
 def _draw(problem, trajectory, args, result) -> None:
-    from . import plot
+    if not (args.plot or args.gif or args.tree):
+        return
+    from . import plot  # matplotlib: most of a second to import
 
     if args.plot:
         plot.draw_plan(problem, trajectory, args.plot)
@@ -181,7 +227,8 @@ def _draw(problem, trajectory, args, result) -> None:
         plot.animate(problem, trajectory, args.gif)
         print(f"wrote {args.gif}")
     if args.tree:
-        plot.draw_tree(problem, result.poses, result.parents, result.path_indices, args.tree)
+        plot.draw_tree(problem, result.poses, result.parents, result.path_indices, args.tree,
+                       waypoints=len(result.poses) - trajectory.stats()["tree_nodes"])
         print(f"wrote {args.tree}")
 
 
@@ -212,7 +259,7 @@ def _plot(args) -> int:
     problem = load_problem(args.problem)
     trajectory = _load_trajectory(args.trajectory)
     check_matches(problem, trajectory, args.trajectory)
-    draw_plan(problem, trajectory, args.out)
+    draw_plan(problem, trajectory, args.out, size=args.size, dpi=args.dpi)
     print(f"wrote {args.out}")
     return 0
 
@@ -225,7 +272,7 @@ def _animate(args) -> int:
     problem = load_problem(args.problem)
     trajectory = _load_trajectory(args.trajectory)
     check_matches(problem, trajectory, args.trajectory)
-    animate(problem, trajectory, args.out, fps=args.fps)
+    animate(problem, trajectory, args.out, fps=args.fps, size=args.size, dpi=args.dpi)
     print(f"wrote {args.out}")
     return 0
 

@@ -277,6 +277,16 @@ def test_plan_from_a_start_nothing_can_move_does_not_ask_for_more_time(tmp_path,
     assert "no extension moved the object from the start" in printed
     assert "a larger one searches further" not in printed
 
+def test_plan_loads_no_library_it_does_not_use(tmp_path):
+    """matplotlib, scipy and qpsolvers each take a large share of a second to import; plan without pictures and
+    with the default solver needs none of them."""
+    code = ("import sys; from cmg_ompl.cli import main; status = main(['plan', sys.argv[1]]); "
+            "print(status, [name for name in ('matplotlib', 'scipy', 'qpsolvers') if name in sys.modules])")
+    result = subprocess.run([sys.executable, "-c", code, P1], cwd=tmp_path, env=dict(os.environ, PYTHONPATH=str(REPO)),
+                            capture_output=True, text=True, timeout=60)
+    assert result.stdout.splitlines()[-1] == "0 []", result.stdout + result.stderr
+
+
 
 # -- version and the benchmark scripts -----------------------------------------------------------------------
 
