@@ -1,7 +1,9 @@
 """Figures and animations: the problem (paper Fig. 3), a plan (Fig. 4), the explored tree and a GIF of a plan.
 
 Everything renders headless through matplotlib's object-oriented API (Figure + FigureCanvasAgg); nothing touches
-pyplot's global state. Pictures are FIGSIZE inches at DPI; the GIF is GIF_FIGSIZE at GIF_DPI.
+pyplot's global state. Pictures are FIGSIZE inches at DPI (700 x 550 px); the GIF is GIF_FIGSIZE at GIF_DPI
+(640 x 512 px). A `size` (width, height) in pixels and a `dpi` change that (`canvas`): fonts, line widths and arrow
+heads are in points, so a size alone keeps the figure's proportions and a dpi alone scales the whole picture.
 """
 
 from __future__ import annotations
@@ -30,15 +32,15 @@ AXES_RECT = (0.07, 0.15, 0.91, 0.79)
 and the legend below."""
 DPI = 100
 GIF_FIGSIZE = (5.0, 4.0)
-GIF_DPI = 70
+GIF_DPI = 128
 GIF_AXES_RECT = (0.02, 0.14, 0.96, 0.79)
 """The GIF's axes leave room below for the caption."""
 MAX_FAINT_OUTLINES = 40
 MAX_FRAMES = 150
 VIEW_MARGIN = 0.15
 """The view is the sampling box grown on every side by this fraction of its larger side."""
-FORCE_LENGTH_PER_WEIGHT = 0.5
-"""A force as large as the object's weight is drawn this long."""
+FORCE_VIEW_FRACTION = 0.15
+"""A force as large as the object's weight is drawn this long, as a fraction of the view's larger side."""
 PIVOT_ROTATION = 1e-3
 """A motion about a fixed contact turning the object more than this (radians) is a pivot."""
 
@@ -55,31 +57,46 @@ MODE_COLOURS = {Mode.FIXED: "tab:blue", Mode.LEFT: "tab:orange", Mode.RIGHT: "ta
                 Mode.SEPARATE: "tab:grey"}
 
 PathArg = str | PathLike
+Size = tuple[int, int]
+"""A picture's (width, height) in pixels."""
 
 
-def draw_problem(problem: Problem, path: PathArg) -> None:
+def canvas(figsize: tuple[float, float], dpi: int, size: Size | None = None,
+           dpi_asked: int | None = None) -> tuple[tuple[float, float], float]:
+    """(inches, dots per inch) of a picture whose default is figsize at dpi: `size` pixels at dpi_asked, or at
+    the dpi that keeps the default width in inches (the same layout, scaled); without size, figsize at dpi_asked
+    (else dpi)."""
+    if size is None:
+        return figsize, float(dpi_asked or dpi)
+    resolution = float(dpi_asked or size[0] / figsize[0])
+    return (size[0] / resolution, size[1] / resolution), resolution
+
+
+def draw_problem(problem: Problem, path: PathArg, size: Size | None = None, dpi: int | None = None) -> None:
     """Draw the problem like the paper's Fig. 3: environment, start "S" and goal "G", forbidden finger edges,
-    finger workspaces and the sampling box."""
-    fig, ax = _new_figure(FIGSIZE, DPI)
+    finger workspaces, the sampling box and the fingers the task starts with."""
+    fig, ax = _new_figure(*canvas(FIGSIZE, DPI, size, dpi))
     _draw_obstacles(ax, problem)
     _draw_workspaces(ax, problem)
     _draw_bounds(ax, problem)
     _draw_start_goal(ax, problem, labels=True)
     _draw_forbidden_edges(ax, problem)
+    _draw_start_fingers(ax, problem)
     _set_view(ax, problem)
     ax.set_title(f"{problem.name} ({problem.plane})")
     _add_legend(ax)
-    fig.savefig(path, dpi=DPI)
+    fig.savefig(path, dpi=fig.dpi)
 
 
 def draw_plan(problem: Problem, trajectory: Trajectory, path: PathArg,
-              tree: tuple[np.ndarray, np.ndarray] | None = None) -> None:
+              tree: tuple[np.ndarray, np.ndarray] | None = None, size: Size | None = None,
+              dpi: int | None = None) -> None:
     """Draw a plan like the paper's Fig. 4.
 
     The object is drawn solid where the fingers change (with the new finger contacts as red dots) and faint in
     between; tree = (poses (N, 3), parents (N,), -1 for the root) adds the explored tree underneath.
     """
-    fig, ax = _new_figure(FIGSIZE, DPI)
+    fig, ax = _new_figure(*canvas(FIGSIZE, DPI, size, dpi))
     steps = trajectory.steps
     _draw_obstacles(ax, problem)
     if tree is not None:
@@ -91,12 +108,14 @@ def draw_plan(problem: Problem, trajectory: Trajectory, path: PathArg,
     status = "solved" if trajectory.solved else "unsolved"
     ax.set_title(f"{problem.name}: {status}, steps {len(steps)}, finger relocations {trajectory.finger_relocations}")
     _add_legend(ax)
-    fig.savefig(path, dpi=DPI)
+    fig.savefig(path, dpi=fig.dpi)
 
 
 def draw_tree(problem: Problem, poses: np.ndarray, parents: np.ndarray, path_indices: Sequence[int],
-              path: PathArg) -> None:
-    """Draw the explored tree in x-y: nodes as points, edges as lines, the solution path thick."""
+              path: PathArg, waypoints: int = 0) -> None:
+    """Draw the explored tree in x-y: nodes as points, edges as lines, the solution path thick. Of the poses,
+    `waypoints` are waypoint nodes; the title counts the rest as tree nodes, as the trajectory's tree_nodes does,
+    and the path's poses as its path_nodes does (waypoints included)."""
     fig, ax = _new_figure(FIGSIZE, DPI)
     poses = np.asarray(poses, dtype=float).reshape(-1, 3)
     on_path = poses[np.asarray(path_indices, dtype=int)]
@@ -106,16 +125,18 @@ def draw_tree(problem: Problem, poses: np.ndarray, parents: np.ndarray, path_ind
             label="solution path", zorder=4)
     _draw_start_goal(ax, problem, labels=True)
     _set_view(ax, problem, poses[:, :2])
-    ax.set_title(f"{problem.name}: tree of {len(poses)} nodes, {len(on_path)} on the path")
+    extra = f" + {waypoints} waypoints" if waypoints else ""
+    ax.set_title(f"{problem.name}: tree nodes {len(poses) - waypoints}{extra}, path nodes {len(on_path)}")
     _add_legend(ax)
-    fig.savefig(path, dpi=DPI)
+    fig.savefig(path, dpi=fig.dpi)
 
 
 def animate(problem: Problem, trajectory: Trajectory, path: PathArg, fps: int = 10,
-            max_frames: int = MAX_FRAMES) -> None:
+            max_frames: int = MAX_FRAMES, size: Size | None = None, dpi: int | None = None) -> None:
     """Write a GIF of the plan: the object, the fingers with their forces, the environment contacts coloured by
     mode and a caption with the step, the modes and the event; the frames are `frame_indices`."""
-    fig, ax = _new_figure(GIF_FIGSIZE, GIF_DPI, GIF_AXES_RECT)
+    figsize, resolution = canvas(GIF_FIGSIZE, GIF_DPI, size, dpi)
+    fig, ax = _new_figure(figsize, resolution, GIF_AXES_RECT)
     steps = trajectory.steps
     _draw_obstacles(ax, problem)
     _draw_start_goal(ax, problem, labels=False, alpha=0.5)
@@ -126,7 +147,7 @@ def animate(problem: Problem, trajectory: Trajectory, path: PathArg, fps: int = 
     _add_mode_legend(ax)
     frame = _Frame(ax, problem)
     writer = PillowWriter(fps=fps)
-    with writer.saving(fig, str(path), dpi=GIF_DPI):
+    with writer.saving(fig, str(path), dpi=resolution):
         for k in frame_indices(steps, max_frames):
             frame.show(steps, k)
             writer.grab_frame()
@@ -167,7 +188,8 @@ class _Frame:
     def __init__(self, ax: Axes, problem: Problem) -> None:
         self.ax = ax
         self.problem = problem
-        self.force_scale = FORCE_LENGTH_PER_WEIGHT / problem.gravity
+        view = max(np.ptp(ax.get_xlim()), np.ptp(ax.get_ylim()))
+        self.force_scale = FORCE_VIEW_FRACTION * float(view) / problem.gravity
         self.body = PolygonPatch(problem.obj.posed(problem.start), closed=True, facecolor=PATH_COLOUR,
                                  edgecolor="black", alpha=0.45, zorder=3)
         ax.add_patch(self.body)
@@ -204,7 +226,7 @@ class _Frame:
         self.contacts.set_facecolors([MODE_COLOURS[c.mode] for c in contacts])
 
 
-def _new_figure(figsize: tuple[float, float], dpi: int,
+def _new_figure(figsize: tuple[float, float], dpi: float,
                 rect: tuple[float, float, float, float] = AXES_RECT) -> tuple[Figure, Axes]:
     """A figure on the Agg canvas with one equal-aspect axes at rect (figure fractions)."""
     fig = Figure(figsize=figsize, dpi=dpi)
@@ -330,6 +352,18 @@ def _draw_path_outlines(ax: Axes, problem: Problem, steps: Sequence[Step]) -> No
                                          label="finger relocation"))
     origins = np.array([s.q[:2] for s in steps])
     ax.plot(origins[:, 0], origins[:, 1], color=PATH_COLOUR, linewidth=0.8, linestyle=":", zorder=3)
+
+
+def _draw_start_fingers(ax: Axes, problem: Problem) -> None:
+    """Red dots where the task's start.fingers touch the object at the start, each with its finger's index."""
+    if not problem.start_fingers:
+        return
+    points = se2.to_world_arrays(problem.start, np.array([(x, y) for _, x, y in problem.start_fingers]))
+    ax.scatter(points[:, 0], points[:, 1], s=30, color=FINGER_COLOUR, edgecolors="black", linewidths=0.5,
+               zorder=6, label="start fingers")
+    for k, (x, y) in enumerate(points):
+        ax.annotate(str(k), (x, y), xytext=(4, 4), textcoords="offset points", color=FINGER_COLOUR, fontsize=9,
+                    zorder=6)
 
 
 def _draw_new_fingers(ax: Axes, steps: Sequence[Step]) -> None:

@@ -153,3 +153,34 @@ def test_step_events_push_move_and_hold():
     assert plot.step_event([Step(q0, (PUSH_FINGER,), rest), Step(q0, (PUSH_FINGER,), rest)], 0) == "hold"
     turned = (0.0, 0.5, 0.1 * math.pi)
     assert plot.step_event([Step(q0, (PUSH_FINGER,), rest), Step(turned, (PUSH_FINGER,), rest)], 0) == "pivot"
+
+
+@pytest.mark.parametrize("size, dpi, expected", [((1200, 900), None, (1200, 900)), ((800, 500), 50, (800, 500)),
+                                                 (None, 200, (1400, 1100))])
+def test_draw_plan_takes_a_size_in_pixels_or_a_dpi(p1, tmp_path, size, dpi, expected):
+    out = tmp_path / "plan.png"
+    plot.draw_plan(p1, p1_trajectory(p1), out, size=size, dpi=dpi)
+    with Image.open(out) as image:
+        assert image.size == expected
+
+
+def test_animate_takes_a_size_in_pixels(p1, tmp_path):
+    out = tmp_path / "plan.gif"
+    plot.animate(p1, p1_trajectory(p1), out, max_frames=3, size=(320, 240))
+    with Image.open(out) as image:
+        assert image.size == (320, 240)
+
+
+def test_default_gif_is_larger_than_350_by_280():
+    assert GIF_SIZE[0] > 350 and GIF_SIZE[1] > 280
+
+
+def test_show_draws_the_start_fingers(tmp_path, monkeypatch):
+    problem = load_problem(next(path for path in PROBLEM_FILES if path.name.startswith("p6")))
+    assert problem.start_fingers
+    axes = []
+    original = plot._draw_start_fingers
+    monkeypatch.setattr(plot, "_draw_start_fingers", lambda ax, problem: (original(ax, problem), axes.append(ax)))
+    plot.draw_problem(problem, tmp_path / "p6.png")
+    assert {"0", "1"} <= {text.get_text() for text in axes[0].texts}
+    assert "start fingers" in axes[0].get_legend_handles_labels()[1]
