@@ -160,10 +160,12 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
 
 
 class RunRecorder:
-    """Per-run extras collected by the pre- and post-run events, patched into the experiment afterwards."""
+    """Per-run extras collected by the pre- and post-run events, patched into the experiment afterwards; each run
+    ends with a progress line on stderr (of `runs` per planner)."""
 
-    def __init__(self, problem: Problem):
+    def __init__(self, problem: Problem, runs: int):
         self.problem = problem
+        self.runs = runs
         self.extras: dict[str, list[dict[str, str]]] = {}
         self.cmg_settings: dict[str, str] = {}
         self.cmg_runs = 0
@@ -185,7 +187,10 @@ class RunRecorder:
             extras = self._cmg_extras(planner) if isinstance(planner, CMGPlanner) else self._baseline_extras(planner)
         except Exception:  # an exception here would abort the whole benchmark
             log.exception("post-run event failed; the run's extra columns stay empty")
-        self.extras.setdefault(planner.getName(), []).append(extras)
+        done = self.extras.setdefault(planner.getName(), [])
+        done.append(extras)
+        solved = "solved" if planner.getProblemDefinition().hasExactSolution() else "not solved"
+        print(f"  {planner.getName()} run {len(done)}/{self.runs}: {solved}", file=sys.stderr, flush=True)
 
     def _cmg_extras(self, planner: CMGPlanner) -> dict[str, str]:
         self.cmg_settings = {key: str(value) for key, value in planner.settings().items() if key != "seed"}
@@ -246,7 +251,7 @@ def run_problem(path: Path, planners: Sequence[str], ranges: Sequence[str | floa
         benchmark.addPlannerAllocator(lambda si: CMGPlanner(si, problem, name=CMG_NAME))
     for allocator in allocators(planners, ranges):
         benchmark.addPlannerAllocator(allocator)
-    recorder = RunRecorder(problem)
+    recorder = RunRecorder(problem, runs)
     benchmark.setPreRunEvent(recorder.pre_run)
     benchmark.setPostRunEvent(recorder.post_run)
     request = ot.Request(maxTime=time_limit, runCount=runs, displayProgress=False, saveConsoleOutput=False,
@@ -255,6 +260,7 @@ def run_problem(path: Path, planners: Sequence[str], ranges: Sequence[str | floa
     recorder.patch(benchmark.getRecordedExperimentData())
     log_file = out / f"{problem.name}.log"
     benchmark.saveResultsToFile(str(log_file))
+    print(f"wrote {log_file}", file=sys.stderr, flush=True)
     return log_file
 
 
@@ -342,6 +348,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         logs.append(run_problem(path, args.planners, args.ranges, args.runs, args.time_limit, args.out))
     database = args.out / DATABASE
     write_database(logs, database)
+    print(f"wrote {database}", file=sys.stderr, flush=True)
     print(summary(database))
     return 0
 

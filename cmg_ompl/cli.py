@@ -13,6 +13,7 @@ from pathlib import Path
 from .api import MAX_TIME_LIMIT, PLANNERS
 from .atomic import write_atomic
 from .errors import ProblemError
+from .problem import Problem
 from .settings import Interval, add_arguments, given
 from .trajectory import Trajectory, TrajectoryError
 
@@ -244,7 +245,7 @@ def _verify(args) -> int:
     return 0 if report.complete else 1
 
 
-def check_matches(problem, trajectory: Trajectory, source: str) -> None:
+def check_matches(problem: Problem, trajectory: Trajectory, source: str) -> None:
     """A TrajectoryError when the plan file was made for another problem."""
     if trajectory.problem != problem.name:
         raise TrajectoryError(f"{source}: problem: the plan is for {trajectory.problem!r}, "

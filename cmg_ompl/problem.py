@@ -67,10 +67,12 @@ import difflib
 import math
 import tomllib
 from dataclasses import dataclass, field
+from os import PathLike
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from cmg_ompl import admissible, se2
 from cmg_ompl.errors import ProblemError
@@ -153,7 +155,7 @@ class Problem:
             object.__setattr__(self, name, _readonly(getattr(self, name)))
         object.__setattr__(self, "environment", Environment(self.obstacles))
 
-    def goal_distance(self, q):
+    def goal_distance(self, q: ArrayLike) -> float | np.ndarray:
         """sqrt((dx/tx)^2 + (dy/ty)^2 + (wrap(dtheta)/ttheta)^2) to the goal, free (inf) axes dropped; broadcast
         over leading axes of q (a float for one pose)."""
         delta = np.asarray(q, dtype=float) - self.goal
@@ -162,12 +164,12 @@ class Problem:
         d = np.linalg.norm(delta[..., bounded] / self.goal_tolerance[bounded], axis=-1)
         return float(d) if d.ndim == 0 else d
 
-    def goal_for(self, q) -> np.ndarray:
+    def goal_for(self, q: ArrayLike) -> np.ndarray:
         """The goal pose with its free (inf-tolerance) axes taken from q: the point of the goal region the planner
         steers q toward; broadcast over leading axes of q."""
         return np.where(np.isfinite(self.goal_tolerance), self.goal, np.asarray(q, dtype=float))
 
-    def in_goal(self, q):
+    def in_goal(self, q: ArrayLike) -> bool | np.ndarray:
         """True when q lies in the goal ellipse (goal_distance <= 1); broadcast like goal_distance."""
         return self.goal_distance(q) <= 1.0
 
@@ -181,7 +183,7 @@ class _Fault(Exception):
         self.text = text
 
 
-def load_problem(path) -> Problem:
+def load_problem(path: str | PathLike[str]) -> Problem:
     """Read and validate a TOML task file; raises ProblemError("<file>: <key>: <fault>")."""
     source = str(path)
     try:

@@ -9,9 +9,12 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Callable, TextIO
+from typing import TYPE_CHECKING, Callable, TextIO
 
 from ompl import base as ob
+
+if TYPE_CHECKING:
+    from .planner import CMGPlanner
 
 
 @dataclass(frozen=True)
@@ -33,7 +36,7 @@ class Progress:
                 f"{self.elapsed:.1f} s of {self.time_limit:g} s")
 
 
-def snapshot(planner, elapsed: float, time_limit: float) -> Progress | None:
+def snapshot(planner: CMGPlanner, elapsed: float, time_limit: float) -> Progress | None:
     """The Progress of a CMGPlanner's search, or None before its search exists."""
     search = planner.search
     if search is None:
@@ -44,7 +47,7 @@ def snapshot(planner, elapsed: float, time_limit: float) -> Progress | None:
                     trees if isinstance(trees, int) else None)
 
 
-def termination(planner, time_limit: float, report: Callable[[Progress], None],
+def termination(planner: CMGPlanner, time_limit: float, report: Callable[[Progress], None],
                 interval: float = 0.1) -> ob.PlannerTerminationCondition:
     """OMPL's timed termination condition for time_limit, or-ed with a poll that passes report a snapshot of the
     planner at most every interval seconds; the poll never stops the planner."""
@@ -74,6 +77,7 @@ class ProgressLine:
         self.shown = False
 
     def __call__(self, progress: Progress) -> None:
+        """Show progress, once it is `delay` seconds into the run."""
         if progress.elapsed < self.delay:
             return
         self.stream.write(f"\r\x1b[K{progress.line()}")
