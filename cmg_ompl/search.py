@@ -144,7 +144,9 @@ class Search:
         free = [q for q in goal_poses(self.problem, grid=1)
                 if self.problem.environment.penetration(self.problem.obj, q) <= PENETRATION]
         resting = [q for q in free if held(self.problem, self.world.physics, q, np.zeros((0, 2)), np.zeros((0, 2)))]
-        return np.unique(np.array(resting or free, dtype=float).reshape(-1, 3), axis=0)
+        poses = np.array(resting or free, dtype=float).reshape(-1, 3)
+        poses[:, 2] = se2.wrap_angle(poses[:, 2])   # EXTEND turns the short way: angles 2 pi apart are one target
+        return np.unique(poses, axis=0)
 
     def _sample_pose(self) -> tuple[np.ndarray, bool]:
         """SAMPLE-OBJECT-CONFIG: (the goal, True) with probability goal_bias, else (a uniform pose in the bounds,
