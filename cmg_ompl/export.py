@@ -1,10 +1,15 @@
-"""Trajectory export: the path to a tree's best node as a `Trajectory`, one step per pose (see cmg_ompl.trajectory)."""
+"""Trajectory export: the path to a tree's best node as a `Trajectory`, one step per pose (see cmg_ompl.trajectory).
+
+The step builders (relocation_step, motion_steps, rest_step) serve any chain of motions, the simplifier's too."""
 
 from __future__ import annotations
 
 from typing import Callable, Sequence
 
-from .integrate import World
+from .contacts import Contacts
+from .fingers import Finger
+from .integrate import Segment, World
+from .mechanics import Solution
 from .modes import Mode
 from .trajectory import Step, Trajectory, contacts_at, fingers_at
 from .tree import Tree
@@ -13,29 +18,44 @@ Margins = Callable[[int], Sequence[float]]
 """margins(index): the stability margin of every motion step of the node's segment."""
 
 
+def relocation_step(q, fingers: tuple[Finger, ...], contacts: Contacts, relocation: Solution) -> Step:
+    """The step at pose q where the fingers change: the old fingers with the forces that hold the object meanwhile
+    (zero on the released ones), every contact sticking."""
+    return Step(tuple(q), fingers_at(fingers, relocation.finger_forces),
+                contacts_at(contacts, (Mode.FIXED,) * len(contacts), relocation.env_forces))
+
+
+def motion_steps(segment: Segment, fingers: tuple[Finger, ...], margins: Sequence[float | None] | None = None
+                 ) -> list[Step]:
+    """One step per motion of the segment: its start pose, the fingers' and contacts' forces, the contacts' modes
+    and, when given, its stability margin."""
+    step_margins = (None,) * len(segment.solutions) if margins is None else margins
+    return [Step(tuple(segment.poses[k]), fingers_at(fingers, solution.finger_forces),
+                 contacts_at(segment.contacts[k], segment.modes[k], solution.env_forces), margin)
+            for k, (solution, margin) in enumerate(zip(segment.solutions, step_margins))]
+
+
+def rest_step(world: World, q, fingers: tuple[Finger, ...], contacts: Contacts) -> Step:
+    """The last step: the forces that hold the object still at q (World.hold, none if infeasible)."""
+    hold = world.hold(q, fingers, contacts)
+    return Step(tuple(q), fingers_at(fingers, hold.finger_forces if hold.feasible else None),
+                contacts_at(contacts, (Mode.FIXED,) * len(contacts), hold.env_forces if hold.feasible else None))
+
+
 def path_trajectory(tree: Tree, world: World, margins: Margins | None, seed: int, planning_time_s: float
                     ) -> Trajectory:
     """Every step of the path to the tree's best node, start to end: a relocation step at the old pose where the
     fingers change, the segment's motion steps (with margins(index) when margins is given), and a last step with
-    the forces that hold the object at the end pose (World.hold, none if infeasible)."""
+    the forces that hold the object at the end pose."""
     path = tree.path_indices()
     steps: list[Step] = []
     for parent, child in zip(path, path[1:]):
         before, node = tree.nodes[parent], tree.nodes[child]
         if node.relocation is not None:
-            rest = (Mode.FIXED,) * len(before.contacts)
-            steps.append(Step(tuple(before.q), fingers_at(before.fingers, node.relocation.finger_forces),
-                              contacts_at(before.contacts, rest, node.relocation.env_forces)))
-        segment = node.segment
-        step_margins = (None,) * len(segment.solutions) if margins is None else margins(child)
-        for k, (solution, margin) in enumerate(zip(segment.solutions, step_margins)):
-            steps.append(Step(tuple(segment.poses[k]), fingers_at(node.fingers, solution.finger_forces),
-                              contacts_at(segment.contacts[k], segment.modes[k], solution.env_forces), margin))
+            steps.append(relocation_step(before.q, before.fingers, before.contacts, node.relocation))
+        steps.extend(motion_steps(node.segment, node.fingers, None if margins is None else margins(child)))
     last = tree.nodes[path[-1]]
-    hold = world.hold(last.q, last.fingers, last.contacts)
-    steps.append(Step(tuple(last.q), fingers_at(last.fingers, hold.finger_forces if hold.feasible else None),
-                      contacts_at(last.contacts, (Mode.FIXED,) * len(last.contacts),
-                                  hold.env_forces if hold.feasible else None)))
+    steps.append(rest_step(world, last.q, last.fingers, last.contacts))
     return Trajectory(problem=tree.problem.name, solved=tree.goal_index is not None, seed=seed,
                       planning_time_s=planning_time_s, steps=tuple(steps),
                       tree_nodes=sum(1 for n in tree.nodes if not n.waypoint), path_nodes=len(path))

@@ -156,7 +156,7 @@ class Search:
         targets = turn_targets(node.q, q_rand)
         fingers, relocation = node.fingers, None
         collided = node.segment is not None and node.segment.stop is Stop.FINGER_COLLISION
-        motion = self._first_motion(node, fingers, mode, targets) if fingers and not collided else None
+        motion = self.first_motion(node, fingers, mode, targets) if fingers and not collided else None
         if motion is None:
             change = self.change_fingers(node, mode, targets)
             if change is None:
@@ -164,11 +164,7 @@ class Search:
             fingers, relocation, target, first = change
         else:
             target, first = motion
-        distance = float(np.linalg.norm(desired_twist(node.q, target)))
-        max_steps = self.settings.max_steps_factor * max(1, math.ceil(distance / self.settings.h))
-        stepping = Stepping(self.settings.h, max_steps, self.settings.min_tracking, should_stop)
-        segment = forward_integrate(self.world, node.q, target, fingers, node.contacts, mode, stepping, first)
-        segment = self._cut_at_goal(segment, fingers)
+        segment = self.integrate(node, fingers, mode, target, first, should_stop)
         if not segment.moved:
             return None
         pieces = self._stable_prefix(fingers, self._pieces(segment))
@@ -177,7 +173,18 @@ class Search:
         self.extensions += 1
         return self._add_pieces(index, fingers, relocation, pieces)
 
-    def _first_motion(self, node: Node, fingers, mode, targets) -> tuple[np.ndarray, Solution] | None:
+    def integrate(self, node: Node, fingers: tuple[Finger, ...], mode, target, first: Solution,
+                  should_stop=lambda: False) -> Segment:
+        """FORWARD-INTEGRATE from the node toward target with the fingers under the mode (first: the first step's
+        solution), at most max_steps_factor steps per h of distance, cut at the first pose that passes the goal
+        test (_cut_at_goal)."""
+        distance = float(np.linalg.norm(desired_twist(node.q, target)))
+        max_steps = self.settings.max_steps_factor * max(1, math.ceil(distance / self.settings.h))
+        stepping = Stepping(self.settings.h, max_steps, self.settings.min_tracking, should_stop)
+        segment = forward_integrate(self.world, node.q, target, fingers, node.contacts, mode, stepping, first)
+        return self._cut_at_goal(segment, fingers)
+
+    def first_motion(self, node: Node, fingers, mode, targets) -> tuple[np.ndarray, Solution] | None:
         """The first target toward which CLOSEST-FEASIBLE-VEL is a nonzero feasible twist that follows the mode's
         motion (see _tracks_mode) and whose step is stable enough (see _stable), with that solution; None if there
         is none. Where feasibility does not depend on the desired twist (mechanics.feasibility_depends_on_twist), an
@@ -226,10 +233,10 @@ class Search:
             if not fingers_ok(self.problem, self.world.env, fresh, node.q):
                 continue
             fingers = tuple(sorted(kept_fingers + tuple(fresh), key=lambda f: f.index))
-            motion = self._first_motion(node, fingers, mode, targets)
+            motion = self.first_motion(node, fingers, mode, targets)
             if motion is None:
                 continue
-            candidates.append((fingers, self._relocation_forces(node, kept_fingers, hold), *motion))
+            candidates.append((fingers, self.relocation_forces(node, kept_fingers, hold), *motion))
             if len(candidates) == self.settings.relocation_candidates:
                 break
         if not candidates:
@@ -251,7 +258,7 @@ class Search:
                 return True
         return False
 
-    def _relocation_forces(self, node: Node, kept: tuple[Finger, ...], hold: Solution) -> Solution:
+    def relocation_forces(self, node: Node, kept: tuple[Finger, ...], hold: Solution) -> Solution:
         """The equilibrium forces during a relocation, listed for the node's old fingers (released ones: zero)."""
         kept_forces = dict(zip((f.index for f in kept), hold.finger_forces))
         forces = np.array([kept_forces.get(f.index, np.zeros(2)) for f in node.fingers]).reshape(-1, 2)
@@ -282,12 +289,16 @@ class Search:
                         segment.stop if b == n else Stop.REACHED) for a, b in zip(ends, ends[1:])]
 
     def _stable_prefix(self, fingers, pieces: list[Segment]) -> list[Segment]:
-        """The leading pieces whose every motion step is stable enough (see _stable)."""
+        """The leading pieces whose every motion step is stable enough (see stable_segment)."""
         for count, piece in enumerate(pieces):
-            if not all(self._stable(piece.poses[k], fingers, piece.contacts[k], piece.modes[k], solution.v)
-                       for k, solution in enumerate(piece.solutions)):
+            if not self.stable_segment(fingers, piece):
                 return pieces[:count]
         return pieces
+
+    def stable_segment(self, fingers, segment: Segment) -> bool:
+        """Whether every motion step of the segment is stable enough (see _stable)."""
+        return all(self._stable(segment.poses[k], fingers, segment.contacts[k], segment.modes[k], solution.v)
+                   for k, solution in enumerate(segment.solutions))
 
     def _add_pieces(self, parent: int, fingers, relocation: Solution | None, pieces: list[Segment]) -> int:
         """Add the pieces' ends as a chain of nodes: waypoint nodes, then the extension's end node."""

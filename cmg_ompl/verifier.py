@@ -163,14 +163,23 @@ def verify(problem: Problem, trajectory: Trajectory, max_step: float = MAX_STEP)
     physics = Physics.from_problem(problem)
     steps = trajectory.steps
     failures = list(_check_plan(problem, trajectory)) + _check_ends(problem, physics, trajectory)
-    for k, step in enumerate(steps):
-        failures.extend(_check_pose(problem, k, step))
-        failures.extend(_check_fingers(problem, k, step))
-        if k + 1 < len(steps):
-            failures.extend(_check_transition(problem, physics, k, step, steps[k + 1], max_step))
+    failures.extend(check_steps(problem, steps, 0, len(steps), max_step))
     failures.sort(key=lambda f: -1 if f.step is None else f.step)
     return Report(problem=trajectory.problem, solved=trajectory.solved, valid=not failures,
                   failures=tuple(failures), steps_checked=len(steps))
+
+
+def check_steps(problem: Problem, steps, first: int, stop: int, max_step: float = MAX_STEP) -> list[Failure]:
+    """The checks of each step k in [first, stop) and of its move to step k + 1 (when there is one): poses,
+    fingers, relocations and motions, without the checks of the plan as a whole (start, goal, the ends' rest)."""
+    physics = Physics.from_problem(problem)
+    failures = []
+    for k in range(max(first, 0), min(stop, len(steps))):
+        failures.extend(_check_pose(problem, k, steps[k]))
+        failures.extend(_check_fingers(problem, k, steps[k]))
+        if k + 1 < len(steps):
+            failures.extend(_check_transition(problem, physics, k, steps[k], steps[k + 1], max_step))
+    return failures
 
 
 def _fmt(values) -> str:
