@@ -1,7 +1,7 @@
 """cmg_ompl: contact-mode guided sampling-based planning for quasistatic dexterous manipulation in 2D.
 
-The physics (polygons, contacts, modes, mechanics, qp, stability, integrate, search) imports no OMPL; the OMPL pieces
-and the verifier (scipy) load on first use.
+The physics (polygons, contacts, modes, mechanics, qp, stability, integrate, search, simplify) imports no OMPL; the
+OMPL pieces load on first use.
 """
 
 import tomllib
@@ -11,6 +11,7 @@ from pathlib import Path
 from .errors import ProblemError
 from .problem import Problem, load_problem
 from .trajectory import Trajectory, TrajectoryError
+from .simplify import simplify  # eager: the function shadows its module's name (the module stays in sys.modules)
 
 
 def _version() -> str:
@@ -27,7 +28,7 @@ __version__ = _version()
 _LAZY = {"CMGPlanner": "planner", "CMGRandomTree": "planner", "make_setup": "setup", "plan": "api", "PlanResult": "api",
          "verify": "verifier", "Report": "verifier"}
 
-__all__ = ["ProblemError", "Problem", "load_problem", "Trajectory", "TrajectoryError", *_LAZY]
+__all__ = ["ProblemError", "Problem", "load_problem", "Trajectory", "TrajectoryError", "simplify", *_LAZY]
 
 
 def __getattr__(name: str):

@@ -86,6 +86,7 @@ def build_parser() -> argparse.ArgumentParser:
     animate.add_argument("-o", "--out", metavar="OUT.gif", required=True)
     animate.add_argument("--fps", type=Interval(1, integer=True).parse, default=10,
                          help="frames per second (default 10)")
+    _add_simplify(commands)
     return parser
 
 
@@ -230,7 +231,41 @@ def _animate(args) -> int:
     return 0
 
 
-_COMMANDS = {"show": _show, "plan": _plan, "verify": _verify, "plot": _plot, "animate": _animate}
+def _add_simplify(commands) -> None:
+    simplify = commands.add_parser("simplify", help="shorten a plan file by contact-aware shortcuts",
+                                   description="Shortcut a plan under the planner's physics (cmg_ompl.simplify) and "
+                                   "write it; the result passes the verifier, else it is the input. Exit 0 valid and "
+                                   "reaching the goal, 1 otherwise, 2 bad input.")
+    simplify.add_argument("problem", metavar="PROBLEM.toml")
+    simplify.add_argument("trajectory", metavar="PLAN.json")
+    simplify.add_argument("-o", "--out", metavar="OUT.json", required=True)
+    simplify.add_argument("--seed", type=Interval(0, integer=True).parse, help="default: the plan's seed")
+
+
+def _simplify(args) -> int:
+    from .problem import load_problem
+    from .simplify import simplify
+    from .verifier import verify
+
+    _output_ok(args.out, "--out")
+    problem = load_problem(args.problem)
+    trajectory = _load_trajectory(args.trajectory)
+    check_matches(problem, trajectory, args.trajectory)
+    result = simplify(problem, trajectory, seed=trajectory.seed if args.seed is None else args.seed)
+    raw = result.unsimplified
+    print(f"{problem.name}: contact modes {raw['contact_modes_in_path']} -> {result.contact_modes_in_path}"
+          f" | distinct contact states {raw['distinct_contact_states']} -> {result.distinct_contact_states}"
+          f" | relocations {raw['finger_relocations']} -> {result.finger_relocations}"
+          f" | steps {raw['steps']} -> {len(result.steps)} | {result.simplification_time_s:.2f} s")
+    report = verify(problem, result)
+    print(f"verifier: {report.verdict} ({report.steps_checked} steps checked)")
+    write_atomic(args.out, result.to_json())
+    print(f"wrote {args.out}")
+    return 0 if report.complete else 1
+
+
+_COMMANDS = {"show": _show, "plan": _plan, "verify": _verify, "plot": _plot, "animate": _animate,
+             "simplify": _simplify}
 
 
 def main(argv: list[str] | None = None) -> int:

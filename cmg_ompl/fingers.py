@@ -104,3 +104,17 @@ def initial_fingers(problem) -> tuple[Finger, ...]:
     normals = problem.obj.inward_normals
     return tuple(Finger(k, edge, (x, y), (float(normals[edge][0]), float(normals[edge][1])))
                  for k, (edge, x, y) in enumerate(problem.start_fingers))
+
+
+def finger_on(problem, index: int, point, normal) -> Finger:
+    """Finger `index` at an object-frame point with an inward normal, as a plan file gives it: on the allowed edge
+    whose inward normal is nearest that normal, the edge nearest the point among equals."""
+    obj = problem.obj
+    p, n = np.asarray(point, dtype=float), np.asarray(normal, dtype=float)
+    edges = allowed_edges(problem)
+    starts, directions = obj.edge_starts[edges], obj.edge_directions[edges]
+    along = np.clip(np.einsum("ij,ij->i", p - starts, directions), 0.0, obj.edge_lengths[edges])
+    gaps = np.linalg.norm(p - starts - along[:, None] * directions, axis=1)
+    turns = np.linalg.norm(obj.inward_normals[edges] - n, axis=1)
+    edge = int(edges[np.lexsort((gaps, np.round(turns, 9)))[0]])
+    return Finger(int(index), edge, (float(p[0]), float(p[1])), (float(n[0]), float(n[1])))

@@ -20,6 +20,7 @@ from ompl import geometric as og
 
 from .search import RandomTreeSearch, Search
 from .settings import PARAMS, Settings
+from .simplify import simplify
 from .setup import pose_of, set_pose
 from .trajectory import Trajectory
 
@@ -95,7 +96,7 @@ class CMGPlanner(ob.Planner):
         solved = self.search.run(should_stop=lambda: bool(ptc()))
         self.planning_time_s += time.perf_counter() - started
         best = self.search.tree.best_index()
-        self._trajectory = self.search.trajectory(self.planning_time_s)
+        self._trajectory = self._path()
         self._add_path(best, solved)
         if solved:
             return ob.PlannerStatus(ob.PlannerStatus.EXACT_SOLUTION)
@@ -118,8 +119,14 @@ class CMGPlanner(ob.Planner):
         if self.search is None:
             raise RuntimeError(f"{type(self).__name__}.trajectory() needs a solve() first")
         if self._trajectory is None:
-            self._trajectory = self.search.trajectory(self.planning_time_s)
+            self._trajectory = self._path()
         return self._trajectory
+
+    def _path(self) -> Trajectory:
+        """The search's path, simplified (cmg_ompl.simplify, with the planner's seed and settings) when the
+        simplify parameter is on; planning_time_s does not include the simplification."""
+        raw = self.search.trajectory(self.planning_time_s)
+        return simplify(self.problem, raw, seed=self.seed, settings=self.search.settings) if self.simplify else raw
 
     def planner_data(self) -> ob.PlannerData:
         """The tree as a decoupled `ob.PlannerData` (vertices: node poses; edges: parent to child)."""

@@ -82,15 +82,33 @@ class Choice:
 
 
 @dataclass(frozen=True)
+class Switch:
+    """True or False; its flag takes no value and sets the parameter to the opposite of its default, `flag_value`."""
+
+    flag_value: bool
+
+    def contains(self, value: Any) -> bool:
+        """Whether value is a bool."""
+        return isinstance(value, bool)
+
+    def __str__(self) -> str:
+        return "True, False"
+
+    def argparse_options(self) -> dict[str, Any]:
+        """The add_argument keywords of a flag that stores flag_value."""
+        return {"action": "store_const", "const": self.flag_value}
+
+
+@dataclass(frozen=True)
 class Param:
     """How one Settings field is checked, set from the command line and documented."""
 
-    range: Interval | Choice
+    range: Interval | Choice | Switch
     flag: str
     meaning: str
 
 
-def _param(default: Any, range_: Interval | Choice, flag: str, meaning: str) -> Any:
+def _param(default: Any, range_: Interval | Choice | Switch, flag: str, meaning: str) -> Any:
     """A Settings field: its default and its Param in the field's metadata."""
     return field(default=default, metadata={"param": Param(range_, flag, meaning)})
 
@@ -134,6 +152,9 @@ class Settings:
     min_tracking: float = _param(0.9, Interval(-1.0, 1.0), "--min-tracking",
                                  "Least cosine between a step's twist and the motion its mode allows toward the "
                                  "target (-1: the paper's rule).")
+    simplify: bool = _param(True, Switch(False), "--no-simplify",
+                            "Shorten the plan after the search by contact-aware shortcuts (cmg_ompl.simplify); "
+                            "every simplified plan passes the verifier.")
 
     def validated(self) -> Settings:
         """Self, or ValueError naming the first parameter outside its declared range, its value and the range."""

@@ -6,12 +6,16 @@ relocation is two consecutive steps with the same pose and different fingers; th
 that hold the object while the released fingers are lifted (zero on those).
 
 File format "cmg-ompl-trajectory/1" (JSON): {"format", "problem", "solved", "seed", "planning_time_s",
-"stats": {"tree_nodes", "path_nodes", "contact_modes_in_path", "finger_relocations"}, "steps": [{"q",
+"stats": {"tree_nodes", "path_nodes", "contact_modes_in_path", "distinct_contact_states", "finger_relocations"},
+"steps": [{"q",
 "fingers": [{"finger", "p", "n", "force"}], "env_contacts": [{"p", "n", "mode", "force"}]}]}. Finger p and n are
 in the object frame, contact p and n in the world frame; a force is (normal, tangential) with the tangent
 t = (n_y, -n_x). Optional, when the planner computed stability margins: each motion step's "margin" (in units of
 the object's weight, see stability.stability_margin; null: unbounded) and stats "min_stability_margin", their
 minimum.
+Optional, when the path was simplified (cmg_ompl.simplify): a top-level "simplification_time_s" (not part of
+planning_time_s) and stats "unsimplified": {"path_nodes", "contact_modes_in_path", "distinct_contact_states",
+"finger_relocations", "steps"} of the raw path.
 """
 
 from __future__ import annotations
@@ -25,6 +29,8 @@ import numpy as np
 from .modes import Mode
 
 FORMAT = "cmg-ompl-trajectory/1"
+UNSIMPLIFIED_KEYS = ("path_nodes", "contact_modes_in_path", "distinct_contact_states", "finger_relocations", "steps")
+"""The counts of stats.unsimplified, in the order of Trajectory.path_stats."""
 _DIGITS = 12
 
 
@@ -79,6 +85,8 @@ class Trajectory:
     tree_nodes: int
     path_nodes: int
     extra: dict = field(default_factory=dict)
+    simplification_time_s: float | None = None  # None: the path was not simplified
+    unsimplified: dict | None = None            # the raw path's path_stats, when simplified
 
     @property
     def finger_relocations(self) -> int:
@@ -92,23 +100,40 @@ class Trajectory:
         return sum(1 for k, key in enumerate(keys) if k == 0 or key != keys[k - 1])
 
     @property
+    def distinct_contact_states(self) -> int:
+        """Distinct pairs (touching-contact modes, finger placements) over the steps."""
+        return len({s.mode_key() for s in self.steps})
+
+    def path_stats(self) -> dict:
+        """The counts that describe the path itself, as stats.unsimplified records them for a raw path."""
+        return {"path_nodes": self.path_nodes, "contact_modes_in_path": self.contact_modes_in_path,
+                "distinct_contact_states": self.distinct_contact_states,
+                "finger_relocations": self.finger_relocations, "steps": len(self.steps)}
+
+    @property
     def min_stability_margin(self) -> float | None:
         """The smallest stability margin over the steps that have one; None when no margins were computed."""
         margins = [s.margin for s in self.steps if s.margin is not None]
         return min(margins) if margins else None
 
     def stats(self) -> dict:
-        """The statistics block of the file ("min_stability_margin" only when margins were computed)."""
+        """The statistics block of the file ("min_stability_margin" only when margins were computed,
+        "unsimplified" only for a simplified path)."""
         margin = self.min_stability_margin
         return {"tree_nodes": self.tree_nodes, "path_nodes": self.path_nodes,
                 "contact_modes_in_path": self.contact_modes_in_path,
+                "distinct_contact_states": self.distinct_contact_states,
                 "finger_relocations": self.finger_relocations,
-                **({} if margin is None else {"min_stability_margin": _margin_value(margin)}), **self.extra}
+                **({} if margin is None else {"min_stability_margin": _margin_value(margin)}),
+                **({} if self.unsimplified is None else {"unsimplified": dict(self.unsimplified)}), **self.extra}
 
     def to_dict(self) -> dict:
         """The JSON-ready dict of the file format."""
         return {"format": FORMAT, "problem": self.problem, "solved": self.solved, "seed": self.seed,
-                "planning_time_s": round(self.planning_time_s, 4), "stats": self.stats(),
+                "planning_time_s": round(self.planning_time_s, 4),
+                **({} if self.simplification_time_s is None
+                   else {"simplification_time_s": round(self.simplification_time_s, 4)}),
+                "stats": self.stats(),
                 "steps": [_step_dict(s) for s in self.steps]}
 
     def to_json(self) -> str:
@@ -215,7 +240,8 @@ def _parse(data, source: str) -> Trajectory:
                                        _vector(c, "force", 2, cw, source)))
         steps.append(Step(_vector(s, "q", 3, where, source), tuple(fingers), tuple(contacts),
                           _margin(s, where, source)))
-    known = {"tree_nodes", "path_nodes", "contact_modes_in_path", "finger_relocations", "min_stability_margin"}
+    known = {"tree_nodes", "path_nodes", "contact_modes_in_path", "distinct_contact_states", "finger_relocations",
+             "min_stability_margin", "unsimplified"}
     for key in ("tree_nodes", "path_nodes"):
         _require(stats, key, int, "stats.", source)
     return Trajectory(problem=_require(data, "problem", str, "", source),
@@ -223,7 +249,18 @@ def _parse(data, source: str) -> Trajectory:
                       seed=_require(data, "seed", int, "", source),
                       planning_time_s=_require(data, "planning_time_s", float, "", source),
                       steps=tuple(steps), tree_nodes=stats["tree_nodes"], path_nodes=stats["path_nodes"],
-                      extra={k: v for k, v in stats.items() if k not in known})
+                      extra={k: v for k, v in stats.items() if k not in known},
+                      simplification_time_s=(_require(data, "simplification_time_s", float, "", source)
+                                             if "simplification_time_s" in data else None),
+                      unsimplified=_unsimplified(stats, source))
+
+
+def _unsimplified(stats: dict, source: str) -> dict | None:
+    """stats.unsimplified, when present: an object of the raw path's counts (UNSIMPLIFIED_KEYS), each an int."""
+    if "unsimplified" not in stats:
+        return None
+    raw = _require(stats, "unsimplified", dict, "stats.", source)
+    return {key: _require(raw, key, int, "stats.unsimplified.", source) for key in UNSIMPLIFIED_KEYS}
 
 
 def fingers_at(fingers, forces) -> tuple[FingerContact, ...]:

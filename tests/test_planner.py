@@ -46,6 +46,7 @@ def path_poses(ss) -> list[np.ndarray]:
 def json_without_time(planner: CMGPlanner) -> dict:
     data = json.loads(planner.trajectory().to_json())
     data.pop("planning_time_s")
+    data.pop("simplification_time_s")
     return data
 
 

@@ -356,7 +356,7 @@ def test_the_time_limit_holds(path):
     problem = load_problem(path)
     started = time.perf_counter()
     with deadline(10.0):
-        result = plan(problem, time_limit=0.2)
+        result = plan(problem, time_limit=0.2, simplify=False)  # the limit bounds the search, not the simplification
     assert time.perf_counter() - started <= 1.2
     assert result.trajectory.planning_time_s <= 0.3
 
@@ -370,7 +370,7 @@ def test_the_time_limit_holds_with_the_most_fingers():
     problem = parse_problem(_with(P2, ("fingers", "count"), 32), "p2_many.toml")
     started = time.perf_counter()
     with deadline(2.0):
-        plan(problem, time_limit=0.3)
+        plan(problem, time_limit=0.3, simplify=False)
     assert time.perf_counter() - started <= 1.0
 
 
@@ -394,6 +394,7 @@ def test_the_same_seed_gives_the_same_plan_in_two_processes(tmp_path):
                        capture_output=True, timeout=60)
         data = json.loads(out.read_text(encoding="utf-8"))
         assert data.pop("planning_time_s") > 0.0
+        data.pop("simplification_time_s")
         plans.append(data)
     assert plans[0]["solved"]
     assert plans[0] == plans[1]

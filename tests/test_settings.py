@@ -11,7 +11,8 @@ from pathlib import Path
 import pytest
 
 from cmg_ompl.cli import build_parser, main
-from cmg_ompl.settings import DEFAULTS, PARAMS, Choice, Interval, Settings, add_arguments, given, markdown_table
+from cmg_ompl.settings import (DEFAULTS, PARAMS, Choice, Interval, Settings, Switch, add_arguments, given,
+                               markdown_table)
 
 REPO = Path(__file__).resolve().parent.parent
 P1 = str(REPO / "problems" / "p1_move_pivot.toml")
@@ -19,13 +20,14 @@ TABLE_HEADER = "| parameter | default | range | CLI flag | meaning |"
 
 GOOD = {"seed": "7", "goal_bias": "0.5", "goal_expansion": "nearest", "w_r": "3", "h": "0.1", "max_nodes": "50",
         "max_steps_factor": "4", "relocation_attempts": "5", "waypoints": "0", "solver": "quadprog",
-        "stability_margin_min": "0.2", "relocation_candidates": "3", "min_tracking": "-1"}
-"""A valid value other than the default for every parameter, as typed on the command line."""
+        "stability_margin_min": "0.2", "relocation_candidates": "3", "min_tracking": "-1", "simplify": None}
+"""A valid value other than the default for every parameter, as typed on the command line (None: a switch, its flag
+alone)."""
 
 BAD = {"seed": "-1", "goal_bias": "1.5", "goal_expansion": "random", "w_r": "50", "h": "0", "max_nodes": "2.5",
        "max_steps_factor": "0", "relocation_attempts": "x", "waypoints": "-1", "solver": "nosuchqp",
        "stability_margin_min": "inf", "relocation_candidates": "0", "min_tracking": "nan"}
-"""An invalid command-line value for every parameter."""
+"""An invalid command-line value for every parameter that takes one."""
 
 
 def readme_table() -> str:
@@ -43,9 +45,10 @@ def test_readme_table_is_the_generated_one():
 def test_every_field_declares_its_range_flag_and_meaning():
     assert list(PARAMS) == [f.name for f in fields(Settings)]
     for name, param in PARAMS.items():
-        assert param.flag == "--" + name.replace("_", "-")
+        prefix = "--no-" if isinstance(param.range, Switch) and DEFAULTS[name] else "--"
+        assert param.flag == prefix + name.replace("_", "-")
         assert param.meaning.endswith(".") and param.meaning[0].isupper()
-        assert isinstance(param.range, Interval | Choice)
+        assert isinstance(param.range, Interval | Choice | Switch)
         assert param.range.contains(DEFAULTS[name]), name
 
 
@@ -54,7 +57,7 @@ def test_the_defaults_are_valid_and_unchanged():
     assert DEFAULTS == {"seed": 0, "goal_bias": 0.75, "goal_expansion": "greedy", "w_r": 1.0, "h": 0.2,
                         "max_nodes": 200, "max_steps_factor": 10, "relocation_attempts": 10, "waypoints": 2,
                         "solver": "daqp", "stability_margin_min": None, "relocation_candidates": 1,
-                        "min_tracking": 0.9}
+                        "min_tracking": 0.9, "simplify": True}
 
 
 @pytest.mark.parametrize("name, value, range_text", [
@@ -77,6 +80,7 @@ def test_validation_names_the_parameter_its_value_and_its_range(name, value, ran
     (Interval(1, integer=True), [1, 10**400], [0, 1.0, True]),
     (Interval(0.0, or_none=True), [None, 0.0, 3], [-1e-9, math.inf]),
     (Choice(("a", "b")), ["a", "b"], ["c", None, 1]),
+    (Switch(False), [True, False], [None, 0, 1, "False"]),
 ])
 def test_ranges_admit_what_they_describe(range_, inside, outside):
     assert all(range_.contains(value) for value in inside)
@@ -84,13 +88,13 @@ def test_ranges_admit_what_they_describe(range_, inside, outside):
 
 
 def test_every_parameter_is_settable_from_plan():
-    flags = [word for name, text in GOOD.items() for word in (PARAMS[name].flag, text)]
+    flags = [word for name, text in GOOD.items() for word in (PARAMS[name].flag, text) if word is not None]
     args = build_parser().parse_args(["plan", P1, *flags])
     assert set(GOOD) == set(PARAMS)
     assert given(args) == {"seed": 7, "goal_bias": 0.5, "goal_expansion": "nearest", "w_r": 3.0, "h": 0.1,
                            "max_nodes": 50, "max_steps_factor": 4, "relocation_attempts": 5, "waypoints": 0,
                            "solver": "quadprog", "stability_margin_min": 0.2, "relocation_candidates": 3,
-                           "min_tracking": -1.0}
+                           "min_tracking": -1.0, "simplify": False}
 
 
 def test_omitted_flags_are_not_given():
@@ -99,7 +103,7 @@ def test_omitted_flags_are_not_given():
 
 @pytest.mark.parametrize("name", list(BAD))
 def test_a_bad_value_exits_two_with_one_line_naming_the_flag(capsys, name):
-    assert set(BAD) == set(PARAMS)
+    assert set(BAD) == {name for name, param in PARAMS.items() if not isinstance(param.range, Switch)}
     assert main(["plan", P1, PARAMS[name].flag, BAD[name]]) == 2
     lines = capsys.readouterr().err.splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: ")

@@ -25,6 +25,7 @@ L_FLIP = ROOT / "examples" / "l_bracket_flip.toml"
 def without_time(text: str) -> dict:
     data = json.loads(text)
     data.pop("planning_time_s")
+    data.pop("simplification_time_s", None)
     return data
 
 

@@ -1,0 +1,114 @@
+"""Contact-aware path simplification: every simplified plan is valid, never longer, deterministic, and written and
+read back whole."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from cmg_ompl import load_problem, plan, simplify, verify
+from cmg_ompl.cli import main
+from cmg_ompl.trajectory import Trajectory
+
+REPO = Path(__file__).resolve().parent.parent
+PROBLEMS = sorted((REPO / "problems").glob("p*.toml"))
+P1 = REPO / "problems" / "p1_move_pivot.toml"
+
+
+def counts(t: Trajectory) -> tuple[int, int, int]:
+    return t.contact_modes_in_path, t.finger_relocations, t.distinct_contact_states
+
+
+@pytest.fixture(scope="module")
+def p1_raw():
+    problem = load_problem(P1)
+    return problem, plan(problem, seed=0, time_limit=60, simplify=False).trajectory
+
+
+@pytest.mark.parametrize("path", PROBLEMS, ids=lambda p: p.stem)
+def test_simplify_keeps_every_plan_valid_and_never_lengthens_it(path):
+    problem = load_problem(path)
+    raw = plan(problem, seed=0, time_limit=60, simplify=False).trajectory
+    simplified = simplify(problem, raw, seed=0)
+    assert verify(problem, simplified).valid
+    assert simplified.solved == raw.solved
+    assert all(a <= b for a, b in zip(counts(simplified), counts(raw)))
+    assert simplified.unsimplified == raw.path_stats()
+    assert simplified.simplification_time_s > 0.0
+    assert simplified.planning_time_s == raw.planning_time_s
+
+
+def test_p1_loses_its_needless_relocations(p1_raw):
+    problem, raw = p1_raw
+    simplified = simplify(problem, raw, seed=0)
+    assert raw.finger_relocations == 3 and simplified.finger_relocations == 1
+    assert simplified.contact_modes_in_path < raw.contact_modes_in_path
+    assert simplified.steps[0].q == raw.steps[0].q
+
+
+def test_simplify_is_deterministic_for_a_seed(p1_raw):
+    problem, raw = p1_raw
+    assert simplify(problem, raw, seed=3).steps == simplify(problem, raw, seed=3).steps
+
+
+@pytest.mark.parametrize("mutation", ["floor", "teleport"])
+def test_a_mutated_plan_is_returned_valid_or_unchanged(p1_raw, mutation):
+    problem, raw = p1_raw
+    steps = list(raw.steps)
+    k = len(steps) // 2
+    x, y, theta = steps[k].q
+    steps[k] = replace(steps[k], q=(x, y - 0.2, theta) if mutation == "floor" else (x + 1.0, y, theta))
+    broken = replace(raw, steps=tuple(steps))
+    assert not verify(problem, broken).valid
+    result = simplify(problem, broken, seed=0)
+    assert result.steps == broken.steps or verify(problem, result).valid
+
+
+def test_plan_simplifies_by_default_and_the_file_round_trips():
+    problem = load_problem(P1)
+    result = plan(problem, seed=0, time_limit=60)
+    trajectory = result.trajectory
+    assert trajectory.unsimplified is not None and trajectory.simplification_time_s is not None
+    assert result.settings["simplify"] is True
+    data = json.loads(trajectory.to_json())
+    assert data["simplification_time_s"] >= 0.0
+    assert data["stats"]["distinct_contact_states"] == trajectory.distinct_contact_states
+    assert set(data["stats"]["unsimplified"]) == {"path_nodes", "contact_modes_in_path", "distinct_contact_states",
+                                                  "finger_relocations", "steps"}
+    again = Trajectory.from_json(trajectory.to_json())
+    assert again.to_json() == trajectory.to_json()
+    assert again.unsimplified == trajectory.unsimplified
+
+
+def test_no_simplify_writes_the_raw_plan_without_simplification_keys():
+    trajectory = plan(load_problem(P1), seed=0, time_limit=60, simplify=False).trajectory
+    data = json.loads(trajectory.to_json())
+    assert "simplification_time_s" not in data and "unsimplified" not in data["stats"]
+    assert data["stats"]["path_nodes"] == trajectory.path_nodes
+
+
+def test_simplify_command_writes_a_valid_shorter_plan(tmp_path, p1_raw, capsys):
+    problem, raw = p1_raw
+    source, out = tmp_path / "raw.json", tmp_path / "short.json"
+    source.write_text(raw.to_json(), encoding="utf-8")
+    assert main(["simplify", str(P1), str(source), "-o", str(out)]) == 0
+    short = Trajectory.from_json(out.read_text(encoding="utf-8"))
+    assert verify(problem, short).complete
+    assert short.contact_modes_in_path < raw.contact_modes_in_path
+    assert "contact modes 7 -> " in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("text, fault", [("{", "(json)"), ('{"format": "x"}', "format"),
+                                          ("other-problem", "problem")])
+def test_simplify_command_bad_input_is_one_line_and_exit_two(tmp_path, p1_raw, capsys, text, fault):
+    _, raw = p1_raw
+    source = tmp_path / "bad.json"
+    source.write_text(raw.to_json().replace('"p1_move_pivot"', '"p2_pick_blade"') if text == "other-problem"
+                      else text, encoding="utf-8")
+    assert main(["simplify", str(P1), str(source), "-o", str(tmp_path / "out.json")]) == 2
+    lines = capsys.readouterr().err.splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"error: {source}") and fault in lines[0]
+    assert not (tmp_path / "out.json").exists()
