@@ -21,6 +21,7 @@ from ompl import geometric as og
 from .restarts import Restarts
 from .search import RandomTreeSearch, Search
 from .settings import PARAMS, Settings
+from .shortcut import simplify
 from .setup import pose_of, set_pose
 from .trajectory import Trajectory
 
@@ -106,7 +107,7 @@ class CMGPlanner(ob.Planner):
         self.search = self.runner.best
         self.planning_time_s += time.perf_counter() - started
         best = self.search.tree.best_index()
-        self._trajectory = self.trajectory()
+        self._trajectory = self._path()
         self._add_path(best, solved)
         if solved:
             return ob.PlannerStatus(ob.PlannerStatus.EXACT_SOLUTION)
@@ -129,8 +130,14 @@ class CMGPlanner(ob.Planner):
         if self.search is None:
             raise RuntimeError(f"{type(self).__name__}.trajectory() needs a solve() first")
         if self._trajectory is None:
-            self._trajectory = self.search.trajectory(self.planning_time_s, self.runner.trees)
+            self._trajectory = self._path()
         return self._trajectory
+
+    def _path(self) -> Trajectory:
+        """The search's path, simplified (cmg_ompl.simplify, with the planner's seed and settings) when the
+        simplify parameter is on; planning_time_s does not include the simplification."""
+        raw = self.search.trajectory(self.planning_time_s, self.runner.trees)
+        return simplify(self.problem, raw, seed=self.seed, settings=self.search.settings) if self.simplify else raw
 
     def planner_data(self) -> ob.PlannerData:
         """The tree as a decoupled `ob.PlannerData` (vertices: node poses; edges: parent to child)."""

@@ -21,7 +21,7 @@ TABLE_HEADER = "| parameter | default | range | CLI flag | meaning |"
 GOOD = {"seed": "7", "goal_bias": "0.5", "goal_expansion": "nearest", "w_r": "3", "h": "0.1", "max_nodes": "50",
         "max_steps_factor": "4", "relocation_attempts": "5", "waypoints": "0", "solver": "quadprog",
         "stability_margin_min": "0.2", "relocation_candidates": "3", "min_tracking": "-1", "restarts": None,
-        "restart_schedule": "fixed"}
+        "restart_schedule": "fixed", "simplify": None}
 """A valid value other than the default for every parameter, as typed on the command line (None: a switch, its
 flag alone)."""
 
@@ -61,7 +61,8 @@ def test_the_defaults_are_valid_and_unchanged():
     assert DEFAULTS == {"seed": 0, "goal_bias": 0.75, "goal_expansion": "greedy", "w_r": 1.0, "h": 0.2,
                         "max_nodes": 200, "max_steps_factor": 10, "relocation_attempts": 10, "waypoints": 2,
                         "solver": "daqp", "stability_margin_min": None, "relocation_candidates": 1,
-                        "min_tracking": 0.9, "restarts": True, "restart_schedule": "luby"}
+                        "min_tracking": 0.9, "restarts": True, "restart_schedule": "luby",
+                        "simplify": False}
 
 
 @pytest.mark.parametrize("name, value, range_text", [
@@ -84,6 +85,7 @@ def test_validation_names_the_parameter_its_value_and_its_range(name, value, ran
     (Interval(1, integer=True), [1, 10**400], [0, 1.0, True]),
     (Interval(0.0, or_none=True), [None, 0.0, 3], [-1e-9, math.inf]),
     (Choice(("a", "b")), ["a", "b"], ["c", None, 1]),
+    (Switch(), [True, False], [None, 0, 1, "False"]),
 ])
 def test_ranges_admit_what_they_describe(range_, inside, outside):
     assert all(range_.contains(value) for value in inside)
@@ -97,7 +99,8 @@ def test_every_parameter_is_settable_from_plan():
     assert given(args) == {"seed": 7, "goal_bias": 0.5, "goal_expansion": "nearest", "w_r": 3.0, "h": 0.1,
                            "max_nodes": 50, "max_steps_factor": 4, "relocation_attempts": 5, "waypoints": 0,
                            "solver": "quadprog", "stability_margin_min": 0.2, "relocation_candidates": 3,
-                           "min_tracking": -1.0, "restarts": False, "restart_schedule": "fixed"}
+                           "min_tracking": -1.0, "restarts": False, "restart_schedule": "fixed",
+                           "simplify": True}
 
 
 def test_omitted_flags_are_not_given():
