@@ -14,13 +14,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
-from functools import cached_property
 from typing import Callable
 
 import numpy as np
 
 from . import se2
-from .admissible import goal_poses
 from .contacts import Contacts, LocalContacts, Pair
 from .fingers import Finger, FingerSampler, finger_arrays, finger_pairs, fingers_ok, initial_fingers
 from .equilibrium import held
@@ -30,7 +28,7 @@ from .mechanics import Physics, Solution, feasibility_depends_on_twist, mean_dis
 from .modes import Mode, enumerate_modes
 from .settings import Settings
 from .stability import margin_reaches, stability_margin
-from .tolerances import PENETRATION, ZERO_VELOCITY
+from .tolerances import ZERO_VELOCITY
 from .trajectory import Trajectory
 from .tree import Node, Tree
 
@@ -125,28 +123,9 @@ class Search:
 
     def _target(self, index: int, q_rand, to_goal: bool) -> np.ndarray:
         """The pose EXTEND steers node `index` toward: q_rand, or for a goal sample the goal pose with the node's own
-        values on the goal's free axes (problem.goal_for), so that a free theta asks for no turn. Where that pose
-        does not exist (it penetrates: a tilted block cannot sit at the goal's height), the nearest of the goal
-        poses that do (goal_poses)."""
-        if not to_goal:
-            return q_rand
-        q = self.tree.nodes[index].q
-        own = self.problem.goal_for(q)
-        if self.problem.environment.penetration(self.problem.obj, own) <= PENETRATION or not len(self.goal_poses):
-            return own
-        return self.goal_poses[int(np.argmin(se2.distance(self.goal_poses, q, self.settings.w_r)))]
-
-    @cached_property
-    def goal_poses(self) -> np.ndarray:
-        """The goal poses with the nominal goal on its bounded axes and the free axes on a grid
-        (admissible.goal_poses) that are free of penetration and, where any is, where the object rests on the
-        environment alone (the orientations in which it can lie there); (0, 3) when none is free."""
-        free = [q for q in goal_poses(self.problem, grid=1)
-                if self.problem.environment.penetration(self.problem.obj, q) <= PENETRATION]
-        resting = [q for q in free if held(self.problem, self.world.physics, q, np.zeros((0, 2)), np.zeros((0, 2)))]
-        poses = np.array(resting or free, dtype=float).reshape(-1, 3)
-        poses[:, 2] = se2.wrap_angle(poses[:, 2])   # EXTEND turns the short way: angles 2 pi apart are one target
-        return np.unique(poses, axis=0)
+        values on the goal's free axes (problem.goal_for). A free theta thus asks for no turn: steering to the
+        goal's nominal theta would turn the object for nothing, and away from where it can stay."""
+        return self.problem.goal_for(self.tree.nodes[index].q) if to_goal else q_rand
 
     def _sample_pose(self) -> tuple[np.ndarray, bool]:
         """SAMPLE-OBJECT-CONFIG: (the goal, True) with probability goal_bias, else (a uniform pose in the bounds,

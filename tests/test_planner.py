@@ -402,17 +402,6 @@ def test_goal_samples_keep_the_free_theta_of_the_node(p5):
     np.testing.assert_array_equal(asked[0][1], [*p5.goal[:2], math.pi / 2])
 
 
-def test_a_goal_pose_that_does_not_exist_gives_way_to_the_nearest_that_does(p5):
-    # tilted by 0.7 the block would sink into the floor at the goal: steer to the nearest resting orientation, 0
-    start = np.array([-2.5, 1.5, 0.7])
-    search = Search(p5, Settings(seed=0, goal_bias=1.0), start=start)
-    assert p5.environment.penetration(p5.obj, p5.goal_for(start)) > 0.01
-    asked = spy_on_extend(search)
-    search.run(should_stop=lambda: len(asked) > 0)
-    np.testing.assert_allclose(asked[0][1], [*p5.goal[:2], 0.0], atol=1e-12)
-    assert all(p5.environment.penetration(p5.obj, q) <= 0.01 for q in search.goal_poses)
-
-
 def test_nearest_goal_expansion_measures_to_the_goal_region(p5):
     """Node 1 is farther from the goal's nominal pose (theta 0) than node 0 but nearer its region (theta free)."""
     search = Search(p5, Settings(seed=0, goal_bias=1.0, goal_expansion="nearest"), start=np.array([0.0, 1.5, 0.0]))

@@ -1,4 +1,4 @@
-"""The one parameter table: each Settings field's declaration drives validation, the CLI flags and the README."""
+"""The one parameter table: each Settings field's declaration drives validation, the CLI flags and docs/parameters.md."""
 
 from __future__ import annotations
 
@@ -35,15 +35,15 @@ SWITCHES = {name for name, param in PARAMS.items() if isinstance(param.range, Sw
 
 
 def readme_table() -> str:
-    """The parameter table of README.md: from its header line to the first blank line."""
-    text = (REPO / "README.md").read_text(encoding="utf-8")
+    """The parameter table of docs/parameters.md: from its header line to the end."""
+    text = (REPO / "docs" / "parameters.md").read_text(encoding="utf-8") + "\n"
     start = text.index(TABLE_HEADER)
     return text[start:text.index("\n\n", start) + 1]
 
 
 def test_readme_table_is_the_generated_one():
     expected = markdown_table()
-    assert readme_table() == expected, f"README.md's parameter table differs; replace it with:\n\n{expected}"
+    assert readme_table() == expected, f"docs/parameters.md's table differs; replace it with:\n\n{expected}"
 
 
 def test_every_field_declares_its_range_flag_and_meaning():
