@@ -1,7 +1,7 @@
 """Planner variants side by side: the stability-margin filter (P4, P5) and Algorithm 1 vs Algorithm 2 (P1-P3).
 
-Each run is cmg_ompl.api.plan(problem, seed=s, time_limit=S, **variant) in a pool of spawned worker processes,
-then verify(problem, trajectory); a run succeeds when it is solved and its plan verifies. Every stability run
+Each run is cmg_ompl.api.plan(problem, seed=s, time_limit=S, **variant) on Dask (cmg_ompl.sweep, a local cluster
+of --jobs processes), then verify(problem, trajectory); a run succeeds when it is solved and its plan verifies. Every stability run
 computes the margins of its path (stability_margin_min = 0 filters nothing), so the table compares the smallest
 margin along the path (in units of the object's weight) with and without the filter. Times are the planner's own
 planning time over all runs, failures included. Prints Markdown tables, the machine and the command line.
@@ -14,10 +14,9 @@ Run from the repository root:
 from __future__ import annotations
 
 import argparse
-import multiprocessing
 import shlex
 import sys
-from concurrent.futures import ProcessPoolExecutor
+import tomllib
 from pathlib import Path
 
 if __package__ in (None, ""):  # run as a file: this checkout's packages, as with python -m
@@ -27,7 +26,8 @@ import numpy as np  # noqa: E402
 
 from benchmarks.bench_mechanics import machine  # noqa: E402
 from benchmarks.table1 import problem_file  # noqa: E402
-from cmg_ompl.sweep import parse_seeds  # noqa: E402
+from cmg_ompl.problem import load_problem  # noqa: E402
+from cmg_ompl.sweep import Run, parse_seeds, stream  # noqa: E402
 
 STABILITY_PROBLEMS = ("p4", "p5")
 ALGORITHM_PROBLEMS = ("p1", "p2", "p3")
@@ -44,27 +44,24 @@ def stability_variants(margin: float) -> dict[str, dict]:
 ALGORITHM_VARIANTS = {"Algorithm 1 (rrt)": {"planner": "rrt"}, "Algorithm 2 (random-tree)": {"planner": "random-tree"}}
 
 
-def run_one(path: str, seed: int, time_limit: float, variant: str, params: dict) -> dict:
-    """Plan and verify one run (executed in a worker): its record."""
-    from ompl import util as ou
-
-    from cmg_ompl.api import plan
-    from cmg_ompl.problem import load_problem
-    from cmg_ompl.verifier import verify
-
-    ou.setLogLevel(ou.LogLevel.LOG_WARN)
-    problem = load_problem(path)
-    trajectory = plan(problem, seed=seed, time_limit=time_limit, **params).trajectory
-    return {"problem": problem.name, "variant": variant, "seed": seed,
-            "success": trajectory.solved and verify(problem, trajectory).valid,
-            "time_s": trajectory.planning_time_s, "tree_nodes": trajectory.tree_nodes,
-            "min_margin": trajectory.min_stability_margin}
-
-
-def run_all(tasks: list[tuple], jobs: int) -> list[dict]:
-    """Every task in a spawned process pool, in task order."""
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
-        return list(pool.map(run_one, *zip(*tasks)))
+def run_all(tasks: list[tuple[Path, int, float, str, dict]], jobs: int | None) -> list[dict]:
+    """Every (task file, seed, time limit, variant, parameters) planned and verified on Dask (cmg_ompl.sweep), in
+    task order: each run's record."""
+    runs = []
+    for path, seed, time_limit, variant, params in tasks:
+        with path.open("rb") as handle:
+            task = tomllib.load(handle)
+        runs.append(Run(load_problem(path).name, variant, task, seed, time_limit, tuple(sorted(params.items()))))
+    variant_of = {run.run_key: run.source for run in runs}
+    rows = {row["run_key"]: row for row in stream(runs, jobs=jobs)}
+    records = []
+    for run in runs:
+        row = rows[run.run_key]
+        records.append({"problem": row["task"], "variant": variant_of[run.run_key], "seed": row["seed"],
+                        "success": row["solved"] is True and row["valid"] is True,
+                        "time_s": row["planning_time_s"], "tree_nodes": row["tree_nodes"],
+                        "min_margin": row.get("min_stability_margin")})
+    return records
 
 
 def spread(values: list[float], digits: int) -> str:
@@ -100,9 +97,9 @@ def main() -> None:
     parser.add_argument("--margin", type=float, default=0.05,
                         help="the filter's stability_margin_min, in object weights (default 0.05)")
     parser.add_argument("--time-limit", type=float, default=60.0, help="seconds per run (default 60)")
-    parser.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
+    parser.add_argument("--jobs", type=int, help="worker processes (default: CPU count)")
     args = parser.parse_args()
-    if not args.time_limit > 0 or args.jobs < 1 or not args.margin >= 0:
+    if not args.time_limit > 0 or (args.jobs is not None and args.jobs < 1) or not args.margin >= 0:
         parser.error("--time-limit must be > 0, --jobs >= 1 and --margin >= 0")
     parts = []
     if args.part in ("stability", "both"):
@@ -110,12 +107,12 @@ def main() -> None:
     if args.part in ("algorithms", "both"):
         parts.append(("Algorithm 1 vs Algorithm 2", ALGORITHM_PROBLEMS, ALGORITHM_VARIANTS, False))
     for title, problems, variants, with_margin in parts:
-        tasks = [(str(problem_file(name)), seed, args.time_limit, variant, params)
+        tasks = [(problem_file(name), seed, args.time_limit, variant, params)
                  for name in problems for variant, params in variants.items() for seed in args.seeds]
         print(f"\n{title}, seeds {','.join(map(str, args.seeds))}, time limit {args.time_limit:g} s\n")
         print("\n".join(table(run_all(tasks, args.jobs), with_margin)), flush=True)
     command = shlex.join(["python", "-m", "benchmarks.bench_variants", *sys.argv[1:]])
-    print(f"\nmachine: {machine()}; {args.jobs} worker processes\ncommand: {command}")
+    print(f"\nmachine: {machine()}\ncommand: {command}")
 
 
 if __name__ == "__main__":
