@@ -63,7 +63,6 @@ A faulty file raises `ProblemError` with the message ``"<file>: <key>: <fault>"`
 
 from __future__ import annotations
 
-import difflib
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -78,11 +77,11 @@ from cmg_ompl import admissible, se2
 from cmg_ompl.errors import ProblemError
 from cmg_ompl.contacts import Environment
 from cmg_ompl.polygons import Polygon, aabb_vertices, box_vertices, polygon_problems
+from cmg_ompl.keys import (Fault, as_bool, as_int, as_list, as_number, as_points, as_string, as_table, as_vector,
+                           check_keys, require)
 from cmg_ompl.tolerances import PENETRATION
 
 PLANES = ("vertical", "tabletop")
-MAX_MAGNITUDE = 1e6
-"""Every finite number in a task file lies within ±MAX_MAGNITUDE: beyond it the mechanics overflow."""
 MAX_FRICTION = 100.0
 """Friction coefficients above this are rejected: no material has them, and LPs lose precision on them."""
 MAX_FINGERS = 32
@@ -174,15 +173,6 @@ class Problem:
         return self.goal_distance(q) <= 1.0
 
 
-class _Fault(Exception):
-    """A fault at a key, before the file name is known to the raiser."""
-
-    def __init__(self, key: str, text: str) -> None:
-        super().__init__(f"{key}: {text}")
-        self.key = key
-        self.text = text
-
-
 def load_problem(path: str | PathLike[str]) -> Problem:
     """Read and validate a TOML task file; raises ProblemError("<file>: <key>: <fault>")."""
     source = str(path)
@@ -204,32 +194,32 @@ def parse_problem(data: dict, source: str) -> Problem:
         problem = _build(data, source)
         _check_start_clear(problem)
         _check_ends(problem)
-    except _Fault as fault:
+    except Fault as fault:
         raise ProblemError(f"{source}: {fault.key}: {fault.text}") from None
     return problem
 
 
 def _build(data: dict, source: str) -> Problem:
     """The Problem described by data, every key validated except the start's clearance."""
-    top = _as_table(data, "(top level)")
-    _check_keys(top, "", _TOP_KEYS)
-    name = _as_string(_require(top, "", "name"), "name")
-    description = _as_string(top.get("description", ""), "description")
-    plane = _as_string(_require(top, "", "plane"), "plane")
+    top = as_table(data, "(top level)")
+    check_keys(top, "", _TOP_KEYS)
+    name = as_string(require(top, "", "name"), "name")
+    description = as_string(top.get("description", ""), "description")
+    plane = as_string(require(top, "", "plane"), "plane")
     if plane not in PLANES:
-        raise _Fault("plane", f"unknown plane {plane!r} (expected one of {', '.join(map(repr, PLANES))})")
-    gravity = _as_number(top.get("gravity", DEFAULT_GRAVITY), "gravity")
+        raise Fault("plane", f"unknown plane {plane!r} (expected one of {', '.join(map(repr, PLANES))})")
+    gravity = as_number(top.get("gravity", DEFAULT_GRAVITY), "gravity")
     if gravity <= 0.0:
-        raise _Fault("gravity", f"must be > 0, got {gravity:g}")
-    obj, mu, support_mu = _parse_object(_as_table(_require(top, "", "object"), "object"), plane)
-    fingers = _parse_fingers(_as_table(_require(top, "", "fingers"), "fingers"), len(obj.vertices))
+        raise Fault("gravity", f"must be > 0, got {gravity:g}")
+    obj, mu, support_mu = _parse_object(as_table(require(top, "", "object"), "object"), plane)
+    fingers = _parse_fingers(as_table(require(top, "", "fingers"), "fingers"), len(obj.vertices))
     obstacles = _parse_obstacles(top.get("obstacles", []))
-    bounds = _parse_bounds(_as_table(_require(top, "", "bounds"), "bounds"))
-    start, start_fingers = _parse_start(_as_table(_require(top, "", "start"), "start"), bounds, obj, fingers)
-    goal_table = _as_table(_require(top, "", "goal"), "goal")
+    bounds = _parse_bounds(as_table(require(top, "", "bounds"), "bounds"))
+    start, start_fingers = _parse_start(as_table(require(top, "", "start"), "start"), bounds, obj, fingers)
+    goal_table = as_table(require(top, "", "goal"), "goal")
     goal, tolerance = _parse_goal(goal_table, bounds)
-    at_rest = _as_bool(goal_table.get("at_rest", False), "goal.at_rest")
-    max_nodes, time_limit = _parse_planner(_as_table(top.get("planner", {}), "planner"))
+    at_rest = as_bool(goal_table.get("at_rest", False), "goal.at_rest")
+    max_nodes, time_limit = _parse_planner(as_table(top.get("planner", {}), "planner"))
     return Problem(name=name, description=description, plane=plane, gravity=gravity, obj=obj, mu=mu,
                    support_mu=support_mu, fingers=fingers, obstacles=obstacles, start=start,
                    start_fingers=start_fingers, goal=goal,
@@ -241,7 +231,7 @@ def _check_start_clear(problem: Problem) -> None:
     """Raise a fault when the start pose penetrates the obstacles deeper than PENETRATION."""
     depth = problem.environment.penetration(problem.obj, problem.start)
     if depth > PENETRATION:
-        raise _Fault("start.q", f"the object penetrates an obstacle by {depth:.3g} (> {PENETRATION:g})")
+        raise Fault("start.q", f"the object penetrates an obstacle by {depth:.3g} (> {PENETRATION:g})")
 
 
 def _check_ends(problem: Problem) -> None:
@@ -249,17 +239,17 @@ def _check_ends(problem: Problem) -> None:
     for key, fault in (("start.q", admissible.start_fault), ("goal.q", admissible.goal_fault)):
         text = fault(problem)
         if text is not None:
-            raise _Fault(key, text)
+            raise Fault(key, text)
 
 
 def _parse_object(table: dict, plane: str) -> tuple[Polygon, float, float]:
     """The object polygon, its environment friction and its support friction (0 when vertical)."""
-    _check_keys(table, "object", _OBJECT_KEYS)
+    check_keys(table, "object", _OBJECT_KEYS)
     polygon = _parse_shape(table, "object", _object_box)
-    mu = _friction(_require(table, "object", "mu"), "object.mu")
+    mu = _friction(require(table, "object", "mu"), "object.mu")
     if plane == "vertical":
         if "support_mu" in table:
-            raise _Fault("object.support_mu", "only a tabletop problem has support friction (it would be ignored)")
+            raise Fault("object.support_mu", "only a tabletop problem has support friction (it would be ignored)")
         return polygon, mu, 0.0
     support_mu = _friction(table.get("support_mu", DEFAULT_SUPPORT_MU), "object.support_mu")
     return polygon, mu, support_mu
@@ -267,12 +257,12 @@ def _parse_object(table: dict, plane: str) -> tuple[Polygon, float, float]:
 
 def _parse_obstacles(value: Any) -> tuple[Polygon, ...]:
     """The obstacle polygons of the ``[[obstacles]]`` array (may be empty)."""
-    items = _as_list(value, "obstacles")
+    items = as_list(value, "obstacles")
     obstacles = []
     for index, item in enumerate(items):
         key = f"obstacles[{index}]"
-        table = _as_table(item, key)
-        _check_keys(table, key, _SHAPE_KEYS)
+        table = as_table(item, key)
+        check_keys(table, key, _SHAPE_KEYS)
         obstacles.append(_parse_shape(table, key, _world_box))
     return tuple(obstacles)
 
@@ -282,18 +272,18 @@ def _parse_shape(table: dict, prefix: str, box_reader) -> Polygon:
     has_box, has_vertices = "box" in table, "vertices" in table
     if has_box == has_vertices:
         which = "both" if has_box else "neither"
-        raise _Fault(prefix, f"give exactly one of 'box' and 'vertices' (got {which})")
+        raise Fault(prefix, f"give exactly one of 'box' and 'vertices' (got {which})")
     if has_box:
         return box_reader(table["box"], f"{prefix}.box")
     key = f"{prefix}.vertices"
-    return _checked_polygon(_as_points(table["vertices"], key), key)
+    return _checked_polygon(as_points(table["vertices"], key), key)
 
 
 def _object_box(value: Any, key: str) -> Polygon:
     """The centred box of ``[width, height]``."""
-    width, height = _as_vector(value, key, 2)
+    width, height = as_vector(value, key, 2)
     if width <= 0.0 or height <= 0.0:
-        raise _Fault(key, f"width and height must be > 0, got [{width:g}, {height:g}]")
+        raise Fault(key, f"width and height must be > 0, got [{width:g}, {height:g}]")
     return _checked_polygon(box_vertices(width, height), key)
 
 
@@ -307,23 +297,23 @@ def _checked_polygon(vertices: np.ndarray, key: str) -> Polygon:
     """The Polygon of vertices, or the fault polygon_problems finds at key."""
     fault = polygon_problems(vertices)
     if fault is not None:
-        raise _Fault(key, fault)
+        raise Fault(key, fault)
     return Polygon(_readonly(vertices))
 
 
 def _parse_fingers(table: dict, edge_count: int) -> FingerSpec:
     """The finger specification; edge_count is the object's number of edges."""
-    _check_keys(table, "fingers", _FINGER_KEYS)
-    count = _as_int(_require(table, "fingers", "count"), "fingers.count")
+    check_keys(table, "fingers", _FINGER_KEYS)
+    count = as_int(require(table, "fingers", "count"), "fingers.count")
     if not 1 <= count <= MAX_FINGERS:
-        raise _Fault("fingers.count", f"must be between 1 and {MAX_FINGERS}, got {count}")
-    mu = _friction(_require(table, "fingers", "mu"), "fingers.mu")
-    max_force = _as_number(table.get("max_normal_force", math.inf), "fingers.max_normal_force", allow_inf=True)
+        raise Fault("fingers.count", f"must be between 1 and {MAX_FINGERS}, got {count}")
+    mu = _friction(require(table, "fingers", "mu"), "fingers.mu")
+    max_force = as_number(table.get("max_normal_force", math.inf), "fingers.max_normal_force", allow_inf=True)
     if max_force <= 0.0:
-        raise _Fault("fingers.max_normal_force", f"must be > 0, got {max_force:g}")
-    size = _as_number(table.get("size", 0.0), "fingers.size")
+        raise Fault("fingers.max_normal_force", f"must be > 0, got {max_force:g}")
+    size = as_number(table.get("size", 0.0), "fingers.size")
     if size < 0.0:
-        raise _Fault("fingers.size", f"must be >= 0, got {size:g}")
+        raise Fault("fingers.size", f"must be >= 0, got {size:g}")
     return FingerSpec(
         count=count,
         mu=mu,
@@ -337,14 +327,14 @@ def _parse_fingers(table: dict, edge_count: int) -> FingerSpec:
 def _parse_forbidden(value: Any, edge_count: int) -> tuple[int, ...]:
     """The sorted forbidden edge indices, each in range, distinct, leaving at least one edge allowed."""
     key = "fingers.forbidden_edges"
-    edges = [_as_int(item, f"{key}[{i}]") for i, item in enumerate(_as_list(value, key))]
+    edges = [as_int(item, f"{key}[{i}]") for i, item in enumerate(as_list(value, key))]
     for i, edge in enumerate(edges):
         if not 0 <= edge < edge_count:
-            raise _Fault(f"{key}[{i}]", f"edge {edge} out of range (the object has edges 0..{edge_count - 1})")
+            raise Fault(f"{key}[{i}]", f"edge {edge} out of range (the object has edges 0..{edge_count - 1})")
         if edge in edges[:i]:
-            raise _Fault(f"{key}[{i}]", f"edge {edge} is listed twice")
+            raise Fault(f"{key}[{i}]", f"edge {edge} is listed twice")
     if len(edges) == edge_count:
-        raise _Fault(key, "every edge is forbidden: a finger could touch nothing")
+        raise Fault(key, "every edge is forbidden: a finger could touch nothing")
     return tuple(sorted(edges))
 
 
@@ -353,24 +343,24 @@ def _parse_workspaces(value: Any, count: int) -> tuple[tuple[float, float, float
     if value is None:
         return None
     key = "fingers.workspaces"
-    items = _as_list(value, key)
+    items = as_list(value, key)
     if len(items) != count:
-        raise _Fault(key, f"expected one workspace per finger ({count}), got {len(items)}")
+        raise Fault(key, f"expected one workspace per finger ({count}), got {len(items)}")
     return tuple(_as_box(item, f"{key}[{i}]") for i, item in enumerate(items))
 
 
 def _parse_bounds(table: dict) -> np.ndarray:
     """The (3, 2) sampling bounds, rows x, y, theta."""
-    _check_keys(table, "bounds", _BOUNDS_KEYS)
+    check_keys(table, "bounds", _BOUNDS_KEYS)
     rows = []
     for axis in _AXES:
         key = f"bounds.{axis}"
         if axis == "theta" and axis not in table:
             rows.append(DEFAULT_THETA_BOUNDS)
             continue
-        low, high = _as_vector(_require(table, "bounds", axis), key, 2)
+        low, high = as_vector(require(table, "bounds", axis), key, 2)
         if low >= high:
-            raise _Fault(key, f"min must be < max, got [{low:g}, {high:g}]")
+            raise Fault(key, f"min must be < max, got [{low:g}, {high:g}]")
         rows.append((low, high))
     return np.array(rows)
 
@@ -378,17 +368,17 @@ def _parse_bounds(table: dict) -> np.ndarray:
 def _parse_start(table: dict, bounds: np.ndarray, obj: Polygon,
                  fingers: FingerSpec) -> tuple[np.ndarray, tuple[tuple[int, float, float], ...]]:
     """The start pose (inside the bounds) and the fingers already on the object, as (edge, x, y)."""
-    _check_keys(table, "start", _START_KEYS)
-    q = _pose_in_bounds(_require(table, "start", "q"), "start.q", bounds)
+    check_keys(table, "start", _START_KEYS)
+    q = _pose_in_bounds(require(table, "start", "q"), "start.q", bounds)
     points = table.get("fingers", [])
     if not isinstance(points, list):
-        raise _Fault("start.fingers", f"expected an array of [x, y] points, got {type(points).__name__}")
+        raise Fault("start.fingers", f"expected an array of [x, y] points, got {type(points).__name__}")
     if len(points) > fingers.count:
-        raise _Fault("start.fingers", f"{len(points)} fingers given but fingers.count is {fingers.count}")
+        raise Fault("start.fingers", f"{len(points)} fingers given but fingers.count is {fingers.count}")
     placed = []
     for k, point in enumerate(points):
         key = f"start.fingers[{k}]"
-        x, y = _as_vector(point, key, 2)
+        x, y = as_vector(point, key, 2)
         placed.append((_finger_edge(obj, fingers, np.array([x, y]), key), float(x), float(y)))
     return q, tuple(placed)
 
@@ -401,159 +391,65 @@ def _finger_edge(obj: Polygon, fingers: FingerSpec, point: np.ndarray, key: str)
     tol = 1e-9 * max(1.0, float(np.abs(obj.vertices).max()))
     on = np.flatnonzero((across <= tol) & (along >= -tol) & (along <= obj.edge_lengths + tol))
     if len(on) == 0:
-        raise _Fault(key, f"point ({point[0]:g}, {point[1]:g}) is not on the object's boundary")
+        raise Fault(key, f"point ({point[0]:g}, {point[1]:g}) is not on the object's boundary")
     if len(on) > 1:
-        raise _Fault(key, f"point ({point[0]:g}, {point[1]:g}) is a vertex: a finger needs an edge's interior")
+        raise Fault(key, f"point ({point[0]:g}, {point[1]:g}) is a vertex: a finger needs an edge's interior")
     edge = int(on[0])
     if edge in fingers.forbidden_edges:
-        raise _Fault(key, f"point ({point[0]:g}, {point[1]:g}) is on forbidden edge {edge}")
+        raise Fault(key, f"point ({point[0]:g}, {point[1]:g}) is on forbidden edge {edge}")
     return edge
 
 
 def _parse_goal(table: dict, bounds: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The goal pose (inside the bounds) and the goal ellipse's semi-axes (> 0, inf frees an axis)."""
-    _check_keys(table, "goal", _GOAL_KEYS)
-    goal = _pose_in_bounds(_require(table, "goal", "q"), "goal.q", bounds)
+    check_keys(table, "goal", _GOAL_KEYS)
+    goal = _pose_in_bounds(require(table, "goal", "q"), "goal.q", bounds)
     key = "goal.tolerance"
-    tolerance = _as_vector(_require(table, "goal", "tolerance"), key, 3, allow_inf=True)
+    tolerance = as_vector(require(table, "goal", "tolerance"), key, 3, allow_inf=True)
     for axis, value in zip(_AXES, tolerance):
         if value <= 0.0:
-            raise _Fault(key, f"the {axis} tolerance must be > 0, got {value:g}")
+            raise Fault(key, f"the {axis} tolerance must be > 0, got {value:g}")
     return goal, tolerance
 
 
 def _pose_in_bounds(value: Any, key: str, bounds: np.ndarray) -> np.ndarray:
     """A pose [x, y, theta] whose raw components lie inside the bounds."""
-    pose = _as_vector(value, key, 3)
+    pose = as_vector(value, key, 3)
     for axis, component, (low, high) in zip(_AXES, pose, bounds):
         if not low <= component <= high:
-            raise _Fault(key, f"{axis} = {component:g} is outside the bounds [{low:g}, {high:g}]")
+            raise Fault(key, f"{axis} = {component:g} is outside the bounds [{low:g}, {high:g}]")
     return pose
 
 
 def _parse_planner(table: dict) -> tuple[int | None, float | None]:
     """The termination settings (max_nodes, time_limit), None when absent."""
-    _check_keys(table, "planner", _PLANNER_KEYS)
+    check_keys(table, "planner", _PLANNER_KEYS)
     max_nodes = None
     if "max_nodes" in table:
-        max_nodes = _as_int(table["max_nodes"], "planner.max_nodes")
+        max_nodes = as_int(table["max_nodes"], "planner.max_nodes")
         if max_nodes < 1:
-            raise _Fault("planner.max_nodes", f"must be >= 1, got {max_nodes}")
+            raise Fault("planner.max_nodes", f"must be >= 1, got {max_nodes}")
     time_limit = None
     if "time_limit" in table:
-        time_limit = _as_number(table["time_limit"], "planner.time_limit")
+        time_limit = as_number(table["time_limit"], "planner.time_limit")
         if time_limit <= 0.0:
-            raise _Fault("planner.time_limit", f"must be > 0, got {time_limit:g}")
+            raise Fault("planner.time_limit", f"must be > 0, got {time_limit:g}")
     return max_nodes, time_limit
 
 
 def _friction(value: Any, key: str) -> float:
     """A friction coefficient: a number in [0, MAX_FRICTION]."""
-    mu = _as_number(value, key)
+    mu = as_number(value, key)
     if not 0.0 <= mu <= MAX_FRICTION:
-        raise _Fault(key, f"friction must be in [0, {MAX_FRICTION:g}], got {mu:g}")
+        raise Fault(key, f"friction must be in [0, {MAX_FRICTION:g}], got {mu:g}")
     return mu
 
 
 def _as_box(value: Any, key: str) -> tuple[float, float, float, float]:
     """A world box [xmin, ymin, xmax, ymax] with min < max on both axes."""
-    xmin, ymin, xmax, ymax = (float(v) for v in _as_vector(value, key, 4))
+    xmin, ymin, xmax, ymax = (float(v) for v in as_vector(value, key, 4))
     if xmin >= xmax or ymin >= ymax:
-        raise _Fault(key, f"need xmin < xmax and ymin < ymax, got [{xmin:g}, {ymin:g}, {xmax:g}, {ymax:g}]")
+        raise Fault(key, f"need xmin < xmax and ymin < ymax, got [{xmin:g}, {ymin:g}, {xmax:g}, {ymax:g}]")
     return xmin, ymin, xmax, ymax
 
 
-def _join(prefix: str, name: str) -> str:
-    """The dotted key of name inside the table at prefix."""
-    return f"{prefix}.{name}" if prefix else name
-
-
-def _check_keys(table: dict, prefix: str, known: tuple[str, ...]) -> None:
-    """Raise a fault for the first key of table that is not known, suggesting the closest known key."""
-    for name in table:
-        if name not in known:
-            close = difflib.get_close_matches(name, known, n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else f" (known keys: {', '.join(known)})"
-            raise _Fault(_join(prefix, name), f"unknown key{hint}")
-
-
-def _require(table: dict, prefix: str, name: str) -> Any:
-    """The value of a required key."""
-    if name not in table:
-        raise _Fault(_join(prefix, name), "missing required key")
-    return table[name]
-
-
-def _type_name(value: Any) -> str:
-    """How a TOML value's type reads in an error message."""
-    names = {bool: "a boolean", int: "an integer", float: "a number", str: "a string", list: "an array",
-             dict: "a table"}
-    return names.get(type(value), f"a {type(value).__name__}")
-
-
-def _as_table(value: Any, key: str) -> dict:
-    """value, which must be a TOML table."""
-    if not isinstance(value, dict):
-        raise _Fault(key, f"expected a table, got {_type_name(value)}")
-    return value
-
-
-def _as_list(value: Any, key: str) -> list:
-    """value, which must be a TOML array."""
-    if not isinstance(value, list):
-        raise _Fault(key, f"expected an array, got {_type_name(value)}")
-    return value
-
-
-def _as_string(value: Any, key: str) -> str:
-    """value, which must be a string."""
-    if not isinstance(value, str):
-        raise _Fault(key, f"expected a string, got {_type_name(value)}")
-    return value
-
-
-def _as_bool(value: Any, key: str) -> bool:
-    """value, which must be a boolean."""
-    if not isinstance(value, bool):
-        raise _Fault(key, f"expected a boolean (true or false), got {_type_name(value)}")
-    return value
-
-
-def _as_int(value: Any, key: str) -> int:
-    """value, which must be an integer (not a boolean, not a float)."""
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise _Fault(key, f"expected an integer, got {_type_name(value)}")
-    return value
-
-
-def _as_number(value: Any, key: str, allow_inf: bool = False) -> float:
-    """value as a float: an integer or float, never a boolean or NaN; inf only when allowed."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise _Fault(key, f"expected a number, got {_type_name(value)}")
-    try:
-        number = float(value)
-    except OverflowError:
-        raise _Fault(key, f"must be within ±{MAX_MAGNITUDE:g}, got an integer of {len(str(abs(value)))} digits") from None
-    if math.isnan(number):
-        raise _Fault(key, "NaN is not allowed")
-    if math.isinf(number) and not allow_inf:
-        raise _Fault(key, "must be finite")
-    if math.isfinite(number) and abs(number) > MAX_MAGNITUDE:
-        raise _Fault(key, f"must be within ±{MAX_MAGNITUDE:g}, got {number:g}")
-    return number
-
-
-def _as_vector(value: Any, key: str, length: int, allow_inf: bool = False) -> np.ndarray:
-    """An array of exactly length numbers."""
-    items = _as_list(value, key)
-    if len(items) != length:
-        raise _Fault(key, f"expected {length} numbers, got {len(items)}")
-    return np.array([_as_number(item, f"{key}[{i}]", allow_inf) for i, item in enumerate(items)])
-
-
-def _as_points(value: Any, key: str) -> np.ndarray:
-    """An (N, 2) array of [x, y] points, N >= 3."""
-    items = _as_list(value, key)
-    if len(items) < 3:
-        raise _Fault(key, f"a polygon needs at least 3 vertices, got {len(items)}")
-    return np.array([_as_vector(item, f"{key}[{i}]", 2) for i, item in enumerate(items)])
