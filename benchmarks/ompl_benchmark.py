@@ -13,6 +13,12 @@ them side by side (0.2 is CMGPlanner's step h). BITstar has no range and runs on
 Run from the repository root:
   python -m benchmarks.ompl_benchmark [--problems p1,p2] [--planners cmg,rrt,rrtconnect,kpiece1,rrtstar,bitstar]
                                       [--ranges default,0.2,0.5] [--runs N] [--time-limit S] [--seed N] [--out DIR]
+                                      [--jobs N | --scheduler ADDRESS] [--runs-per-job K]
+
+With --jobs or --scheduler the runs are split into Dask jobs, one per problem, planner and slice of --runs-per-job
+runs, each in a fresh process with its own OMPL seed (--seed + the job's index; CMG's runs keep their run numbers
+as seeds); their logs DIR/<problem>-<planner>-r<first run>.log merge into one database, as
+`ompl_benchmark_statistics a.log b.log -d benchmark.db` would.
 
 It writes DIR/<problem>.log (OMPL's benchmark log), converts all logs into DIR/benchmark.db (ompl.tools'
 readBenchmarkLog, as ompl_benchmark_statistics does) and prints a Markdown summary per problem read back from the
@@ -41,7 +47,9 @@ import contextlib
 import logging
 import sqlite3
 import statistics
+import subprocess
 import sys
+import tempfile
 from collections import Counter
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -55,10 +63,12 @@ from ompl import tools as ot  # noqa: E402
 from ompl import util as ou  # noqa: E402
 
 from benchmarks.table1 import parse_problems  # noqa: E402
+from cmg_ompl.atomic import write_atomic  # noqa: E402
 from cmg_ompl.baseline import (QuasistaticMotionValidator, baseline_trajectory, make_baseline_setup,  # noqa: E402
                                path_poses)
 from cmg_ompl.planner import CMGPlanner  # noqa: E402
 from cmg_ompl.problem import Problem, load_problem  # noqa: E402
+from cmg_ompl.sweep import quiet_dask  # noqa: E402
 from cmg_ompl.trajectory import Trajectory  # noqa: E402
 from cmg_ompl.verifier import verify  # noqa: E402
 
@@ -156,6 +166,14 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     parser.add_argument("--time-limit", type=positive(float), default=10.0, help="seconds per run (default 10)")
     parser.add_argument("--seed", type=positive(int), default=1, help="OMPL's global seed (default 1)")
     parser.add_argument("--out", type=Path, default=Path("ompl_benchmark"), help="output directory")
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument("--jobs", type=positive(int), help="split the runs into Dask jobs on a local cluster of N "
+                                                          "processes (default: everything in this process)")
+    where.add_argument("--scheduler", help="split the runs into jobs on this Dask scheduler's cluster")
+    parser.add_argument("--runs-per-job", type=positive(int), default=1,
+                        help="runs of one planner per distributed job (default 1)")
+    parser.add_argument("--first-run", type=int, default=0, help=argparse.SUPPRESS)
+    parser.add_argument("--logs-only", action="store_true", help=argparse.SUPPRESS)
     return parser.parse_args(argv)
 
 
@@ -163,12 +181,12 @@ class RunRecorder:
     """Per-run extras collected by the pre- and post-run events, patched into the experiment afterwards; each run
     ends with a progress line on stderr (of `runs` per planner)."""
 
-    def __init__(self, problem: Problem, runs: int):
+    def __init__(self, problem: Problem, runs: int, first_run: int = 0):
         self.problem = problem
         self.runs = runs
         self.extras: dict[str, list[dict[str, str]]] = {}
         self.cmg_settings: dict[str, str] = {}
-        self.cmg_runs = 0
+        self.cmg_runs = first_run
 
     def pre_run(self, planner: ob.Planner) -> None:
         """Zero the validator's counters and forget its carriers; give CMG run k the seed k."""
@@ -242,8 +260,9 @@ def _validator(planner: ob.Planner) -> QuasistaticMotionValidator:
 
 
 def run_problem(path: Path, planners: Sequence[str], ranges: Sequence[str | float], runs: int, time_limit: float,
-                out: Path) -> Path:
-    """Benchmark the planners (the ranged ones once per range) on one problem; returns the log file written."""
+                out: Path, first_run: int = 0, log_name: str | None = None) -> Path:
+    """Benchmark the planners (the ranged ones once per range) on one problem, CMG's runs seeded from first_run on;
+    returns the log file written (out/<problem>.log unless log_name is given)."""
     problem = load_problem(path)
     ss = make_baseline_setup(problem)
     benchmark = ot.Benchmark(ss, problem.name)
@@ -251,14 +270,14 @@ def run_problem(path: Path, planners: Sequence[str], ranges: Sequence[str | floa
         benchmark.addPlannerAllocator(lambda si: CMGPlanner(si, problem, name=CMG_NAME))
     for allocator in allocators(planners, ranges):
         benchmark.addPlannerAllocator(allocator)
-    recorder = RunRecorder(problem, runs)
+    recorder = RunRecorder(problem, runs, first_run)
     benchmark.setPreRunEvent(recorder.pre_run)
     benchmark.setPostRunEvent(recorder.post_run)
     request = ot.Request(maxTime=time_limit, runCount=runs, displayProgress=False, saveConsoleOutput=False,
                          simplify=False)
     benchmark.benchmark(request)
     recorder.patch(benchmark.getRecordedExperimentData())
-    log_file = out / f"{problem.name}.log"
+    log_file = out / (log_name or f"{problem.name}.log")
     benchmark.saveResultsToFile(str(log_file))
     print(f"wrote {log_file}", file=sys.stderr, flush=True)
     return log_file
@@ -335,17 +354,71 @@ def summary(database: Path) -> str:
     return "\n".join(lines)
 
 
+def jobs_of(args: argparse.Namespace) -> list[list[str]]:
+    """The command lines of the distributed jobs: one per problem, planner and slice of at most --runs-per-job
+    runs, each with its own OMPL seed (args.seed + job index) and CMG seeds (the slice's run numbers)."""
+    ranges = ",".join(str(r) for r in args.ranges)
+    jobs = []
+    for path in args.problems:
+        for planner in args.planners:
+            for first in range(0, args.runs, args.runs_per_job):
+                count = min(args.runs_per_job, args.runs - first)
+                jobs.append(["--problems", path.stem, "--planners", planner, "--ranges", ranges, "--runs", str(count),
+                             "--first-run", str(first), "--time-limit", str(args.time_limit),
+                             "--seed", str(args.seed + len(jobs)), "--logs-only"])
+    return jobs
+
+
+def run_job(argv: list[str]) -> tuple[str, str]:
+    """One job in a fresh process (OMPL's seed can be set only once per process): its log's name and text. The
+    worker needs this repository at the same path."""
+    with tempfile.TemporaryDirectory() as folder:
+        subprocess.run([sys.executable, str(Path(__file__).resolve()), *argv, "--out", folder], check=True,
+                       capture_output=True, text=True)
+        log_file = next(Path(folder).glob("*.log"))
+        return log_file.name, log_file.read_text()
+
+
+def run_distributed(args: argparse.Namespace) -> list[Path]:
+    """Every job on Dask (a LocalCluster of --jobs processes or --scheduler's cluster); the logs written to --out."""
+    from distributed import Client, LocalCluster, as_completed
+
+    jobs = jobs_of(args)
+    with contextlib.ExitStack() as stack:
+        if args.scheduler:
+            client = stack.enter_context(Client(args.scheduler, timeout="20s"))
+        else:
+            cluster = stack.enter_context(LocalCluster(n_workers=args.jobs, threads_per_worker=1,
+                                                       dashboard_address=":0"))
+            client = stack.enter_context(Client(cluster))
+        logs = []
+        for done, future in enumerate(as_completed(client.map(run_job, jobs, pure=False)), start=1):
+            name, text = future.result()
+            logs.append(args.out / name)
+            write_atomic(logs[-1], text)
+            print(f"job {done}/{len(jobs)}: wrote {logs[-1]}", file=sys.stderr, flush=True)
+    return sorted(logs)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = parse_args(argv)
     ou.RNG.setSeed(args.seed)
     ou.setLogLevel(ou.LOG_ERROR)  # RRTConnect warns about every invalid goal sample
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     args.out.mkdir(parents=True, exist_ok=True)
-    logs = []
-    for path in args.problems:
-        print(f"benchmarking {path.stem}: {', '.join(args.planners)}, {args.runs} runs x {args.time_limit:g} s",
-              file=sys.stderr, flush=True)
-        logs.append(run_problem(path, args.planners, args.ranges, args.runs, args.time_limit, args.out))
+    if args.jobs or args.scheduler:
+        quiet_dask()
+        logs = run_distributed(args)
+    else:
+        logs = []
+        for path in args.problems:
+            print(f"benchmarking {path.stem}: {', '.join(args.planners)}, {args.runs} runs x {args.time_limit:g} s",
+                  file=sys.stderr, flush=True)
+            job_log = f"{path.stem}-{'-'.join(args.planners)}-r{args.first_run}.log" if args.logs_only else None
+            logs.append(run_problem(path, args.planners, args.ranges, args.runs, args.time_limit, args.out,
+                                    args.first_run, job_log))
+    if args.logs_only:
+        return 0
     database = args.out / DATABASE
     write_database(logs, database)
     print(f"wrote {database}", file=sys.stderr, flush=True)

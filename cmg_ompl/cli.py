@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
-import logging
 import os
 import sys
 import time
@@ -274,7 +273,7 @@ def _verify(args) -> int:
 
 
 def _sweep(args) -> int:
-    from .sweep import make_runs, sweep
+    from .sweep import make_runs, quiet_dask, sweep
 
     out = Path(args.out)
     if out.exists() and not out.is_dir():
@@ -282,7 +281,7 @@ def _sweep(args) -> int:
     if importlib.util.find_spec("distributed") is None:
         raise UsageError("sweep needs Dask distributed: pip install 'cmg-ompl[sweep]'")
 
-    logging.getLogger("distributed").setLevel(logging.ERROR)
+    quiet_dask()
     runs = make_runs([Path(task) for task in args.tasks], args.seeds, args.time_limit, given(args))
     where = f"the scheduler at {args.scheduler}" if args.scheduler else \
         f"a local cluster of {args.jobs or os.cpu_count()} processes"

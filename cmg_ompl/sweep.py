@@ -16,7 +16,9 @@ import argparse
 import csv
 import hashlib
 import io
+import importlib
 import json
+import logging
 import math
 import time
 import tomllib
@@ -135,6 +137,14 @@ class Progress:
         filled = width * self.done // max(self.total, 1)
         return (f"[{'#' * filled}{'.' * (width - filled)}] {self.done}/{self.total} runs, {self.failures} "
                 f"failed, {elapsed:.0f} s, {left_text}")
+
+
+def quiet_dask() -> None:
+    """Only errors from distributed's loggers (each has its own level, set from dask's config at import)."""
+    importlib.import_module("distributed")  # creates its loggers
+    for name in list(logging.root.manager.loggerDict):
+        if name == "distributed" or name.startswith("distributed."):
+            logging.getLogger(name).setLevel(logging.ERROR)
 
 
 @contextmanager
