@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass
+from pathlib import Path
 
 import pytest
 
-from cmg_ompl import verify
+from cmg_ompl import load_problem, verify
 from cmg_ompl.api import plan
 from cmg_ompl.restarts import Restarts, cap_factor, luby
 from cmg_ompl.search import Search
@@ -103,3 +104,10 @@ def test_the_next_tree_draws_from_the_next_stream_of_the_same_seed(p3):
     single = Search(p3, Settings(seed=4, max_nodes=3))
     single.run()
     assert [tuple(n.q) for n in single.tree.nodes] == poses[0]
+
+
+def test_the_box_corner_example_stays_solved():
+    # a user's tabletop task nobody tuned for: one 200-node tree rarely solves it, the defaults do
+    problem = load_problem(Path(__file__).resolve().parent.parent / "examples" / "box_corner.toml")
+    trajectory = plan(problem, seed=0, time_limit=60.0).trajectory
+    assert verify(problem, trajectory).complete, verify(problem, trajectory).summary()
