@@ -37,7 +37,7 @@ def row(path: Path, seed_list: list[int]) -> str:
     simplified = {key: [] for key in COUNTS}
     planning, simplifying, valid = [], [], 0
     for seed in seed_list:
-        trajectory = plan(problem, seed=seed, time_limit=problem.time_limit or 60.0).trajectory
+        trajectory = plan(problem, seed=seed, time_limit=problem.time_limit or 60.0, simplify=True).trajectory
         stats = trajectory.stats()
         for key in COUNTS:
             raw[key].append(stats["unsimplified"][key])
