@@ -54,32 +54,31 @@ def type_name(value: Any) -> str:
     return names.get(type(value), f"a {type(value).__name__}")
 
 
+def _typed(value: Any, key: str, kind: type, expected: str) -> Any:
+    """value, which must be of the kind (a Fault saying what was expected otherwise)."""
+    if not isinstance(value, kind):
+        raise Fault(key, f"expected {expected}, got {type_name(value)}")
+    return value
+
+
 def as_table(value: Any, key: str) -> dict:
     """value, which must be a TOML table."""
-    if not isinstance(value, dict):
-        raise Fault(key, f"expected a table, got {type_name(value)}")
-    return value
+    return _typed(value, key, dict, "a table")
 
 
 def as_list(value: Any, key: str) -> list:
     """value, which must be a TOML array."""
-    if not isinstance(value, list):
-        raise Fault(key, f"expected an array, got {type_name(value)}")
-    return value
+    return _typed(value, key, list, "an array")
 
 
 def as_string(value: Any, key: str) -> str:
     """value, which must be a string."""
-    if not isinstance(value, str):
-        raise Fault(key, f"expected a string, got {type_name(value)}")
-    return value
+    return _typed(value, key, str, "a string")
 
 
 def as_bool(value: Any, key: str) -> bool:
     """value, which must be a boolean."""
-    if not isinstance(value, bool):
-        raise Fault(key, f"expected a boolean (true or false), got {type_name(value)}")
-    return value
+    return _typed(value, key, bool, "a boolean (true or false)")
 
 
 def as_int(value: Any, key: str) -> int:
