@@ -67,3 +67,15 @@ def test_variants_that_cannot_end_are_dropped_with_the_reason():
     assert big.problem is None and "goal.q: the goal region holds no pose free of penetration" in big.reason
     assert found["p1_move_pivot [mirrored]"].problem is not None
     assert {v.family for v in found.values()} <= set(FAMILIES)
+
+
+@pytest.mark.parametrize("name", ["p1_move_pivot", "p2_pick_blade", "p4_cliff"])
+@pytest.mark.parametrize("family", ["mirrored", "world-scaled", "friction"])
+def test_variants_of_the_problems_plan_to_plans_that_start_and_end_at_rest(name, family):
+    from cmg_ompl import verify
+    from cmg_ompl.api import plan
+
+    variant = next(v for v in variants(task(ROOT / "problems" / f"{name}.toml"), name, (family,)) if v.problem)
+    trajectory = plan(variant.problem, seed=0, time_limit=30.0).trajectory
+    report = verify(variant.problem, trajectory)
+    assert report.complete, report.summary()
