@@ -9,12 +9,16 @@
 from __future__ import annotations
 
 import itertools
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .equilibrium import held, rest_residual, slack
 from .mechanics import Physics
 from .tolerances import PENETRATION
+
+if TYPE_CHECKING:
+    from .problem import Problem
 
 GRID = 5
 """Values per bounded goal axis in the goal-region test: the nominal value and +-1/2, +-1 semi-axis."""
@@ -23,7 +27,7 @@ FREE_GRID = 24
 """Values per free (inf-tolerance) goal axis, evenly spaced over the sampling bounds."""
 
 
-def start_fault(problem) -> str | None:
+def start_fault(problem: Problem) -> str | None:
     """Why the object cannot rest at the start under its start fingers, or None when it can."""
     if problem.plane == "tabletop":
         return None
@@ -40,7 +44,7 @@ def start_fault(problem) -> str | None:
            f"{slack(physics):.3g})"
 
 
-def free_axis_values(problem, axis: int) -> np.ndarray:
+def free_axis_values(problem: Problem, axis: int) -> np.ndarray:
     """FREE_GRID values of a free goal axis, evenly spaced over its sampling bounds and aligned with the goal's
     nominal value (so a box's quarter turns are among them when theta is free)."""
     lo, hi = problem.bounds[axis]
@@ -48,7 +52,7 @@ def free_axis_values(problem, axis: int) -> np.ndarray:
     return lo + steps
 
 
-def goal_poses(problem, grid: int = GRID):
+def goal_poses(problem: Problem, grid: int = GRID):
     """Goal poses: the nominal goal first, then `grid` values per bounded axis (the nominal value and up to +-1
     semi-axis) times the free_axis_values of each free axis, those in the goal region and the bounds."""
     yield np.asarray(problem.goal, dtype=float)
@@ -65,7 +69,7 @@ def goal_poses(problem, grid: int = GRID):
             yield q
 
 
-def goal_fault(problem) -> str | None:
+def goal_fault(problem: Problem) -> str | None:
     """Why no goal pose is free of penetration, or None when one is."""
     for q in goal_poses(problem):
         if problem.environment.penetration(problem.obj, q) <= PENETRATION:

@@ -38,6 +38,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numpy.typing import ArrayLike
 from ompl import base as ob
 from ompl import geometric as og
 
@@ -99,7 +100,7 @@ class QuasistaticMotionValidator(ob.MotionValidator):
         self.carriers: dict[Motion, tuple[Finger, ...]] = {}
         self._scratch = si.getStateSpace().allocState()
 
-    def checkMotion(self, s1, s2) -> bool:
+    def checkMotion(self, s1: ob.State, s2: ob.State) -> bool:
         """OMPL's motion check: True when some placement carries the motion (`judge`); counts the answer."""
         valid = self.carrier(pose_of(s1), pose_of(s2)) is not None
         if valid:
@@ -114,11 +115,11 @@ class QuasistaticMotionValidator(ob.MotionValidator):
         self.invalid_motions = 0
         self.carriers.clear()
 
-    def rejection(self, q1, q2) -> str | None:
+    def rejection(self, q1: ArrayLike, q2: ArrayLike) -> str | None:
         """Why the motion from pose q1 to q2 is invalid (PENETRATING or NOT_QUASISTATIC), or None if it is valid."""
         return self.judge(q1, q2)[0]
 
-    def carrier(self, q1, q2) -> tuple[Finger, ...] | None:
+    def carrier(self, q1: ArrayLike, q2: ArrayLike) -> tuple[Finger, ...] | None:
         """The placement that carries the motion from pose q1 to q2 (remembered in `carriers` once accepted), or
         None when the motion is invalid. Not counted."""
         key = motion_key(q1, q2)
@@ -129,7 +130,7 @@ class QuasistaticMotionValidator(ob.MotionValidator):
             self.carriers[key] = fingers
         return self.carriers[key]
 
-    def judge(self, q1, q2) -> tuple[str | None, tuple[Finger, ...] | None]:
+    def judge(self, q1: ArrayLike, q2: ArrayLike) -> tuple[str | None, tuple[Finger, ...] | None]:
         """(None, the first sampled placement that carries the motion from q1 to q2) when it is valid, else
         (PENETRATING or NOT_QUASISTATIC, None)."""
         poses = self.interpolated(q1, q2)
@@ -148,7 +149,7 @@ class QuasistaticMotionValidator(ob.MotionValidator):
         """The sub-steps between consecutive poses."""
         return [_SubStep(self, a, b) for a, b in zip(poses, poses[1:])]
 
-    def interpolated(self, q1, q2) -> list[np.ndarray]:
+    def interpolated(self, q1: ArrayLike, q2: ArrayLike) -> list[np.ndarray]:
         """The poses q1 exp(t xi), t = k / n, k = 0..n, xi = body_twist(q1, q2): n is the twist's arc length
         |(vx, vy)| + w_r |omega| over the resolution, rounded up, which bounds every sub-step's eq. 8 length."""
         q1, q2 = np.asarray(q1, dtype=float), np.asarray(q2, dtype=float)
@@ -200,7 +201,7 @@ class _SubStep:
         return None
 
 
-def motion_key(q1, q2) -> Motion:
+def motion_key(q1: ArrayLike, q2: ArrayLike) -> Motion:
     """The key of the motion from pose q1 to q2 in `QuasistaticMotionValidator.carriers`."""
     return (*(float(x) for x in q1), *(float(x) for x in q2))
 

@@ -11,6 +11,7 @@ import os
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from .api import MAX_TIME_LIMIT, PLANNERS
 from .atomic import write_atomic
@@ -19,6 +20,9 @@ from .problem import Problem
 from .settings import Interval, add_arguments, given
 from .sweep import parse_seeds
 from .trajectory import Trajectory, TrajectoryError
+
+if TYPE_CHECKING:
+    from .progress import Progress
 
 
 class UsageError(Exception):
@@ -300,7 +304,7 @@ def _progress_printer():
     tty = sys.stderr.isatty()
     shown = []
 
-    def show(progress) -> None:
+    def show(progress: Progress) -> None:
         step = max(1, progress.total // 20)
         if tty:
             print(f"\r{progress.line()}", end="\n" if progress.done == progress.total else "", file=sys.stderr,

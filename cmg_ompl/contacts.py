@@ -32,6 +32,7 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 import shapely
 
 from cmg_ompl import se2
@@ -83,7 +84,7 @@ class Contacts:
         """No contacts."""
         return Contacts(np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0))
 
-    def in_object_frame(self, q) -> LocalContacts:
+    def in_object_frame(self, q: ArrayLike) -> LocalContacts:
         """The contacts in the frame of the object at pose q: points R^T (p - t), normals R^T n, the same gaps."""
         return LocalContacts(list(zip(se2.to_object(q, self.points.tolist()),
                                       se2.rotate(-float(q[2]), self.normals.tolist()))), self.distances.tolist())
@@ -386,7 +387,7 @@ class Environment:
                                                        [self._covered[i] for i in kept])
         return scene, _pass(scene, posed[:, :3], cos, sin, x, y)
 
-    def contacts(self, obj: Polygon, q, threshold: float = CONTACT_DISTANCE) -> Contacts:
+    def contacts(self, obj: Polygon, q: ArrayLike, threshold: float = CONTACT_DISTANCE) -> Contacts:
         """The contacts (module docstring) of the object at pose q with signed distance < threshold."""
         posed = self._posed_pass(obj, q, threshold + GEOMETRY_EPS)
         if posed is None:
@@ -398,7 +399,7 @@ class Environment:
             points, normals, distances = (np.concatenate(pair) for pair in zip((points, normals, distances), corners))
         return _merged(points, normals, distances)
 
-    def penetration(self, obj: Polygon, q) -> float:
+    def penetration(self, obj: Polygon, q: ArrayLike) -> float:
         """Penetration depth >= 0 of the object at pose q; 0 when touching or apart.
 
         The largest of: the distance of a vertex strictly inside the other polygon to that polygon's boundary
@@ -421,7 +422,7 @@ class Environment:
             depths = np.concatenate([depths, shallowest[shallowest > GEOMETRY_EPS]])
         return float(depths.max(initial=0.0))
 
-    def square_clear(self, centres, size: float) -> list[bool]:
+    def square_clear(self, centres: ArrayLike, size: float) -> list[bool]:
         """Per world centre (x, y): whether the axis-aligned square of side size (a point if 0) there misses every
         obstacle eroded by FINGER_CLEARANCE (reaches no point deeper than that inside an obstacle).
 

@@ -10,12 +10,17 @@ milliseconds where scipy.optimize takes most of a second.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import highspy
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .mechanics import Physics
 from .modes import Mode
+
+if TYPE_CHECKING:
+    from .problem import Problem
 
 EQUILIBRIUM_SLACK = 1e-4
 """Largest wrench residual of a balance, relative to 1 + weight: 1e-3 for a weight of 10. The planner accepts QP
@@ -59,8 +64,8 @@ def _wrench_columns(points: np.ndarray, directions: np.ndarray) -> np.ndarray:
     return np.vstack([directions.T, moments])
 
 
-def balance_residual(physics: Physics, finger_points, finger_normals, env_points, env_normals,
-                     env_modes: tuple[Mode, ...], wrench: np.ndarray) -> float:
+def balance_residual(physics: Physics, finger_points: ArrayLike, finger_normals: ArrayLike, env_points: ArrayLike,
+                     env_normals: ArrayLike, env_modes: tuple[Mode, ...], wrench: np.ndarray) -> float:
     """min ||sum of contact wrenches - wrench||_inf over admissible forces, by linear programming (inf if HiGHS
     fails).
 
@@ -122,7 +127,8 @@ def slack(physics: Physics) -> float:
     return EQUILIBRIUM_SLACK * (1.0 + physics.weight)
 
 
-def rest_residual(problem, physics: Physics, q, finger_points, finger_normals) -> float:
+def rest_residual(problem: Problem, physics: Physics, q: ArrayLike, finger_points: ArrayLike, finger_normals: ArrayLike
+                 ) -> float:
     """balance_residual of the object at rest at pose q: the given fingers (object frame) and every environment
     contact the geometry detects at q, all sticking, against the load at rest (gravity; on the table, nothing)."""
     q = np.asarray(q, dtype=float)
@@ -131,6 +137,6 @@ def rest_residual(problem, physics: Physics, q, finger_points, finger_normals) -
                             (Mode.FIXED,) * len(contacts), load_wrench(physics, float(q[2]), None))
 
 
-def held(problem, physics: Physics, q, finger_points, finger_normals) -> bool:
+def held(problem: Problem, physics: Physics, q: ArrayLike, finger_points: ArrayLike, finger_normals: ArrayLike) -> bool:
     """Whether the object can rest at q under these fingers and the environment (rest_residual within slack)."""
     return rest_residual(problem, physics, q, finger_points, finger_normals) <= slack(physics)

@@ -6,6 +6,8 @@ from __future__ import annotations
 
 from typing import Callable, Sequence
 
+from numpy.typing import ArrayLike
+
 from .contacts import Contacts
 from .fingers import Finger
 from .integrate import Segment, World
@@ -18,7 +20,7 @@ Margins = Callable[[int], Sequence[float]]
 """margins(index): the stability margin of every motion step of the node's segment."""
 
 
-def relocation_step(q, fingers: tuple[Finger, ...], contacts: Contacts, relocation: Solution) -> Step:
+def relocation_step(q: ArrayLike, fingers: tuple[Finger, ...], contacts: Contacts, relocation: Solution) -> Step:
     """The step at pose q where the fingers change: the old fingers with the forces that hold the object meanwhile
     (zero on the released ones), every contact sticking."""
     return Step(tuple(q), fingers_at(fingers, relocation.finger_forces),
@@ -35,7 +37,7 @@ def motion_steps(segment: Segment, fingers: tuple[Finger, ...], margins: Sequenc
             for k, (solution, margin) in enumerate(zip(segment.solutions, step_margins))]
 
 
-def rest_step(world: World, q, fingers: tuple[Finger, ...], contacts: Contacts) -> Step:
+def rest_step(world: World, q: ArrayLike, fingers: tuple[Finger, ...], contacts: Contacts) -> Step:
     """The last step: the forces that hold the object still at q (World.hold, none if infeasible)."""
     hold = world.hold(q, fingers, contacts)
     return Step(tuple(q), fingers_at(fingers, hold.finger_forces if hold.feasible else None),

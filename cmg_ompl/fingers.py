@@ -11,11 +11,16 @@ import bisect
 import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from cmg_ompl import se2
 from cmg_ompl.contacts import Environment, Pair
+
+if TYPE_CHECKING:
+    from .problem import Problem
 
 
 @dataclass(frozen=True)
@@ -29,7 +34,7 @@ class Finger:
     normal: tuple[float, float]
 
 
-def allowed_edges(problem) -> np.ndarray:
+def allowed_edges(problem: Problem) -> np.ndarray:
     """The object edges a finger may touch: all but problem.fingers.forbidden_edges, in increasing order."""
     forbidden = set(problem.fingers.forbidden_edges)
     edges = np.array([k for k in range(len(problem.obj.vertices)) if k not in forbidden], dtype=int)
@@ -80,12 +85,12 @@ def finger_arrays(fingers: Sequence[Finger]) -> tuple[np.ndarray, np.ndarray]:
     return points, normals
 
 
-def finger_world_points(fingers: Sequence[Finger], q) -> list[tuple[float, float]]:
+def finger_world_points(fingers: Sequence[Finger], q: ArrayLike) -> list[tuple[float, float]]:
     """The fingers' world points R(theta) p + t with the object at pose q."""
     return se2.to_world(q, [f.point for f in fingers])
 
 
-def fingers_ok(problem, env: Environment, fingers: Sequence[Finger], q) -> bool:
+def fingers_ok(problem: Problem, env: Environment, fingers: Sequence[Finger], q: ArrayLike) -> bool:
     """True when every finger's world point lies in its workspace box [xmin, ymin, xmax, ymax] (bounds included;
     a problem without workspaces, or a finger whose workspace is None, has no bound) and every finger square is
     clear of the environment."""
@@ -99,14 +104,14 @@ def fingers_ok(problem, env: Environment, fingers: Sequence[Finger], q) -> bool:
     return all(env.square_clear(world, problem.fingers.size))
 
 
-def initial_fingers(problem) -> tuple[Finger, ...]:
+def initial_fingers(problem: Problem) -> tuple[Finger, ...]:
     """The fingers on the object at the start (problem.start_fingers: (edge, x, y) for finger 0, 1, ...)."""
     normals = problem.obj.inward_normals
     return tuple(Finger(k, edge, (x, y), (float(normals[edge][0]), float(normals[edge][1])))
                  for k, (edge, x, y) in enumerate(problem.start_fingers))
 
 
-def finger_on(problem, index: int, point, normal) -> Finger:
+def finger_on(problem: Problem, index: int, point: ArrayLike, normal: ArrayLike) -> Finger:
     """Finger `index` at an object-frame point with an inward normal, as a plan file gives it: on the allowed edge
     whose inward normal is nearest that normal, the edge nearest the point among equals."""
     obj = problem.obj

@@ -21,6 +21,7 @@ from enum import Enum
 from typing import Callable, Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import se2
 from .contacts import Contacts, Environment
@@ -63,20 +64,23 @@ class World:
     problem: object
     solver: str = DEFAULT_SOLVER
 
-    def contacts(self, q) -> Contacts:
+    def contacts(self, q: ArrayLike) -> Contacts:
         """Environment contacts of the object at pose q (world frame)."""
         return self.env.contacts(self.obj, q)
 
-    def solve(self, q, fingers: Sequence[Finger], contacts: Contacts, modes: Sequence[Mode], v_desired) -> Solution:
+    def solve(self, q: ArrayLike, fingers: Sequence[Finger], contacts: Contacts, modes: Sequence[Mode],
+              v_desired: ArrayLike) -> Solution:
         """CLOSEST-FEASIBLE-VEL at pose q: eq. 5 with the fingers fixed and the contacts under `modes`."""
         return closest_feasible_velocity(self.physics, float(q[2]), finger_pairs(fingers), contacts.in_object_frame(q),
                                          tuple(modes), v_desired, self.solver)
 
-    def mode_velocity(self, q, contacts: Contacts, modes: Sequence[Mode], v_desired) -> np.ndarray | None:
+    def mode_velocity(self, q: ArrayLike, contacts: Contacts, modes: Sequence[Mode], v_desired: ArrayLike
+                     ) -> np.ndarray | None:
         """mechanics.mode_velocity at pose q: the desired twist projected on the mode's velocity constraints."""
         return mode_velocity(contacts.in_object_frame(q), tuple(modes), v_desired, self.solver)
 
-    def follows_mode(self, q, contacts: Contacts, modes: Sequence[Mode], v_desired, v, min_tracking: float) -> bool:
+    def follows_mode(self, q: ArrayLike, contacts: Contacts, modes: Sequence[Mode], v_desired: ArrayLike, v: ArrayLike,
+                     min_tracking: float) -> bool:
         """cos(v, p) >= min_tracking, p = mode_velocity(v_desired): the twist v follows the motion the mode allows
         toward the target; false when that motion is shorter than ZERO_VELOCITY (its direction is then noise).
         Always true with min_tracking -1, and in the vertical plane, where eq. 5's twist is p whatever the fingers."""
@@ -88,7 +92,7 @@ class World:
         length = float(np.linalg.norm(p))
         return length >= ZERO_VELOCITY and float(v @ p) >= min_tracking * float(np.linalg.norm(v)) * length
 
-    def hold(self, q, fingers: Sequence[Finger], contacts: Contacts) -> Solution:
+    def hold(self, q: ArrayLike, fingers: Sequence[Finger], contacts: Contacts) -> Solution:
         """Static equilibrium at q with forces: every contact sticking (gaps ignored), the fingers fixed, v = 0."""
         touching = Contacts(contacts.points, contacts.normals, np.zeros(len(contacts)))
         return self.solve(q, fingers, touching, (Mode.FIXED,) * len(contacts), np.zeros(3))
@@ -111,7 +115,7 @@ class Segment:
         return len(self.solutions) > 0
 
 
-def desired_twist(q, q_target) -> np.ndarray:
+def desired_twist(q: ArrayLike, q_target: ArrayLike) -> np.ndarray:
     """The body twist from q toward q_target turning by theta_target - theta, unwrapped (the caller picks the
     direction of rotation): the twist coordinates log(q^-1 q_target) up to a half turn; beyond it, where the screw
     motion's translation grows without bound (V(w)^-1 near w = 2 pi), the original code's (R(theta)^T dp, dtheta)."""
@@ -135,12 +139,12 @@ def shortened(xi: np.ndarray, h: float) -> np.ndarray:
     return xi if norm <= h else xi * (h / norm)
 
 
-def steered_twist(q, q_target, h: float) -> np.ndarray:
+def steered_twist(q: ArrayLike, q_target: ArrayLike, h: float) -> np.ndarray:
     """desired_twist(q, q_target) shortened to length h."""
     return shortened(desired_twist(q, q_target), h)
 
 
-def match_contacts(old: Contacts, q_old, new: Contacts, q_new) -> list[int]:
+def match_contacts(old: Contacts, q_old: ArrayLike, new: Contacts, q_new: ArrayLike) -> list[int]:
     """For each new contact the index of the old one it continues, or -1.
 
     An object-vertex contact moves with the object and keeps its world normal; an environment-vertex contact keeps
@@ -251,9 +255,9 @@ class Stepping:
     should_stop: Callable[[], bool] = _never
 
 
-def forward_integrate(world: World, q_start, q_target, fingers: Sequence[Finger], contacts: Contacts,
-                      modes: Sequence[Mode], stepping: Stepping = Stepping(), first: Solution | None = None
-                      ) -> Segment:
+def forward_integrate(world: World, q_start: ArrayLike, q_target: ArrayLike, fingers: Sequence[Finger],
+                      contacts: Contacts, modes: Sequence[Mode], stepping: Stepping = Stepping(),
+                      first: Solution | None = None) -> Segment:
     """FORWARD-INTEGRATE(q_start, q_target, fingers, mode): the dense path and the reason it ended. `first`, when
     given, is the caller's solution of the first step's QP (the steered twist toward q_target at q_start), already
     checked by the caller. A step whose twist no longer follows the mode's motion (World.follows_mode with

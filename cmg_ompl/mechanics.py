@@ -51,15 +51,19 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import NamedTuple, TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from cmg_ompl.contacts import LocalContacts, Pair
 from cmg_ompl.modes import Mode
 from cmg_ompl.qp import DEFAULT_SOLVER, solve
 from cmg_ompl.qp.problem import QP, assemble
 from cmg_ompl.tolerances import QP_RESIDUAL
+
+if TYPE_CHECKING:
+    from .problem import Problem
 
 EPS = 1e-3
 """Weight of the force regularisation eps |lambda|^2 in eq. 5."""
@@ -84,7 +88,7 @@ class Physics:
     ls_moment: float
 
     @staticmethod
-    def from_problem(problem) -> "Physics":
+    def from_problem(problem: Problem) -> "Physics":
         """Read the constants of a Problem; m_max = f_max * (mean distance of the object's area from its origin)."""
         ls_force = problem.support_mu * problem.gravity
         return Physics(
@@ -111,7 +115,7 @@ class Solution:
 INFEASIBLE = Solution(False, None, None, None)
 
 
-def mean_distance(vertices) -> float:
+def mean_distance(vertices: ArrayLike) -> float:
     """Mean distance |p| over the polygon's area, exactly: a fan of triangles (0, a, b) from the origin.
 
     Over the triangle (0, a, b), p = s (a + u (b - a)) with dA = s (a x b) ds du, so its integral of |p| is
@@ -130,14 +134,14 @@ def mean_distance(vertices) -> float:
     x0 = np.einsum("ij,ij->i", a[used], direction)
     x1 = np.einsum("ij,ij->i", b[used], direction)
 
-    def primitive(x):
+    def primitive(x: ArrayLike):
         return 0.5 * (x * np.hypot(h, x) + h * h * np.arcsinh(x / h))
 
     line_mean = (primitive(x1) - primitive(x0)) / length[used]
     return float(np.sum(cross[used] * line_mean / 3.0) / (0.5 * np.sum(cross)))
 
 
-def contact_pairs(points, normals) -> list[Pair]:
+def contact_pairs(points: ArrayLike, normals: ArrayLike) -> list[Pair]:
     """(point, normal) pairs of Python floats from (k, 2) arrays of points and normals."""
     points = np.asarray(points, dtype=float).reshape(-1, 2).tolist()
     return list(zip(points, np.asarray(normals, dtype=float).reshape(-1, 2).tolist()))
@@ -273,7 +277,7 @@ def _force_qp(forces: Forces, target) -> QP:
     return assemble(forces.weight, [0.0] * len(forces.weight), forces.matrix, list(target), forces.h, 0)
 
 
-def least_forces(forces: Forces, target, solver: str) -> np.ndarray | None:
+def least_forces(forces: Forces, target: ArrayLike, solver: str) -> np.ndarray | None:
     """min |lambda|^2 over the force columns whose wrenches sum to target (3 numbers), or None if none do."""
     if not forces.weight:
         largest = max(abs(c) for c in target)
@@ -298,7 +302,7 @@ def _limit_surface_norm(physics: Physics, v) -> float:
     return math.sqrt(physics.ls_force ** 2 * (v[0] ** 2 + v[1] ** 2) + physics.ls_moment ** 2 * v[2] ** 2)
 
 
-def limit_surface_gradient(physics: Physics, v) -> np.ndarray:
+def limit_surface_gradient(physics: Physics, v: ArrayLike) -> np.ndarray:
     """g = A^-1 v / |v|_A^-1, the gradient of |.|_A^-1 at v (zero at v = 0); g.u <= |u|_A^-1 for every u."""
     norm = _limit_surface_norm(physics, v)
     if norm == 0.0:
@@ -373,7 +377,7 @@ def _breaks_a_limit(forces: Forces, alpha: list[float]) -> bool:
 
 
 def closest_feasible_velocity(physics: Physics, theta: float, fingers: Sequence[Pair], env: LocalContacts,
-                              modes: Sequence[Mode], v_desired, solver: str = DEFAULT_SOLVER) -> Solution:
+                              modes: Sequence[Mode], v_desired: ArrayLike, solver: str = DEFAULT_SOLVER) -> Solution:
     """Eq. 5: the twist closest to v_desired that the contact mode and quasistatic equilibrium allow, the fingers
     and env in the object frame at angle theta.
 
@@ -395,8 +399,9 @@ def closest_feasible_velocity(physics: Physics, theta: float, fingers: Sequence[
     return Solution(True, v, *_split(forces, alpha.tolist(), n_fingers))
 
 
-def closest_feasible_velocity_arrays(physics: Physics, theta: float, finger_points, finger_normals, env_points,
-                                     env_normals, env_distances, modes: Sequence[Mode], v_desired,
+def closest_feasible_velocity_arrays(physics: Physics, theta: float, finger_points: ArrayLike,
+                                     finger_normals: ArrayLike, env_points: ArrayLike, env_normals: ArrayLike,
+                                     env_distances: ArrayLike, modes: Sequence[Mode], v_desired: ArrayLike,
                                      solver: str = DEFAULT_SOLVER) -> Solution:
     """closest_feasible_velocity with the fingers' and env's points and normals as (k, 2) arrays, their signed
     distances as an array."""
@@ -406,7 +411,7 @@ def closest_feasible_velocity_arrays(physics: Physics, theta: float, finger_poin
                                      v_desired, solver)
 
 
-def mode_velocity(env: LocalContacts, modes: Sequence[Mode], v_desired, solver: str = DEFAULT_SOLVER
+def mode_velocity(env: LocalContacts, modes: Sequence[Mode], v_desired: ArrayLike, solver: str = DEFAULT_SOLVER
                   ) -> np.ndarray | None:
     """The projection of v_d onto the mode's velocity constraints alone (eq. 2: A v = b, G v <= h), None if they
     admit no twist. In the vertical plane it is the twist of closest_feasible_velocity whenever that is feasible,
@@ -437,8 +442,8 @@ def static_equilibrium(physics: Physics, theta: float, fingers: Sequence[Pair], 
     return least_forces(forces, gravity_wrench(physics, theta), solver) is not None
 
 
-def static_equilibrium_arrays(physics: Physics, theta: float, finger_points, finger_normals, env_points,
-                              env_normals, solver: str = DEFAULT_SOLVER) -> bool:
+def static_equilibrium_arrays(physics: Physics, theta: float, finger_points: ArrayLike, finger_normals: ArrayLike,
+                              env_points: ArrayLike, env_normals: ArrayLike, solver: str = DEFAULT_SOLVER) -> bool:
     """static_equilibrium with the fingers' and env's points and normals as (k, 2) arrays."""
     env = contact_pairs(env_points, env_normals)
     return static_equilibrium(physics, theta, contact_pairs(finger_points, finger_normals),

@@ -22,6 +22,7 @@ import itertools
 from enum import Enum
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from cmg_ompl.tolerances import GEOMETRY_EPS
 
@@ -69,7 +70,7 @@ def _normalized(x: np.ndarray) -> np.ndarray:
     return x / np.sqrt(np.einsum("...i,...i->...", x, x))[..., None]
 
 
-def velocity_rows(points, normals) -> tuple[np.ndarray, np.ndarray]:
+def velocity_rows(points: ArrayLike, normals: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """Rows A, B (n, 3) with a_i . v the normal and b_i . v the tangential velocity of contact i."""
     p = np.asarray(points, dtype=float).reshape(-1, 2)
     n = np.asarray(normals, dtype=float).reshape(-1, 2)
@@ -168,12 +169,12 @@ def plane_faces(planes: np.ndarray) -> np.ndarray:
     return circle_faces(circles)[:, circle] * orientation
 
 
-def sign_vectors(planes) -> np.ndarray:
+def sign_vectors(planes: ArrayLike) -> np.ndarray:
     """All sign vectors sign(H v), v in R^3, of the central arrangement of the nonzero rows of H (m, 3), unique."""
     return np.unique(plane_faces(np.asarray(planes, dtype=float)), axis=0)
 
 
-def enumerate_modes(points, normals) -> list[tuple[Mode, ...]]:
+def enumerate_modes(points: ArrayLike, normals: ArrayLike) -> list[tuple[Mode, ...]]:
     """Every kinematically feasible mode of the contacts (points, normals in one frame), sorted.
 
     A mode is the sign vector of a twist v with A v >= 0: "separate" where a_i . v > 0, else "fixed", "right"

@@ -78,7 +78,7 @@ class CMGPlanner(ob.Planner):
         the solved tree, else the one closest to the goal), or [] before solve."""
         return [] if self.search is None else self.search.tree.nodes
 
-    def solve(self, ptc) -> ob.PlannerStatus:
+    def solve(self, ptc: ob.PlannerTerminationCondition) -> ob.PlannerStatus:
         """Grow the tree until the goal is reached, the node cap is hit or ptc fires; add the path to pdef."""
         try:
             return self._solve(ptc)

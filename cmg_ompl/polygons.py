@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from cmg_ompl import se2
 from cmg_ompl.tolerances import GEOMETRY_EPS
@@ -51,7 +52,7 @@ def _is_simple(vertices: np.ndarray) -> bool:
     return not (touches.any() or (straddles & straddles.T).any())
 
 
-def polygon_problems(vertices) -> str | None:
+def polygon_problems(vertices: ArrayLike) -> str | None:
     """None if the vertices form a simple polygon with area > 0, else the fault as text."""
     array = np.asarray(vertices, dtype=float)
     if array.ndim != 2 or array.shape[1] != 2:
@@ -148,7 +149,7 @@ class Polygon:
         """The axis-aligned box [xmin, xmax] x [ymin, ymax] (aabb_vertices)."""
         return Polygon(aabb_vertices(xmin, ymin, xmax, ymax))
 
-    def posed(self, q) -> np.ndarray:
+    def posed(self, q: ArrayLike) -> np.ndarray:
         """The world vertices R(theta) v + (x, y) at pose q."""
         return se2.to_world_arrays(q, self.vertices)
 

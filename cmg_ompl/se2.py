@@ -10,16 +10,17 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 _SMALL_ANGLE = 1e-9
 
 
-def floats(q) -> list[float]:
+def floats(q: ArrayLike) -> list[float]:
     """The components of a pose or twist as Python floats (scalar maths on them beats numpy on 3 numbers)."""
     return q.tolist() if isinstance(q, np.ndarray) else [float(v) for v in q]
 
 
-def wrap_angle(a):
+def wrap_angle(a: ArrayLike):
     """Wrap angles to [-pi, pi)."""
     return (np.asarray(a, dtype=float) + np.pi) % (2.0 * np.pi) - np.pi
 
@@ -30,7 +31,7 @@ def rotation(theta: float) -> np.ndarray:
     return np.array([[c, -s], [s, c]])
 
 
-def to_world(q, rows) -> list[tuple[float, float]]:
+def to_world(q: ArrayLike, rows: ArrayLike) -> list[tuple[float, float]]:
     """World coordinates R(theta) p + t of the object-frame points p, given and returned as (x, y) rows.
 
     See also to_world_arrays, the same for an array of points."""
@@ -39,7 +40,7 @@ def to_world(q, rows) -> list[tuple[float, float]]:
     return [(x + c * px - s * py, y + s * px + c * py) for px, py in rows]
 
 
-def to_world_arrays(q, points) -> np.ndarray:
+def to_world_arrays(q: ArrayLike, points: ArrayLike) -> np.ndarray:
     """to_world for an array of points of shape (..., 2), by one matrix product: p R(theta)^T + t."""
     x, y, t = floats(q)
     return np.asarray(points, dtype=float) @ rotation(t).T + (x, y)
@@ -50,13 +51,13 @@ def _turned_rows(rows, c: float, s: float, dx: float = 0.0, dy: float = 0.0) -> 
     return [(c * (vx - dx) - s * (vy - dy), s * (vx - dx) + c * (vy - dy)) for vx, vy in rows]
 
 
-def to_object(q, rows) -> list[tuple[float, float]]:
+def to_object(q: ArrayLike, rows: ArrayLike) -> list[tuple[float, float]]:
     """Object-frame coordinates R(theta)^T (p - t) of the world points p, given and returned as (x, y) rows."""
     x, y, t = floats(q)
     return _turned_rows(rows, math.cos(t), -math.sin(t), x, y)
 
 
-def rotate(theta: float, rows) -> list[tuple[float, float]]:
+def rotate(theta: float, rows: ArrayLike) -> list[tuple[float, float]]:
     """The free vectors R(theta) v, given and returned as (x, y) rows."""
     return _turned_rows(rows, math.cos(theta), math.sin(theta))
 
@@ -78,7 +79,7 @@ def _log(x: float, y: float, t: float, wrap: bool) -> np.ndarray:
     return np.array([a * x + half * y, -half * x + a * y, w])
 
 
-def compose(q1, q2) -> np.ndarray:
+def compose(q1: ArrayLike, q2: ArrayLike) -> np.ndarray:
     """The pose q1 * q2: first q1, then q2 expressed in q1's frame."""
     x1, y1, t1 = floats(q1)
     x2, y2, t2 = floats(q2)
@@ -86,27 +87,27 @@ def compose(q1, q2) -> np.ndarray:
     return np.array([x1 + c * x2 - s * y2, y1 + s * x2 + c * y2, t1 + t2])
 
 
-def inverse(q) -> np.ndarray:
+def inverse(q: ArrayLike) -> np.ndarray:
     """The pose q^-1 with q * q^-1 = identity."""
     x, y, t = floats(q)
     c, s = math.cos(t), math.sin(t)
     return np.array([-c * x - s * y, s * x - c * y, -t])
 
 
-def exp(xi) -> np.ndarray:
+def exp(xi: ArrayLike) -> np.ndarray:
     """The pose reached from the identity by the body twist xi in unit time: translation V(w) (vx, vy) with
     V(w) = [[sin w, cos w - 1], [1 - cos w, sin w]] / w."""
     vx, vy, w = floats(xi)
     return np.array([*_exp(vx, vy, w), w])
 
 
-def log(q, wrap: bool = True) -> np.ndarray:
+def log(q: ArrayLike, wrap: bool = True) -> np.ndarray:
     """The twist xi with exp(xi) = q (the inverse of exp): V(w)^-1 = [[a, w/2], [-w/2, a]], a = (w/2) cot(w/2);
     omega = wrap(theta) in [-pi, pi), or theta itself when wrap is False (then not a nonzero multiple of 2 pi)."""
     return _log(*floats(q), wrap)
 
 
-def body_twist(q_from, q_to, wrap: bool = True) -> np.ndarray:
+def body_twist(q_from: ArrayLike, q_to: ArrayLike, wrap: bool = True) -> np.ndarray:
     """The body twist xi with q_from * exp(xi) = q_to, rotating the short way (or by theta_to - theta_from
     exactly when wrap is False): log(q_from^-1 q_to), q_from^-1 q_to = (R(theta_from)^T dp, dtheta)."""
     x1, y1, t1 = floats(q_from)
@@ -116,7 +117,7 @@ def body_twist(q_from, q_to, wrap: bool = True) -> np.ndarray:
     return _log(c * dx + s * dy, -s * dx + c * dy, t2 - t1, wrap)
 
 
-def step(q, xi) -> np.ndarray:
+def step(q: ArrayLike, xi: ArrayLike) -> np.ndarray:
     """Integrate the body twist xi from q for unit time: q * exp(xi)."""
     x, y, t = floats(q)
     vx, vy, w = floats(xi)
@@ -125,7 +126,7 @@ def step(q, xi) -> np.ndarray:
     return np.array([x + c * dx - s * dy, y + s * dx + c * dy, t + w])
 
 
-def world_velocity(q, xi) -> np.ndarray:
+def world_velocity(q: ArrayLike, xi: ArrayLike) -> np.ndarray:
     """(xdot, ydot, thetadot) of the pose when the body twist xi acts at q."""
     q = np.asarray(q, dtype=float)
     xi = np.asarray(xi, dtype=float)
@@ -133,12 +134,12 @@ def world_velocity(q, xi) -> np.ndarray:
     return np.array([v[0], v[1], xi[2]])
 
 
-def interpolate(q1, q2, t: float) -> np.ndarray:
+def interpolate(q1: ArrayLike, q2: ArrayLike, t: float) -> np.ndarray:
     """The pose a fraction t along the constant-twist motion from q1 to q2."""
     return step(q1, t * body_twist(q1, q2))
 
 
-def distance(q1, q2, w_r: float = 1.0):
+def distance(q1: ArrayLike, q2: ArrayLike, w_r: float = 1.0):
     """Paper eq. 8: ||(dx, dy)|| + w_r |wrap(dtheta)|, broadcast over leading axes (a float for two poses)."""
     delta = np.asarray(q1, dtype=float) - np.asarray(q2, dtype=float)
     d = np.hypot(delta[..., 0], delta[..., 1]) + w_r * np.abs(wrap_angle(delta[..., 2]))

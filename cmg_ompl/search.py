@@ -14,9 +14,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
-from typing import Callable
+from typing import Callable, Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import se2
 from .contacts import Contacts, LocalContacts, Pair
@@ -40,7 +41,7 @@ spend the node budget where the tree is stuck (with 1e-3, P7 solved 4 of 10 seed
 
 
 
-def turn_targets(q_near, q_rand) -> tuple[np.ndarray, ...]:
+def turn_targets(q_near: ArrayLike, q_rand: ArrayLike) -> tuple[np.ndarray, ...]:
     """q_rand with its angle unwrapped to turn the short way from q_near, then the long way round."""
     turn = float(se2.wrap_angle(q_rand[2] - q_near[2]))
     short = np.array([q_rand[0], q_rand[1], q_near[2] + turn])
@@ -70,7 +71,7 @@ class Search:
         self.extensions = 0
         self.margin_length = mean_distance(problem.obj.vertices)
 
-    def holds_at(self, q, fingers: tuple[Finger, ...]) -> bool:
+    def holds_at(self, q: ArrayLike, fingers: tuple[Finger, ...]) -> bool:
         """Whether the object can stay at q: the fingers and the environment contacts, all sticking, hold it
         (equilibrium.held, the verifier's test); with the goal's at_rest in the goal region, the environment alone."""
         if self.problem.goal_at_rest and self.problem.in_goal(q):
@@ -154,7 +155,8 @@ class Search:
                 return
             self.extend(index, q_rand, mode, should_stop)
 
-    def extend(self, index: int, q_rand, mode: tuple[Mode, ...], should_stop=lambda: False) -> int | None:
+    def extend(self, index: int, q_rand: ArrayLike, mode: tuple[Mode, ...],
+               should_stop: Callable[[], bool] = lambda: False) -> int | None:
         """EXTEND(m, q_near, q_rand): the index of the new node, or None when the object did not move (or, with
         stability_margin_min, its first piece of motion was not stable enough)."""
         node = self.tree.nodes[index]
@@ -178,8 +180,8 @@ class Search:
         self.extensions += 1
         return self._add_pieces(index, fingers, relocation, pieces)
 
-    def integrate(self, node: Node, fingers: tuple[Finger, ...], mode, target, first: Solution,
-                  should_stop=lambda: False) -> Segment:
+    def integrate(self, node: Node, fingers: tuple[Finger, ...], mode: tuple[Mode, ...], target: ArrayLike,
+                  first: Solution, should_stop: Callable[[], bool] = lambda: False) -> Segment:
         """FORWARD-INTEGRATE from the node toward target with the fingers under the mode (first: the first step's
         solution), at most max_steps_factor steps per h of distance, cut at the first pose that passes the goal
         test (_cut_at_goal)."""
@@ -189,7 +191,8 @@ class Search:
         segment = forward_integrate(self.world, node.q, target, fingers, node.contacts, mode, stepping, first)
         return self._cut_at_goal(segment, fingers)
 
-    def first_motion(self, node: Node, fingers, mode, targets) -> tuple[np.ndarray, Solution] | None:
+    def first_motion(self, node: Node, fingers: tuple[Finger, ...], mode: tuple[Mode, ...],
+                     targets: tuple[np.ndarray, ...]) -> tuple[np.ndarray, Solution] | None:
         """The first target toward which CLOSEST-FEASIBLE-VEL is a nonzero feasible twist that follows the mode's
         motion (see _tracks_mode) and whose step is stable enough (see _stable), with that solution; None if there
         is none. Where feasibility does not depend on the desired twist (mechanics.feasibility_depends_on_twist), an
@@ -212,7 +215,7 @@ class Search:
         velocity)."""
         return self.world.follows_mode(node.q, node.contacts, mode, v_desired, v, self.settings.min_tracking)
 
-    def change_fingers(self, node: Node, mode, targets
+    def change_fingers(self, node: Node, mode: tuple[Mode, ...], targets: tuple[np.ndarray, ...]
                        ) -> tuple[tuple[Finger, ...], Solution, np.ndarray, Solution] | None:
         """CHANGE-MANIP-CONTACT: keep a random subset of the fingers (held in static equilibrium), resample the
         rest collision-free; a set that lets the object move under the mode toward a target is a candidate.
@@ -300,7 +303,7 @@ class Search:
                 return pieces[:count]
         return pieces
 
-    def stable_segment(self, fingers, segment: Segment) -> bool:
+    def stable_segment(self, fingers: tuple[Finger, ...], segment: Segment) -> bool:
         """Whether every motion step of the segment is stable enough (see _stable)."""
         return all(self._stable(segment.poses[k], fingers, segment.contacts[k], segment.modes[k], solution.v)
                    for k, solution in enumerate(segment.solutions))
@@ -314,7 +317,8 @@ class Search:
 
     # -- stability margins (paper Section V-A) ------------------------------------------------------------------
 
-    def step_margin(self, q, fingers, contacts: Contacts, modes, v) -> float:
+    def step_margin(self, q: ArrayLike, fingers: tuple[Finger, ...], contacts: Contacts, modes: Sequence[Mode],
+                    v: ArrayLike) -> float:
         """The stability margin of the motion step at q with twist v (stability.stability_margin, in weights).
         The step's forces passed the QP within QP_RESIDUAL: an LP that, at its tighter tolerance, finds them
         infeasible means a margin of zero to that accuracy."""

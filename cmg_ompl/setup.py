@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numpy.typing import ArrayLike
 from ompl import base as ob
 from ompl import geometric as og
 
@@ -22,12 +23,12 @@ _CELL_SIZE = 0.2
 _GOAL_EPS = 1e-12
 
 
-def pose_of(state) -> np.ndarray:
+def pose_of(state: ob.State) -> np.ndarray:
     """(x, y, theta) of an SE2 state, copied."""
     return np.array([state.getX(), state.getY(), state.getYaw()])
 
 
-def set_pose(state, q) -> None:
+def set_pose(state: ob.State, q: ArrayLike) -> None:
     """Write (x, y, theta) into an SE2 state."""
     state.setX(float(q[0]))
     state.setY(float(q[1]))
@@ -47,7 +48,7 @@ class PoseProjection(ob.ProjectionEvaluator):
     def getDimension(self) -> int:
         return 3
 
-    def project(self, state, out) -> None:
+    def project(self, state: ob.State, out: np.ndarray) -> None:
         out[0] = state.getX()
         out[1] = state.getY()
         out[2] = self.w_r * state.getYaw()
@@ -63,10 +64,10 @@ class EllipseGoal(ob.GoalSampleableRegion):
         self.setThreshold(_GOAL_EPS)
         self._rng = np.random.default_rng(seed)
 
-    def distanceGoal(self, state) -> float:
+    def distanceGoal(self, state: ob.State) -> float:
         return max(0.0, self.problem.goal_distance(pose_of(state)) - 1.0)
 
-    def sampleGoal(self, state) -> None:
+    def sampleGoal(self, state: ob.State) -> None:
         set_pose(state, sample_valid_goal_pose(self.problem, self._rng))
 
     def maxSampleCount(self) -> int:
@@ -87,7 +88,7 @@ def sample_goal_pose(problem: Problem, rng: np.random.Generator) -> np.ndarray:
     return np.clip(q, bounds[:, 0], bounds[:, 1])
 
 
-def violation(problem: Problem, q) -> float:
+def violation(problem: Problem, q: ArrayLike) -> float:
     """How far pose q is from valid: inf when theta leaves the task's range (unless it spans a full turn), else
     the penetration depth; q is valid iff violation(q) <= PENETRATION (the setup's validity checker)."""
     low, high = problem.bounds[2].tolist()
@@ -129,7 +130,7 @@ def make_setup(problem: Problem, w_r: float = Settings.w_r, seed: int = 0) -> og
     space = make_space(problem, w_r)
     ss = og.SimpleSetup(space)
 
-    def valid(state) -> bool:
+    def valid(state: ob.State) -> bool:
         return violation(problem, pose_of(state)) <= PENETRATION
 
     ss.setStateValidityChecker(valid)

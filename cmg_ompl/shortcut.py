@@ -17,9 +17,10 @@ from __future__ import annotations
 
 import time
 from dataclasses import replace
-from typing import Callable
+from typing import Callable, Sequence, TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import se2
 from .export import motion_steps, relocation_step, rest_step
@@ -32,6 +33,9 @@ from .settings import Settings
 from .trajectory import Step, Trajectory
 from .tree import Node
 from .verifier import check_steps, same_fingers, verify
+
+if TYPE_CHECKING:
+    from .problem import Problem
 
 REACH = 4
 """Besides the last node, the shortcuts from node i try the REACH nodes after it: the attempts grow linearly with the
@@ -49,13 +53,13 @@ Counts = tuple[int, int, int]
 """(contact_modes_in_path, finger_relocations, distinct_contact_states) of a step list."""
 
 
-def node_indices(steps) -> list[int]:
+def node_indices(steps: Sequence[Step]) -> list[int]:
     """The first and last step and every step whose contact state (Step.mode_key) differs from the step before."""
     keys = [s.mode_key() for s in steps]
     return [k for k in range(len(steps)) if k in (0, len(steps) - 1) or keys[k] != keys[k - 1]]
 
 
-def simplify(problem, trajectory: Trajectory, *, seed: int = 0, time_limit: float | None = None,
+def simplify(problem: Problem, trajectory: Trajectory, *, seed: int = 0, time_limit: float | None = None,
              settings: Settings | None = None) -> Trajectory:
     """The trajectory with shortcuts (module docstring) under the search's settings (default Settings()), its
     stats describing the new path, stats.unsimplified the raw one and simplification_time_s the time taken.
@@ -146,8 +150,8 @@ class Simplifier:
         it may have merged) and on the last moves before steps[tail:], the old steps kept after node j."""
         return not (check_steps(self.problem, steps, i - 3, i + 1) or check_steps(self.problem, steps, tail - 3, tail))
 
-    def attempt(self, node: Node, mode: tuple[Mode, ...], targets, steps: list[Step], j: int, to_goal: bool
-                ) -> list[Step] | None:
+    def attempt(self, node: Node, mode: tuple[Mode, ...], targets: tuple[np.ndarray, ...], steps: list[Step], j: int,
+                to_goal: bool) -> list[Step] | None:
         """The new piece from the node to step j under the mode (its steps, then steps[j:]; for the goal, its
         steps to a rest in the goal), the node's fingers kept if they reach j, else relocated; None if neither
         does."""
@@ -161,8 +165,8 @@ class Simplifier:
             return None
         return self.piece(node, *change[:2], mode, *change[2:], steps, j, to_goal)
 
-    def piece(self, node: Node, fingers: tuple[Finger, ...], relocation: Solution | None, mode, target,
-              first: Solution, steps: list[Step], j: int, to_goal: bool) -> list[Step] | None:
+    def piece(self, node: Node, fingers: tuple[Finger, ...], relocation: Solution | None, mode: tuple[Mode, ...],
+              target: ArrayLike, first: Solution, steps: list[Step], j: int, to_goal: bool) -> list[Step] | None:
         """Integrate toward target and make the piece's steps if the segment reaches step j, or the goal (also on
         the way to another node: the search's goal test cuts the segment there)."""
         segment = self.search.integrate(node, fingers, mode, target, first, self.should_stop)
@@ -189,7 +193,7 @@ class Simplifier:
                        for k, s in enumerate(segment.solutions)]
         return motion_steps(segment, fingers, margins)
 
-    def landing(self, segment: Segment, fingers: tuple[Finger, ...], step: Step, target) -> Step | None:
+    def landing(self, segment: Segment, fingers: tuple[Finger, ...], step: Step, target: ArrayLike) -> Step | None:
         """The motion step from the segment's end onto the step's pose under the segment's last mode, if the
         segment got within REACHED_DISTANCE of the target and the mode allows that twist within LANDING."""
         if segment.stop is not Stop.REACHED or float(np.linalg.norm(desired_twist(segment.poses[-1], target))
@@ -218,7 +222,7 @@ class Simplifier:
         relocation = self.relocation(q, fingers, steps[j])
         return None if relocation is None else [relocation] + steps[j:]
 
-    def relocation(self, q, fingers: tuple[Finger, ...], after: Step) -> Step | None:
+    def relocation(self, q: ArrayLike, fingers: tuple[Finger, ...], after: Step) -> Step | None:
         """The relocation step at q from these fingers to those of `after`, if the fingers both hold and the
         environment hold the object (World.hold); else None."""
         contacts = self.world.contacts(q)

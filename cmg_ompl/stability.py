@@ -12,6 +12,7 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from cmg_ompl.contacts import LocalContacts, Pair
 from cmg_ompl.mechanics import (Forces, Physics, check_modes, force_model, gravity_wrench, least_forces,
@@ -49,7 +50,7 @@ def _margin_problem(physics: Physics, theta: float, fingers: Sequence[Pair], env
 
 
 def stability_margin(physics: Physics, theta: float, fingers: Sequence[Pair], env: LocalContacts,
-                     modes: Sequence[Mode], v, *, length: float) -> float | None:
+                     modes: Sequence[Mode], v: ArrayLike, *, length: float) -> float | None:
     """The motion's stability margin: the largest rho >= 0 such that the contacts (object frame at angle theta, gaps
     ignored), in their modes with the same friction cones and finger limits, balance w + d for every disturbance d of
     the cube rho * _disturbances.
@@ -74,8 +75,8 @@ def stability_margin(physics: Physics, theta: float, fingers: Sequence[Pair], en
     return max(0.0, float(result.x[-1])) if result.status == 0 else None
 
 
-def margin_reaches(physics: Physics, theta: float, fingers: Sequence[Pair], env: LocalContacts,
-                   modes: Sequence[Mode], v, radius: float, *, length: float, solver: str = DEFAULT_SOLVER) -> bool:
+def margin_reaches(physics: Physics, theta: float, fingers: Sequence[Pair], env: LocalContacts, modes: Sequence[Mode],
+                   v: ArrayLike, radius: float, *, length: float, solver: str = DEFAULT_SOLVER) -> bool:
     """Whether stability_margin(...) >= radius, by balancing the 8 loads w + radius d_k one least-force QP each
     (cheaper than the LP; stops at the first load the contacts cannot balance)."""
     forces, w, d = _margin_problem(physics, theta, fingers, env, modes, v, length)

@@ -24,10 +24,15 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
 from .modes import Mode
+
+if TYPE_CHECKING:
+    from .contacts import Contacts
+    from .fingers import Finger
 
 FORMAT = "cmg-ompl-trajectory/1"
 UNSIMPLIFIED_KEYS = ("path_nodes", "contact_modes_in_path", "distinct_contact_states", "finger_relocations", "steps")
@@ -266,14 +271,14 @@ def _unsimplified(stats: dict, source: str) -> dict | None:
     return {key: _require(raw, key, int, "stats.unsimplified.", source) for key in UNSIMPLIFIED_KEYS}
 
 
-def fingers_at(fingers, forces) -> tuple[FingerContact, ...]:
+def fingers_at(fingers: tuple[Finger, ...], forces: np.ndarray | None) -> tuple[FingerContact, ...]:
     """FingerContacts from Finger records and their (k, 2) forces."""
     forces = np.zeros((len(fingers), 2)) if forces is None else np.asarray(forces).reshape(-1, 2)
     return tuple(FingerContact(f.index, tuple(map(float, f.point)), tuple(map(float, f.normal)),
                                tuple(map(float, force))) for f, force in zip(fingers, forces))
 
 
-def contacts_at(contacts, modes, forces) -> tuple[EnvContact, ...]:
+def contacts_at(contacts: Contacts, modes: Sequence[Mode], forces: np.ndarray | None) -> tuple[EnvContact, ...]:
     """EnvContacts from a Contacts value, its modes and (n, 2) forces."""
     forces = np.zeros((len(contacts), 2)) if forces is None else np.asarray(forces).reshape(-1, 2)
     return tuple(EnvContact(tuple(map(float, p)), tuple(map(float, n)), m, tuple(map(float, f)))

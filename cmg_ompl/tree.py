@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import se2
 from .fingers import Finger
@@ -65,7 +66,7 @@ class Tree:
             self.goal_index = index
         return index
 
-    def distances(self, q) -> np.ndarray:
+    def distances(self, q: ArrayLike) -> np.ndarray:
         """Eq. 8 distance from every node to q."""
         return se2.distance(np.array(self._poses), q, self.w_r)
 

@@ -23,9 +23,10 @@ from __future__ import annotations
 import copy
 import math
 from dataclasses import dataclass
-from typing import Any, Callable, Iterator
+from typing import Any, Callable, Iterator, Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .errors import ProblemError
 from .problem import Problem, parse_problem
@@ -65,7 +66,7 @@ def _depth(task: Task, theta: float) -> float:
 
 def _map_boxes(task: Task, fx: Callable[[float], float], fy: Callable[[float], float]) -> None:
     """Apply monotone or reversing maps to every world box and polygon (obstacles, workspaces)."""
-    def box(b):
+    def box(b: Sequence[float]):
         xs, ys = sorted((fx(b[0]), fx(b[2]))), sorted((fy(b[1]), fy(b[3])))
         return [xs[0], ys[0], xs[1], ys[1]]
     for obstacle in task.get("obstacles", []):
@@ -158,7 +159,7 @@ def heights(task: Task, f: float) -> Task:
     out = copy.deepcopy(task)
     _map_boxes(out, lambda x: x, lambda y: f * y)
 
-    def pose(q):
+    def pose(q: ArrayLike):
         d = _depth(task, q[2])
         return [q[0], f * (q[1] - d) + d, q[2]]
     _map_poses(out, pose)
@@ -198,7 +199,7 @@ FAMILIES: dict[str, Callable[[Task], Iterator[tuple[str, Task | None]]]] = {
 """Each family's variants of a task, by name; None where the family does not apply (e.g. no finite force limit)."""
 
 
-def variants(task: Task, source: str, families=tuple(FAMILIES)) -> Iterator[Variant]:
+def variants(task: Task, source: str, families: Sequence[str] = tuple(FAMILIES)) -> Iterator[Variant]:
     """Every applicable variant of the task, validated; source names the task file in the variants' names."""
     for family in families:
         for name, changed in FAMILIES[family](task):

@@ -72,8 +72,10 @@ from __future__ import annotations
 import math
 from collections import Counter
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import se2
 from .equilibrium import balance_residual, load_wrench, rest_residual, slack
@@ -169,7 +171,8 @@ def verify(problem: Problem, trajectory: Trajectory, max_step: float = MAX_STEP)
                   failures=tuple(failures), steps_checked=len(steps))
 
 
-def check_steps(problem: Problem, steps, first: int, stop: int, max_step: float = MAX_STEP) -> list[Failure]:
+def check_steps(problem: Problem, steps: Sequence[Step], first: int, stop: int, max_step: float = MAX_STEP
+               ) -> list[Failure]:
     """The checks of each step k in [first, stop) and of its move to step k + 1 (when there is one): poses,
     fingers, relocations and motions, without the checks of the plan as a whole (start, goal, the ends' rest)."""
     physics = Physics.from_problem(problem)
@@ -186,7 +189,7 @@ def _fmt(values) -> str:
     return "(" + ", ".join(f"{float(v):.6g}" for v in values) + ")"
 
 
-def pose_gap(q1, q2) -> float:
+def pose_gap(q1: ArrayLike, q2: ArrayLike) -> float:
     """max(|dx|, |dy|, |wrap(dtheta)|)."""
     delta = np.asarray(q2, dtype=float) - np.asarray(q1, dtype=float)
     return float(max(abs(delta[0]), abs(delta[1]), abs(se2.wrap_angle(delta[2]))))
