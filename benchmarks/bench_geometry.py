@@ -1,4 +1,5 @@
-"""Median time of the geometry queries in the P7 world (docs/original_code.md §1.9): contacts, penetration, finger squares.
+"""Median time of the geometry queries in the P7 world (docs/original_code.md §1.9): contacts, penetration, finger
+squares.
 
 Run from the repository root: python -m benchmarks.bench_geometry
 """

@@ -1,10 +1,10 @@
 """Planner variants side by side: the stability-margin filter (P4, P5) and Algorithm 1 vs Algorithm 2 (P1-P3).
 
-Each run is cmg_ompl.api.plan(problem, seed=s, time_limit=S, **variant) on Dask (cmg_ompl.sweep, a local cluster
-of --jobs processes), then verify(problem, trajectory); a run succeeds when it is solved and its plan verifies. Every stability run
-computes the margins of its path (stability_margin_min = 0 filters nothing), so the table compares the smallest
-margin along the path (in units of the object's weight) with and without the filter. Times are the planner's own
-planning time over all runs, failures included. Prints Markdown tables, the machine and the command line.
+Each run is cmg_ompl.api.plan(problem, seed=s, time_limit=S, **variant) on Dask (cmg_ompl.sweep, a local cluster of
+--jobs processes), then verify(problem, trajectory); a run succeeds when it is solved and its plan verifies. Every
+stability run computes the margins of its path (stability_margin_min = 0 filters nothing), so the table compares the
+smallest margin along the path (in units of the object's weight) with and without the filter. Times are the planner's
+own planning time over all runs, failures included. Prints Markdown tables, the machine and the command line.
 
 Run from the repository root:
   python -m benchmarks.bench_variants [--part stability|algorithms|both] [--seeds 0-4] [--margin 0.05]

@@ -1,7 +1,7 @@
 """cmg_ompl: contact-mode guided sampling-based planning for quasistatic dexterous manipulation in 2D.
 
-The physics (polygons, contacts, modes, mechanics, qp, stability, integrate, search,
-shortcut) imports no OMPL; the OMPL pieces and the verifier load on first use, and so does anything slow to import that a command may not need (matplotlib,
+The physics (polygons, contacts, modes, mechanics, qp, stability, integrate, search, shortcut) imports no OMPL; the OMPL
+pieces and the verifier load on first use, and so does anything slow to import that a command may not need (matplotlib,
 scipy, qpsolvers).
 """
 

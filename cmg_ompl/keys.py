@@ -95,7 +95,8 @@ def as_number(value: Any, key: str, allow_inf: bool = False) -> float:
     try:
         number = float(value)
     except OverflowError:
-        raise Fault(key, f"must be within ±{MAX_MAGNITUDE:g}, got an integer of {len(str(abs(value)))} digits") from None
+        digits = len(str(abs(value)))
+        raise Fault(key, f"must be within ±{MAX_MAGNITUDE:g}, got an integer of {digits} digits") from None
     if math.isnan(number):
         raise Fault(key, "NaN is not allowed")
     if math.isinf(number) and not allow_inf:

@@ -15,9 +15,9 @@ Mode constraints (docs/original_code.md §2.3), d the signed distance of an envi
     finger:    fixed friction cone, f_n <= finger_fn_max, no velocity constraint (it follows the object)
 
 all forces >= 0. The finger normal-force limit applies in BOTH planes (the original applied it only in the vertical
-plane, docs/original_code.md §1.0). The forces are solved for as nonnegative amounts of force "columns": fixed contacts have the
-columns f_n, f_t+, f_t-; a sliding contact has one column, f_n with its friction mu f_n attached; a separating contact
-has none. This is the variable vector of eq. 5 with the mode's equalities eliminated.
+plane, docs/original_code.md §1.0). The forces are solved for as nonnegative amounts of force "columns": fixed contacts
+have the columns f_n, f_t+, f_t-; a sliding contact has one column, f_n with its friction mu f_n attached; a separating
+contact has none. This is the variable vector of eq. 5 with the mode's equalities eliminated.
 
 Equilibrium (eq. 6):
   vertical: sum of contact wrenches = (R(theta)^T (0, weight), 0), cancelling gravity at the origin.
@@ -37,10 +37,10 @@ Equilibrium (eq. 6):
 Cost (eq. 5): |v - v_d|^2 + EPS |lambda|^2. In the vertical plane the velocity rows involve only v and the force rows
 and equilibrium only lambda, so the QP separates: v is the Euclidean projection of v_d onto the mode's velocity
 polyhedron, and the forces are the least-norm solution of the force constraints (EPS then does not matter). In the
-tabletop plane the parts are coupled and the force term is EPS |beta|^2 (beta, unlike lambda, scales with the speed,
-and a push through the centre has |beta| = |v|): that push yields v = v_d / (1 + EPS), as the original did
-(docs/original_code.md §3.3: -0.19980 for -0.2). The original weighted f_n, f_t+ by 0.001 and f_t- by 0.005 (docs/original_code.md §2.3); we use a
-symmetric EPS = 1e-3, which reproduces every reference value.
+tabletop plane the parts are coupled and the force term is EPS |beta|^2 (beta, unlike lambda, scales with the speed, and
+a push through the centre has |beta| = |v|): that push yields v = v_d / (1 + EPS), as the original did
+(docs/original_code.md §3.3: -0.19980 for -0.2). The original weighted f_n, f_t+ by 0.001 and f_t- by 0.005
+(docs/original_code.md §2.3); we use a symmetric EPS = 1e-3, which reproduces every reference value.
 
 Every QP is checked: a solver that gives up, raises a solver error, or returns a point violating the constraints by
 more than tolerances.QP_RESIDUAL (scaled by 1 + the largest constraint bound) yields Solution(feasible=False).

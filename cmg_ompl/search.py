@@ -35,10 +35,9 @@ from .tree import Node, Tree
 
 TRAPPED_DISTANCE = 0.03
 """An extension that moves the object less than this (eq. 8 metric) adds no node, nor does one this close to a node:
-the original's threshold 1e-3 on its squared metric (docs/original_code.md §2.10), about 0.03 as a length. Tiny moves would otherwise
-spend the node budget where the tree is stuck (with 1e-3, P7 solved 4 of 10 seeds; with 0.03, 7; with 0.05, 6)."""
-
-
+the original's threshold 1e-3 on its squared metric (docs/original_code.md §2.10), about 0.03 as a length. Tiny
+moves would otherwise spend the node budget where the tree is stuck (with 1e-3, P7 solved 4 of 10 seeds; with 0.03,
+7; with 0.05, 6)."""
 
 
 def turn_targets(q_near: ArrayLike, q_rand: ArrayLike) -> tuple[np.ndarray, ...]:
@@ -312,7 +311,7 @@ class Search:
         """Add the pieces' ends as a chain of nodes: waypoint nodes, then the extension's end node."""
         for k, piece in enumerate(pieces):
             parent = self.tree.add(Node(piece.poses[-1], fingers, piece.end_contacts, parent, piece,
-                                         relocation if k == 0 else None, waypoint=k < len(pieces) - 1))
+                                        relocation if k == 0 else None, waypoint=k < len(pieces) - 1))
         return parent
 
     # -- stability margins (paper Section V-A) ------------------------------------------------------------------

@@ -1,16 +1,16 @@
 """Contact-aware path simplification: shortcuts under the search's own physics, free of OMPL.
 
 A plan's nodes are its first and last steps and every step whose contact state (touching-contact modes, finger
-placements) differs from the step before: where a mode changes or the fingers relocate. From node i, nearest the
-start first, the simplifier tries the last node and the next REACH nodes j, furthest first, and integrates once
-toward j's pose from i under each of i's enumerated contact modes, with i's fingers kept (the search's CLOSEST-FEASIBLE-VEL) or else
-relocated (Search.change_fingers). An attempt reaches j when the integration gets within REACHED_DISTANCE and one
-more step under the same mode lands on j's pose exactly, its twist within LANDING of what the mode allows; it
-reaches the goal when the search's goal test cuts it (the goal region, the object resting there). Fingers that
-differ from j's hand over by a relocation at j, and consecutive relocations merge. Of an attempt's successes the
-one with the fewest runs wins (then the fewest relocations, then the earlier mode); it replaces the piece between
-i and j if the plan gets no worse in runs, relocations and distinct contact states and better in one of them or in
-steps, and the verifier passes its junctions. The result passes the verifier, or the input is returned.
+placements) differs from the step before: where a mode changes or the fingers relocate. From node i, nearest the start
+first, the simplifier tries the last node and the next REACH nodes j, furthest first, and integrates once toward j's
+pose from i under each of i's enumerated contact modes, with i's fingers kept (the search's CLOSEST-FEASIBLE-VEL) or
+else relocated (Search.change_fingers). An attempt reaches j when the integration gets within REACHED_DISTANCE and one
+more step under the same mode lands on j's pose exactly, its twist within LANDING of what the mode allows; it reaches
+the goal when the search's goal test cuts it (the goal region, the object resting there). Fingers that differ from j's
+hand over by a relocation at j, and consecutive relocations merge. Of an attempt's successes the one with the fewest
+runs wins (then the fewest relocations, then the earlier mode); it replaces the piece between i and j if the plan gets
+no worse in runs, relocations and distinct contact states and better in one of them or in steps, and the verifier passes
+its junctions. The result passes the verifier, or the input is returned.
 """
 
 from __future__ import annotations

@@ -1,10 +1,10 @@
 """Many planning runs on Dask distributed: every (task, seed) planned and verified, results streamed back.
 
-A `Run` carries the task itself (the dict its TOML file reads as), not its path, so that workers on other machines
-need no shared disk; they send back the trajectory as JSON text and the client writes every file. The cluster is an embedded `LocalCluster`
-of `jobs` single-threaded worker processes (the planner holds the GIL), or an existing one given its scheduler's
-address. A run whose worker dies is rerun elsewhere by the scheduler (up to distributed's allowed-failures, 3); a run
-that raises is reported in its summary row, not retried: it would raise again.
+A `Run` carries the task itself (the dict its TOML file reads as), not its path, so that workers on other machines need
+no shared disk; they send back the trajectory as JSON text and the client writes every file. The cluster is an embedded
+`LocalCluster` of `jobs` single-threaded worker processes (the planner holds the GIL), or an existing one given its
+scheduler's address. A run whose worker dies is rerun elsewhere by the scheduler (up to distributed's allowed-failures,
+3); a run that raises is reported in its summary row, not retried: it would raise again.
 
 `run_key` hashes what decides a run's result (the task, the seed, the time limit, the planner parameters and
 the package version): a sweep into a folder that already holds a run's plan under the same key skips that run.

@@ -132,7 +132,8 @@ def test_box_tilted_into_the_corner_touches_floor_and_wall():
 
 
 def test_box_in_the_corner_matches_the_original_contact_set():
-    # docs/original_code.md §3.2: floor (-0.5, -0.5), (0.5, -0.5) with n = (0, 1); wall (-0.5, -0.5), (-0.5, 0.5) with n = (1, 0).
+    # docs/original_code.md §3.2: floor (-0.5, -0.5), (0.5, -0.5) with n = (0, 1);
+    # wall (-0.5, -0.5), (-0.5, 0.5) with n = (1, 0).
     q = np.array([0.5, 0.5, 0.0])
     local = Environment([P1_FLOOR, P1_WALL]).contacts(UNIT, q).in_object_frame(q)
     assert_contacts(local, [(-0.5, -0.5, 0, 1, 0), (0.5, -0.5, 0, 1, 0), (-0.5, -0.5, 1, 0, 0),

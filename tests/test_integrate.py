@@ -1,9 +1,10 @@
 """Projected forward integration (cmg_ompl.integrate): the paper's Fig. 2 example and small floor-block cases.
 
-The Fig. 2 reference (docs/original_code.md §3.4) was made by the original's Euler integrator with the steered v* = R^T (q_rand - q)
-(docs/original_code.md §2.4); ours steers with the SE(2) logarithm and moves by the exponential map, so the points differ. Where
-they do, the tests compare what the contact mode fixes regardless of the integrator (the pivot stays on the table,
-the height y as a function of theta, where the motion ends) and each tolerance says why it is what it is.
+The Fig. 2 reference (docs/original_code.md §3.4) was made by the original's Euler integrator with the steered v* = R^T
+(q_rand - q) (docs/original_code.md §2.4); ours steers with the SE(2) logarithm and moves by the exponential map, so the
+points differ. Where they do, the tests compare what the contact mode fixes regardless of the integrator (the pivot
+stays on the table, the height y as a function of theta, where the motion ends) and each tolerance says why it is what
+it is.
 """
 
 from __future__ import annotations
@@ -64,15 +65,15 @@ def world_point(q, point) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------------------------------------------------
-# Fig. 2 (docs/original_code.md §3.4): the blade overhanging the table edge, pinched by two fingers, pivots about its bottom-right
-# corner while that corner slides left, and the table-edge contact separates.
+# Fig. 2 (docs/original_code.md §3.4): the blade overhanging the table edge, pinched by two fingers, pivots about its
+# bottom-right corner while that corner slides left, and the table-edge contact separates.
 # ---------------------------------------------------------------------------------------------------------------
 
 @pytest.fixture(scope="module")
 def fig2():
     problem = load_benchmark("p2_pick_blade")
-    # The Fig. 2 run had no finger force limit (docs/original_code.md §3.4: f_max None). P2's forbidden edges do not matter: the
-    # fingers are given.
+    # The Fig. 2 run had no finger force limit (docs/original_code.md §3.4: f_max None). P2's forbidden edges do not
+    # matter: the fingers are given.
     world = world_of(problem, dataclasses.replace(Physics.from_problem(problem), finger_fn_max=math.inf))
     q = np.array([-2.3, 2.2, 0.0])
     fingers = (Finger(0, 2, (-0.8, 0.2), (0.0, -1.0)), Finger(1, 0, (-0.8, -0.2), (0.0, 1.0)))
@@ -117,9 +118,9 @@ def check_pivot_on_table(world, segment):
 
 
 def check_height_matches_reference(segment, reference):
-    """With the pivot on the table top, y = 2 - sin(theta) + 0.2 cos(theta) whatever the sliding, so the
-    reference's (theta, y) must lie on ours: interpolating our y at each reference theta, the gap is at most our
-    pivot's rise (~0.013, above) + the reference's (<= 0.0025, docs/original_code.md §3.4 points) + the chord error of linear
+    """With the pivot on the table top, y = 2 - sin(theta) + 0.2 cos(theta) whatever the sliding, so the reference's
+    (theta, y) must lie on ours: interpolating our y at each reference theta, the gap is at most our pivot's rise
+    (~0.013, above) + the reference's (<= 0.0025, docs/original_code.md §3.4 points) + the chord error of linear
     interpolation, |y''| dtheta^2 / 8 <= 1.02 * 0.2^2 / 8 = 0.005: 0.02."""
     poses = segment.poses
     assert poses[-1, 2] <= reference[-1, 2]  # ours turns at least as far: every reference theta is covered

@@ -1,8 +1,8 @@
 """Quasistatic mechanics: the eq. 5 QP, static equilibrium, the limit surface, and solver-failure handling.
 
-Reference values are docs/original_code.md §3.3 (the original mechanics.py run unchanged). Where the original returned v = 0 because
-its QP failed, we expect Solution(feasible=False). Tabletop rows are checked for the physics of OUR limit-surface
-model, since the original's was the linear diag(1, 1, 5) model (docs/original_code.md §1.0).
+Reference values are docs/original_code.md §3.3 (the original mechanics.py run unchanged). Where the original returned
+v = 0 because its QP failed, we expect Solution(feasible=False). Tabletop rows are checked for the physics of OUR
+limit-surface model, since the original's was the linear diag(1, 1, 5) model (docs/original_code.md §1.0).
 """
 
 from __future__ import annotations
@@ -363,8 +363,8 @@ def test_modes_must_match_the_contacts():
 
 @pytest.mark.parametrize("solver", BACKENDS)
 def test_tabletop_push_through_the_centre(solver):
-    """docs/original_code.md §3.3 tabletop row 1: v parallel to v_d; the finger supplies exactly the table friction f_max = 3.
-    The regularisation shrinks v by 1 / (1 + EPS), which is also the original's -0.19980."""
+    """docs/original_code.md §3.3 tabletop row 1: v parallel to v_d; the finger supplies exactly the table friction
+    f_max = 3. The regularisation shrinks v by 1 / (1 + EPS), which is also the original's -0.19980."""
     result = solve(tabletop(), PUSHER_RIGHT, [], [], (-0.2, 0.0, 0.0), solver)
     assert result.feasible
     np.testing.assert_allclose(result.v, (-0.2 / (1 + EPS), 0.0, 0.0), atol=1e-7)
@@ -374,8 +374,9 @@ def test_tabletop_push_through_the_centre(solver):
 
 @pytest.mark.parametrize("solver", BACKENDS)
 def test_tabletop_push_off_centre_rotates(solver):
-    """docs/original_code.md §3.3 tabletop row 2, finger at (0.5, 0.1): the original gave (-0.19972, -0.00039, 0.00396); ours has the
-    same signs (counter-clockwise turn, drift to -y) and its wrench lies ON the limit surface: A^-1 v / |v|_A^-1."""
+    """docs/original_code.md §3.3 tabletop row 2, finger at (0.5, 0.1): the original gave (-0.19972, -0.00039, 0.00396);
+    ours has the same signs (counter-clockwise turn, drift to -y) and its wrench lies ON the limit surface:
+    A^-1 v / |v|_A^-1."""
     physics = tabletop()
     fingers = [((0.5, 0.1), FROM_RIGHT)]
     result = solve(physics, fingers, [], [], (-0.2, 0.0, 0.0), solver)

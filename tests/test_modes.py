@@ -49,7 +49,8 @@ def cone_feasible(a: np.ndarray, b: np.ndarray, word: str) -> bool:
 
 
 def reference_modes(points, normals) -> set[str]:
-    """Brute force over {S, F, R, L}^n by LP feasibility (docs/original_code.md §2.5), skipping extensions of infeasible prefixes."""
+    """Brute force over {S, F, R, L}^n by LP feasibility (docs/original_code.md §2.5), skipping extensions of
+    infeasible prefixes."""
     a, b = velocity_rows(points, normals)
     words = [""]
     for _ in range(len(a)):
@@ -131,7 +132,8 @@ BLOCK_MODES = {"SSSS", "SSSR", "SSRS", "SSRR", "SLSS", "SLSF", "FSRS", "FFFF", "
 
 
 def test_block_against_left_wall_on_floor():
-    # docs/original_code.md §3.2 with the contacts of docs/original_code.md §3.3 row 3 (test_stability_margin_c.py:58), in the order written there:
+    # docs/original_code.md §3.2 with the contacts of its §3.3 row 3 (test_stability_margin_c.py:58), in the order
+    # written there:
     # wall (-0.5, 0.2), wall (-0.5, -0.2), floor (-0.5, -0.2), floor (0.5, -0.2).
     assert mode_words(BLOCK_POINTS, BLOCK_NORMALS) == BLOCK_MODES
 
@@ -176,7 +178,8 @@ def test_same_modes_in_world_and_object_frame(seed):
     rng = np.random.default_rng(1000 + seed)
     points, normals = random_contacts(rng, 1 + seed % 6)
     q = np.array([rng.uniform(-5, 5), rng.uniform(-5, 5), rng.uniform(-np.pi, np.pi)])
-    assert enumerate_modes(se2.to_world_arrays(q, points), se2.rotate(q[2], normals)) == enumerate_modes(points, normals)
+    world = enumerate_modes(se2.to_world_arrays(q, points), se2.rotate(q[2], normals))
+    assert world == enumerate_modes(points, normals)
 
 
 def test_sign_vectors_of_planes_sharing_one_line():

@@ -132,7 +132,8 @@ ERROR_CASES = [
     ("negative-size", edited(("count = 2", "count = 2\nsize = -0.2")), "fingers.size", "must be >= 0"),
     ("zero-count", edited(("count = 2", "count = 0")), "fingers.count", "must be between 1 and 32"),
     ("huge-count", edited(("count = 2", "count = 100000")), "fingers.count", "must be between 1 and 32"),
-    ("huge-integer", edited(('plane = "vertical"', 'plane = "vertical"\ngravity = 1' + "0" * 400)), "gravity", "must be within"),
+    ("huge-integer", edited(('plane = "vertical"', 'plane = "vertical"\ngravity = 1' + "0" * 400)), "gravity",
+     "must be within"),
     ("huge-number", edited(('plane = "vertical"', 'plane = "vertical"\ngravity = 1e300')), "gravity", "must be within"),
     ("workspaces-count", edited(("count = 2", "count = 2\nworkspaces = [[-1.0, -1.0, 1.0, 1.0]]")),
      "fingers.workspaces", "one workspace per finger (2), got 1"),
@@ -434,7 +435,8 @@ def test_goal_inside_a_wall_is_accepted_when_its_tolerance_reaches_a_free_pose(t
 
 
 def test_tabletop_start_is_at_rest_anywhere(tmp_path):
-    problem = load_text(tmp_path, edited(('plane = "vertical"', TABLETOP), ("q = [0.0, 0.5, 0.0]", "q = [0.0, 1.2, 0.0]")))
+    problem = load_text(tmp_path, edited(('plane = "vertical"', TABLETOP),
+                                         ("q = [0.0, 0.5, 0.0]", "q = [0.0, 1.2, 0.0]")))
     assert problem.plane == "tabletop"
 
 

@@ -1,4 +1,5 @@
-"""The one parameter table: each Settings field's declaration drives validation, the CLI flags and docs/parameters.md."""
+"""The one parameter table: each Settings field's declaration drives validation, the CLI flags and
+docs/parameters.md."""
 
 from __future__ import annotations
 
