@@ -42,7 +42,7 @@ class CMGPlanner(ob.Planner):
             raise ValueError(f"unknown planner parameter {unknown[0]!r}; known: {', '.join(PARAMS)}")
         for key, value in replace(defaults, **params).__dict__.items():
             setattr(self, key, value)
-        self._current = self._settings()
+        self._settings()
         self.runner: Restarts | None = None
         self.search: Search | None = None
         self._trajectory: Trajectory | None = None
@@ -95,10 +95,11 @@ class CMGPlanner(ob.Planner):
             if start is None:
                 return ob.PlannerStatus(ob.PlannerStatus.INVALID_START)
             q0 = pose_of(start)
-            self.runner = Restarts(lambda k, cap: self.search_type(self.problem, replace(self._current, max_nodes=cap),
-                                                                   start=q0, stream=k),
-                                   settings.max_nodes, settings.restart_schedule, settings.restarts)
-        self._current = settings
+
+            def new_tree(k: int, cap: int) -> Search:
+                return self.search_type(self.problem, replace(self._settings(), max_nodes=cap), start=q0, stream=k)
+
+            self.runner = Restarts(new_tree, settings.max_nodes, settings.restart_schedule, settings.restarts)
         self.runner.configure(settings.max_nodes, settings.restart_schedule, settings.restarts)
         if self.runner.current is not None:
             self.runner.current.configure(replace(settings, max_nodes=self.runner.current_cap()))

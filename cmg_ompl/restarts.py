@@ -40,8 +40,8 @@ def cap_factor(schedule: str, k: int) -> int:
     raise ValueError(f"unknown restart schedule {schedule!r}; known: {', '.join(SCHEDULES)}")
 
 
-class Tree(Protocol):
-    """What the restarts need of a search tree."""
+class TreeSearch(Protocol):
+    """What the restarts need of a search growing one tree (search.Search)."""
 
     solved: bool
     exhausted: bool
@@ -55,13 +55,13 @@ class Restarts:
     """Grow trees from `new_tree(k, max_extensions)` until one solves or should_stop(); `restarts=False` grows the
     first tree alone (the paper's planner). `run` may be called again to go on where it stopped."""
 
-    def __init__(self, new_tree: Callable[[int, int], Tree], max_nodes: int, schedule: str, restarts: bool):
+    def __init__(self, new_tree: Callable[[int, int], TreeSearch], max_nodes: int, schedule: str, restarts: bool):
         self.new_tree = new_tree
         self.max_nodes = max_nodes
         self.schedule = schedule
         self.restarts = restarts
-        self.current: Tree | None = None
-        self.best: Tree | None = None
+        self.current: TreeSearch | None = None
+        self.best: TreeSearch | None = None
         self.trees = 0
 
     def configure(self, max_nodes: int, schedule: str, restarts: bool) -> None:
@@ -76,12 +76,12 @@ class Restarts:
         """The cap of the tree growing now."""
         return self.cap(self.trees - 1)
 
-    def _next(self) -> Tree:
+    def _next(self) -> TreeSearch:
         tree = self.new_tree(self.trees, self.cap(self.trees))
         self.trees += 1
         return tree
 
-    def _keep(self, tree: Tree) -> None:
+    def _keep(self, tree: TreeSearch) -> None:
         if self.best is None or tree.solved or (not self.best.solved
                                                 and tree.best_goal_distance() < self.best.best_goal_distance()):
             self.best = tree
