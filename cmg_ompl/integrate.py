@@ -183,12 +183,13 @@ def match_contacts(old: Contacts, q_old: ArrayLike, new: Contacts, q_new: ArrayL
     return match
 
 
-def _back_off(world: World, q, v) -> np.ndarray | None:
-    """The pose q * exp(t v), t in (0, 1], nearest to the contact boundary with penetration <= PENETRATION / 2."""
+def _furthest(q: np.ndarray, v: np.ndarray, ok: Callable[[np.ndarray], bool]) -> np.ndarray | None:
+    """The pose q * exp(t v), t in (0, 1), furthest along at which ok holds, by bisection (ok holds at t = 0 and not at
+    t = 1); None when it fails at once. Cuts a step at a penetration or at the loss of a supporting contact."""
     lo, hi = 0.0, 1.0
     for _ in range(_BISECTION_STEPS):
         mid = 0.5 * (lo + hi)
-        if world.env.penetration(world.obj, se2.step(q, mid * v)) <= 0.5 * PENETRATION:
+        if ok(se2.step(q, mid * v)):
             lo = mid
         else:
             hi = mid
@@ -199,24 +200,6 @@ def _supported(modes: tuple[Mode, ...], match: list[int]) -> bool:
     """Whether every contact the mode keeps (not separate) is continued by a new one (match_contacts)."""
     separate = Mode.SEPARATE
     return all([m == separate or i in match for i, m in enumerate(modes)])
-
-
-def _keeps_support(world: World, q, contacts: Contacts, modes: tuple[Mode, ...], q_next) -> bool:
-    """_supported for the move from q to q_next."""
-    return _supported(modes, match_contacts(contacts, q, world.contacts(q_next), q_next))
-
-
-def _before_loss(world: World, q, v, contacts: Contacts, modes: tuple[Mode, ...]) -> np.ndarray | None:
-    """The pose q * exp(t v), t in (0, 1), nearest the event where a contact the mode keeps is lost, still touching
-    it (bisection); None when it is lost at once."""
-    lo, hi = 0.0, 1.0
-    for _ in range(_BISECTION_STEPS):
-        mid = 0.5 * (lo + hi)
-        if _keeps_support(world, q, contacts, modes, se2.step(q, mid * v)):
-            lo = mid
-        else:
-            hi = mid
-    return se2.step(q, lo * v) if lo > 0.0 else None
 
 
 def _step_solution(world: World, q, fingers: Sequence[Finger], contacts: Contacts, modes: tuple[Mode, ...],
@@ -298,14 +281,15 @@ def forward_integrate(world: World, q_start: ArrayLike, q_target: ArrayLike, fin
         q_next = se2.step(q, solution.v)
         stop = None
         if world.env.penetration(world.obj, q_next) > PENETRATION:
-            q_next = _back_off(world, q, solution.v)
+            q_next = _furthest(q, solution.v, lambda p: world.env.penetration(world.obj, p) <= 0.5 * PENETRATION)
             if q_next is None:
                 return finish(Stop.NEW_CONTACT, contacts)
             stop = Stop.NEW_CONTACT
         next_contacts = world.contacts(q_next)
         match = match_contacts(contacts, q, next_contacts, q_next)
         if not _supported(modes, match):
-            q_next = _before_loss(world, q, se2.body_twist(q, q_next), contacts, modes)
+            q_next = _furthest(q, se2.body_twist(q, q_next),
+                               lambda p: _supported(modes, match_contacts(contacts, q, world.contacts(p), p)))
             if q_next is None:
                 return finish(Stop.CONTACT_LOST, contacts)
             next_contacts, stop = world.contacts(q_next), Stop.CONTACT_LOST
