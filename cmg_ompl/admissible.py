@@ -13,7 +13,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .equilibrium import held, rest_residual, slack
+from .equilibrium import rest_residual, slack
+from .fingers import finger_arrays, initial_fingers
 from .mechanics import Physics
 from .tolerances import PENETRATION
 
@@ -32,12 +33,10 @@ def start_fault(problem: Problem) -> str | None:
     if problem.plane == "tabletop":
         return None
     physics = Physics.from_problem(problem)
-    normals = problem.obj.inward_normals
-    points = np.array([(x, y) for _, x, y in problem.start_fingers], dtype=float).reshape(-1, 2)
-    directions = np.array([normals[edge] for edge, _, _ in problem.start_fingers], dtype=float).reshape(-1, 2)
-    if held(problem, physics, problem.start, points, directions):
-        return None
+    points, directions = finger_arrays(initial_fingers(problem))
     residual = rest_residual(problem, physics, problem.start, points, directions)
+    if residual <= slack(physics):
+        return None
     holders = (f"its {len(points)} start finger(s) and the environment cannot hold it against gravity" if len(points)
                else "nothing holds it against gravity (no start fingers, and the environment alone cannot)")
     return f"the object is not at rest at the start: {holders} (best wrench residual {residual:.3g} > " \
