@@ -16,7 +16,6 @@ from __future__ import annotations
 import argparse
 import shlex
 import sys
-import tomllib
 from pathlib import Path
 
 if __package__ in (None, ""):  # run as a file: this checkout's packages, as with python -m
@@ -26,8 +25,7 @@ import numpy as np  # noqa: E402
 
 from benchmarks.bench_mechanics import machine  # noqa: E402
 from benchmarks.table1 import problem_file  # noqa: E402
-from cmg_ompl.problem import load_problem  # noqa: E402
-from cmg_ompl.sweep import Run, parse_seeds, stream  # noqa: E402
+from cmg_ompl.sweep import make_runs, parse_seeds, stream  # noqa: E402
 
 STABILITY_PROBLEMS = ("p4", "p5")
 ALGORITHM_PROBLEMS = ("p1", "p2", "p3")
@@ -47,12 +45,11 @@ ALGORITHM_VARIANTS = {"Algorithm 1 (rrt)": {"planner": "rrt"}, "Algorithm 2 (ran
 def run_all(tasks: list[tuple[Path, int, float, str, dict]], jobs: int | None) -> list[dict]:
     """Every (task file, seed, time limit, variant, parameters) planned and verified on Dask (cmg_ompl.sweep), in
     task order: each run's record."""
-    runs = []
+    runs, variant_of = [], {}
     for path, seed, time_limit, variant, params in tasks:
-        with path.open("rb") as handle:
-            task = tomllib.load(handle)
-        runs.append(Run(load_problem(path).name, variant, task, seed, time_limit, tuple(sorted(params.items()))))
-    variant_of = {run.run_key: run.source for run in runs}
+        (run,) = make_runs([path], [seed], time_limit, params)
+        runs.append(run)
+        variant_of[run.run_key] = variant
     rows = {row["run_key"]: row for row in stream(runs, jobs=jobs)}
     records = []
     for run in runs:

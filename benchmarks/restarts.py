@@ -13,7 +13,6 @@ from __future__ import annotations
 import argparse
 import shlex
 import sys
-import tomllib
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -23,8 +22,7 @@ if __package__ in (None, ""):
 import numpy as np  # noqa: E402
 
 from benchmarks.bench_mechanics import machine  # noqa: E402
-from cmg_ompl.problem import load_problem  # noqa: E402
-from cmg_ompl.sweep import Progress, Run, parse_seeds, stream  # noqa: E402
+from cmg_ompl.sweep import Progress, Run, make_runs, parse_seeds, stream  # noqa: E402
 
 GROWTH_CAP = 10 ** 9
 """The node cap of the single growing tree: never reached, so the time limit ends the run."""
@@ -39,16 +37,14 @@ STRATEGIES = {
 DEFAULT_TASKS = [ROOT / "problems" / "p7_planar_passage.toml", ROOT / "examples" / "box_corner.toml"]
 
 
-def runs_of(paths: list[Path], seeds: list[int], time_limit: float) -> list[Run]:
-    """One run per task, seed and strategy; the strategy's name is kept in the run's source."""
-    runs = []
-    for path in paths:
-        name = load_problem(path).name
-        with path.open("rb") as handle:
-            task = tomllib.load(handle)
-        for strategy, params in STRATEGIES.items():
-            runs += [Run(name, strategy, task, seed, time_limit, tuple(sorted(params.items()))) for seed in seeds]
-    return runs
+def runs_of(paths: list[Path], seeds: list[int], time_limit: float) -> tuple[list[Run], dict[str, str]]:
+    """One run per task, seed and strategy, and the strategy of each run by its run key."""
+    runs, strategy_of = [], {}
+    for strategy, params in STRATEGIES.items():
+        mine = make_runs(paths, seeds, time_limit, params)
+        runs += mine
+        strategy_of.update({run.run_key: strategy for run in mine})
+    return runs, strategy_of
 
 
 def table(rows: list[tuple[str, dict]], name: str, time_limit: float) -> list[str]:
@@ -73,9 +69,8 @@ def main() -> None:
     where.add_argument("--jobs", type=int, help="worker processes of a local cluster (default: CPU count)")
     where.add_argument("--scheduler", help="address of a running Dask scheduler")
     args = parser.parse_args()
-    runs = runs_of(args.tasks, args.seeds, args.time_limit)
+    runs, strategy_of = runs_of(args.tasks, args.seeds, args.time_limit)
     progress, rows = Progress(total=len(runs)), []
-    strategy_of = {run.run_key: run.source for run in runs}
     for row in stream(runs, jobs=args.jobs, scheduler=args.scheduler):
         row.pop("trajectory", None)
         rows.append((strategy_of[row["run_key"]], row))

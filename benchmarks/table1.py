@@ -20,7 +20,6 @@ import json
 import math
 import shlex
 import sys
-import tomllib
 from pathlib import Path
 
 if __package__ in (None, ""):  # run as a file: this checkout's packages, as with python -m
@@ -29,8 +28,7 @@ if __package__ in (None, ""):  # run as a file: this checkout's packages, as wit
 import numpy as np  # noqa: E402
 
 from benchmarks.bench_mechanics import machine  # noqa: E402
-from cmg_ompl.problem import load_problem  # noqa: E402
-from cmg_ompl.sweep import Progress, Run, parse_seeds, stream  # noqa: E402
+from cmg_ompl.sweep import Progress, Run, make_runs, parse_seeds, stream  # noqa: E402
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
 PAPER = {  # Table I: successes of 10, time min/median/max (s), medians of nodes in tree, nodes in path, modes in path
@@ -69,17 +67,6 @@ def failure_text(record: dict) -> str:
         return prefix + record["first_failure"]
     return (f"not solved in {record['planning_time_s']:.2f} s ({record['trees']} tree(s), "
             f"{record['tree_nodes']} nodes in the last)")
-
-
-def runs_of(paths: list[Path], seeds: list[int], time_limit: float, restarts: bool) -> list[Run]:
-    """One run per problem and seed (each problem validated first)."""
-    runs = []
-    for path in paths:
-        name = load_problem(path).name
-        with path.open("rb") as handle:
-            task = tomllib.load(handle)
-        runs += [Run(name, str(path), task, seed, time_limit, (("restarts", restarts),)) for seed in seeds]
-    return runs
 
 
 def run_all(runs: list[Run], jobs: int | None, scheduler: str | None) -> list[dict]:
@@ -155,7 +142,8 @@ def main() -> None:
     if not args.time_limit > 0 or (args.jobs is not None and args.jobs < 1):
         parser.error("--time-limit must be > 0 and --jobs >= 1")
     seeds = sorted(set(args.seeds) | set(args.rate_seeds))
-    records = run_all(runs_of(args.problems, seeds, args.time_limit, args.restarts), args.jobs, args.scheduler)
+    runs = make_runs(args.problems, seeds, args.time_limit, {"restarts": args.restarts})
+    records = run_all(runs, args.jobs, args.scheduler)
     command = shlex.join(["python", "benchmarks/table1.py", *sys.argv[1:]])
     names = sorted({r["task"] for r in records})
     criterion = "restarts (the defaults)" if args.restarts else "the paper's criterion: one tree per run"
