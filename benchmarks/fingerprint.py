@@ -25,8 +25,6 @@ ROOT = Path(__file__).resolve().parent.parent
 if __package__ in (None, ""):
     sys.path.insert(0, str(ROOT))
 
-from ompl import util as ou  # noqa: E402
-
 from cmg_ompl import load_problem, plan  # noqa: E402
 from cmg_ompl.sweep import parse_seeds  # noqa: E402
 
@@ -59,7 +57,6 @@ def main() -> None:
     parser.add_argument("--seeds", type=parse_seeds, default=[0, 1, 2], help="e.g. 0-2 (default) or 0,5")
     parser.add_argument("--simplify", action="store_true", help="fingerprint the simplified plans")
     args = parser.parse_args()
-    ou.setLogLevel(ou.LOG_WARN)
     for path in args.tasks:
         for seed in args.seeds:
             print(fingerprint(path, seed, args.simplify), flush=True)

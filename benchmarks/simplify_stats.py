@@ -18,7 +18,6 @@ ROOT = Path(__file__).resolve().parent.parent
 if __package__ in (None, ""):
     sys.path.insert(0, str(ROOT))
 
-from ompl import util as ou  # noqa: E402
 
 from benchmarks.fingerprint import seeds  # noqa: E402
 from cmg_ompl import load_problem, plan, verify  # noqa: E402
@@ -55,7 +54,6 @@ def main() -> None:
     parser.add_argument("tasks", nargs="*", type=Path, default=sorted((ROOT / "problems").glob("p*.toml")))
     parser.add_argument("--seeds", type=seeds, default=list(range(10)), help="e.g. 0-9 (default) or 0,5")
     args = parser.parse_args()
-    ou.setLogLevel(ou.LOG_WARN)
     print("| problem | runs (raw → simplified) | distinct contact states | paper | finger relocations | "
           "simplification s | planning s | verified |")
     print("|---|---|---|---:|---|---:|---:|---:|")

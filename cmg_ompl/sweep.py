@@ -93,13 +93,10 @@ def make_runs(paths: Iterable[Path], seeds: Iterable[int], time_limit: float | N
 def execute(run: Run) -> dict[str, Any]:
     """Plan and verify one run (in a worker): the summary row's values, the verifier's first failure (or "") and
     the trajectory's JSON text."""
-    from ompl import util as ou
-
     from .api import plan
     from .problem import parse_problem
     from .verifier import verify
 
-    ou.setLogLevel(ou.LOG_WARN)
     problem = parse_problem(run.task, run.source)
     trajectory = plan(problem, seed=run.seed, time_limit=run.time_limit, **dict(run.params)).trajectory
     report = verify(problem, trajectory)
