@@ -1,4 +1,4 @@
-"""Raw against simplified plans: seeds 0-9 of every problem with the default parameters, every simplified plan verified.
+"""Raw against simplified plans: seeds 0-9 of every problem, simplification on, every simplified plan verified.
 
 Prints, per problem, the medians of contact_modes_in_path (runs), distinct_contact_states and finger_relocations of
 the raw paths (stats.unsimplified) and the simplified ones, the paper's Table I column, and the median simplification
@@ -18,9 +18,8 @@ ROOT = Path(__file__).resolve().parent.parent
 if __package__ in (None, ""):
     sys.path.insert(0, str(ROOT))
 
-
-from benchmarks.fingerprint import seeds  # noqa: E402
 from cmg_ompl import load_problem, plan, verify  # noqa: E402
+from cmg_ompl.sweep import parse_seeds  # noqa: E402
 
 PAPER = {"p1_move_pivot": 3, "p2_pick_blade": 3, "p3_unpacking": 5, "p4_cliff": 5, "p5_obstacle_course": 9,
          "p6_inhand_t": 4.5, "p7_planar_passage": 9.5}
@@ -52,7 +51,7 @@ def row(path: Path, seed_list: list[int]) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("tasks", nargs="*", type=Path, default=sorted((ROOT / "problems").glob("p*.toml")))
-    parser.add_argument("--seeds", type=seeds, default=list(range(10)), help="e.g. 0-9 (default) or 0,5")
+    parser.add_argument("--seeds", type=parse_seeds, default=list(range(10)), help="e.g. 0-9 (default) or 0,5")
     args = parser.parse_args()
     print("| problem | runs (raw → simplified) | distinct contact states | paper | finger relocations | "
           "simplification s | planning s | verified |")
