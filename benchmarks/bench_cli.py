@@ -4,7 +4,10 @@ Paired runs, A then B, each a fresh process:
   A: python -c "import ompl.base, ompl.geometric, numpy"
   B: python -m cmg_ompl plan problems/p1_move_pivot.toml   (the `cmg-ompl` console script runs the same main)
 B runs this checkout's package (PYTHONPATH is set to it). Pairing keeps a change of the machine's load from
-favouring one side. Prints both medians, the ratio B/A (issue 19 asks for at most 2) and the machine.
+favouring one side. Both sides run with their bytecode cached, as after `pip install` (which compiles it):
+PYTHONDONTWRITEBYTECODE is dropped from the children's environment, so the warm-up run writes the package's
+__pycache__ (an environment that sets it would otherwise recompile every module on every run, about 0.1 s).
+Prints both medians, the ratio B/A (issue 19 asks for at most 2) and the machine.
 
   python benchmarks/bench_cli.py [--pairs 10] [PROBLEM.toml]
 """
@@ -44,7 +47,8 @@ def main() -> None:
     parser.add_argument("problem", nargs="?", default="problems/p1_move_pivot.toml", help="the task to plan")
     parser.add_argument("--pairs", type=int, default=10, help="A, B pairs of runs (default 10)")
     args = parser.parse_args()
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))}
+    env = {key: value for key, value in os.environ.items() if key != "PYTHONDONTWRITEBYTECODE"}
+    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))
     plan = [sys.executable, "-m", "cmg_ompl", "plan", args.problem]
     wall_time(plan, env)  # warm the file cache and the bytecode of both sides
     wall_time(BARE, env)

@@ -4,7 +4,8 @@ Each run is cmg_ompl.api.plan(problem, seed=s, time_limit=S) with the task file'
 (cmg_ompl.sweep: a LocalCluster of --jobs processes, or --scheduler). The paper's criterion is the default: one
 tree per run (restarts off), so a run ends at the node cap; --restarts plans with the product's defaults instead. A
 run succeeds when it is solved AND its plan verifies; a solved plan that fails verification is a failure and is
-listed with its first failure reason. Time is the planner's own planning time. --rate-seeds adds a column: the
+listed with its first failure reason. Time is the planner's own planning time (without the simplification,
+which is on by default); the path counts are given for the raw paths and the simplified plans. --rate-seeds adds a column: the
 success rate over more seeds with its 95 % Wilson interval. A Markdown table puts our numbers next to the paper's,
 followed by the machine, the command line and the failed runs; --out writes every run's record as JSON.
 
@@ -93,6 +94,14 @@ def median(values) -> str:
     return f"{np.median(values):g}" if values else "-"
 
 
+def raw_and_simplified(records: list[dict], key: str) -> str:
+    """The medians of a path count over the records, of the raw paths (stats.unsimplified; the path itself when it
+    was not simplified) and of the plans: "raw → simplified", or one number when nothing was simplified."""
+    raw = median([r.get("unsimplified", r)[key] for r in records])
+    simplified = median([r[key] for r in records])
+    return simplified if all("unsimplified" not in r for r in records) else f"{raw} → {simplified}"
+
+
 def table(records: list[dict], names: list[str], seeds: list[int], rate_seeds: list[int]) -> list[str]:
     """The Markdown rows of Table I, ours next to the paper's, one per problem; with rate_seeds, the success rate
     over them and its 95 % Wilson interval."""
@@ -100,8 +109,9 @@ def table(records: list[dict], names: list[str], seeds: list[int], rate_seeds: l
     lines = ["Success: solved and verified runs. Time (planning time, s) and node counts: over the successful runs "
              "only, as in the paper.", "",
              f"| Problem | Success | paper | Time min/med/max (s) | paper | Nodes in tree | paper "
-             f"| Nodes in path | paper | Contact modes in path | paper |{rate_head}",
-             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|" + ("---:|" if rate_seeds else "")]
+             f"| Nodes in path | paper | Runs in path, raw → simplified | Distinct contact states, raw → simplified "
+             f"| Contact modes in path, paper |{rate_head}",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|" + ("---:|" if rate_seeds else "")]
     for name in names:
         runs = [r for r in records if r["task"] == name and r["seed"] in seeds]
         good = [r for r in runs if succeeded(r)]
@@ -120,7 +130,8 @@ def table(records: list[dict], names: list[str], seeds: list[int], rate_seeds: l
         lines.append(f"| {name} | {len(good)}/{len(runs)} | {p_success} | {ours_time} | {p_time} "
                      f"| {median([r['tree_nodes'] for r in good])} | {p_tree} "
                      f"| {median([r['path_nodes'] for r in good])} | {p_path} "
-                     f"| {median([r['contact_modes_in_path'] for r in good])} | {p_modes} |{rate}")
+                     f"| {raw_and_simplified(good, 'contact_modes_in_path')} "
+                     f"| {raw_and_simplified(good, 'distinct_contact_states')} | {p_modes} |{rate}")
     return lines
 
 

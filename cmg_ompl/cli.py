@@ -221,6 +221,8 @@ def _plan(args) -> int:
           f" | trees {stats['trees']} | tree nodes {stats['tree_nodes']} | path nodes {stats['path_nodes']}"
           f" | contact modes {stats['contact_modes_in_path']} | relocations {stats['finger_relocations']}"
           f"{margin_text} | status {result.status}")
+    if trajectory.unsimplified is not None:
+        print(_simplified_text(trajectory))
     if result.stopped_by is not None:
         print(_stop_text(result, time_limit))
     started = time.perf_counter()
@@ -234,6 +236,15 @@ def _plan(args) -> int:
         print(f"wrote {args.out}")
     _draw(problem, trajectory, args, result)
     return 0 if trajectory.solved and report.valid else 1
+
+
+def _simplified_text(trajectory) -> str:
+    """The simplification's counts, raw -> simplified, and its time."""
+    raw = trajectory.unsimplified
+    return (f"simplified in {trajectory.simplification_time_s:.2f} s: contact modes {raw['contact_modes_in_path']} -> "
+            f"{trajectory.contact_modes_in_path} | distinct contact states {raw['distinct_contact_states']} -> "
+            f"{trajectory.distinct_contact_states} | relocations {raw['finger_relocations']} -> "
+            f"{trajectory.finger_relocations} | steps {raw['steps']} -> {len(trajectory.steps)}")
 
 
 def _stop_text(result, time_limit: float) -> str:
@@ -369,11 +380,7 @@ def _simplify(args) -> int:
     trajectory = _load_trajectory(args.trajectory)
     check_matches(problem, trajectory, args.trajectory)
     result = simplify(problem, trajectory, seed=trajectory.seed if args.seed is None else args.seed)
-    raw = result.unsimplified
-    print(f"{problem.name}: contact modes {raw['contact_modes_in_path']} -> {result.contact_modes_in_path}"
-          f" | distinct contact states {raw['distinct_contact_states']} -> {result.distinct_contact_states}"
-          f" | relocations {raw['finger_relocations']} -> {result.finger_relocations}"
-          f" | steps {raw['steps']} -> {len(result.steps)} | {result.simplification_time_s:.2f} s")
+    print(f"{problem.name}: {_simplified_text(result)}")
     report = verify(problem, result)
     print(f"verifier: {report.verdict} ({report.steps_checked} steps checked)")
     write_atomic(args.out, result.to_json())

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import logging
 import time
+from typing import Callable
 from dataclasses import replace
 
 from ompl import base as ob
@@ -108,7 +109,7 @@ class CMGPlanner(ob.Planner):
         self.search = self.runner.best
         self.planning_time_s += time.perf_counter() - started
         best = self.search.tree.best_index()
-        self._trajectory = self._path()
+        self._trajectory = self._path(lambda: bool(ptc()))
         self._add_path(best, solved)
         if solved:
             return ob.PlannerStatus(ob.PlannerStatus.EXACT_SOLUTION)
@@ -134,11 +135,14 @@ class CMGPlanner(ob.Planner):
             self._trajectory = self._path()
         return self._trajectory
 
-    def _path(self) -> Trajectory:
-        """The search's path, simplified (cmg_ompl.simplify, with the planner's seed and settings) when the
-        simplify parameter is on; planning_time_s does not include the simplification."""
+    def _path(self, should_stop: Callable[[], bool] = lambda: False) -> Trajectory:
+        """The search's path, simplified (cmg_ompl.simplify, with the planner's seed and settings, until
+        should_stop(): in solve, the solve's termination condition) when the simplify parameter is on;
+        planning_time_s does not include the simplification."""
         raw = self.search.trajectory(self.planning_time_s, self.runner.trees)
-        return simplify(self.problem, raw, seed=self.seed, settings=self.search.settings) if self.simplify else raw
+        if not self.simplify:
+            return raw
+        return simplify(self.problem, raw, seed=self.seed, settings=self.search.settings, should_stop=should_stop)
 
     def planner_data(self) -> ob.PlannerData:
         """The tree as a decoupled `ob.PlannerData` (vertices: node poses; edges: parent to child)."""

@@ -171,9 +171,9 @@ class Settings:
     restart_schedule: str = _param("luby", Choice(SCHEDULES), "--restart-schedule",
                                    "Node caps of the successive trees in units of max_nodes: luby 1, 1, 2, 1, 1, 2, "
                                    "4, ... or fixed 1, 1, 1, ...")
-    simplify: bool = _param(False, Switch(), "--simplify",
-                            "Shorten the plan after the search by contact-aware shortcuts (cmg_ompl.simplify); "
-                            "every simplified plan passes the verifier.")
+    simplify: bool = _param(True, Switch(), "--no-simplify",
+                            "Shorten the plan after the search by contact-aware shortcuts (cmg_ompl.simplify) within "
+                            "the same time limit; they add no failure to the plan.")
 
     def validated(self) -> Settings:
         """Self, or ValueError naming the first parameter outside its declared range, its value and the range."""

@@ -2,40 +2,47 @@
 
 A plan's nodes are its first and last steps and every step whose contact state (touching-contact modes, finger
 placements) differs from the step before: where a mode changes or the fingers relocate. From node i, nearest the start
-first, the simplifier tries the last node and the next REACH nodes j, furthest first, and integrates once toward j's
-pose from i under each of i's enumerated contact modes, with i's fingers kept (the search's CLOSEST-FEASIBLE-VEL) or
-else relocated (Search.change_fingers). An attempt reaches j when the integration gets within REACHED_DISTANCE and one
-more step under the same mode lands on j's pose exactly, its twist within LANDING of what the mode allows; it reaches
-the goal when the search's goal test cuts it (the goal region, the object resting there). Fingers that differ from j's
-hand over by a relocation at j, and consecutive relocations merge. Of an attempt's successes the one with the fewest
-runs wins (then the fewest relocations, then the earlier mode); it replaces the piece between i and j if the plan gets
-no worse in runs, relocations and distinct contact states and better in one of them or in steps, and the verifier passes
-its junctions. The result passes the verifier, or the input is returned.
+first, the simplifier aims at the last node and then at the next REACH nodes j, furthest first, and stops at the first
+aim that shortens the plan. An aim is tried with node i's fingers, then with the placements the plan uses from node j
+back to node i (put on by a relocation at i that the fingers kept and the environment hold), and, toward the goal, with
+the placements CHANGE-MANIP-CONTACT samples. With each, a chain of at most MAX_LINKS integrations runs toward the aim:
+each link under every contact mode of the pose it starts from (the search's CLOSEST-FEASIBLE-VEL and
+FORWARD-INTEGRATE), the link that gets nearest the aim continuing the chain. A link ends the piece when the search's
+goal test cuts it (the object rests in the goal), or when it passes within REACHED_DISTANCE of a later step's pose and
+one more step under its mode lands on that pose exactly (its twist within LANDING of what the mode allows); fingers
+that differ from that step's hand over by a relocation there. Of the pieces an aim yields the one with the fewest runs
+wins (then relocations, distinct contact states, steps); it replaces the plan from node i if the plan gets no worse in
+runs, relocations and distinct contact states and better in one of them or in steps, and the verifier passes its new
+steps. Simplification thus adds no failure to a plan: a plan that passes the verifier still does.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import replace
-from typing import Callable, Sequence, TYPE_CHECKING
+from typing import Callable, Iterator, Sequence, TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from . import se2
 from .export import motion_steps, relocation_step, rest_step
-from .fingers import Finger, finger_on
+from .fingers import Finger, finger_on, fingers_ok
 from .integrate import REACHED_DISTANCE, Segment, Stop, desired_twist, match_contacts
-from .mechanics import Solution
-from .modes import Mode, enumerate_modes
+from .modes import enumerate_modes
 from .search import Search, turn_targets
 from .settings import Settings
 from .trajectory import Step, Trajectory
 from .tree import Node
-from .verifier import check_steps, same_fingers, verify
+from .verifier import check_plan, check_steps, same_fingers
 
 if TYPE_CHECKING:
     from .problem import Problem
+
+MAX_LINKS = 3
+"""A shortcut chains at most this many integrations with the same fingers (each ends where a contact appears or the
+mode stops the object)."""
 
 REACH = 4
 """Besides the last node, the shortcuts from node i try the REACH nodes after it: the attempts grow linearly with the
@@ -60,18 +67,18 @@ def node_indices(steps: Sequence[Step]) -> list[int]:
 
 
 def simplify(problem: Problem, trajectory: Trajectory, *, seed: int = 0, time_limit: float | None = None,
-             settings: Settings | None = None) -> Trajectory:
+             settings: Settings | None = None, should_stop: Callable[[], bool] | None = None) -> Trajectory:
     """The trajectory with shortcuts (module docstring) under the search's settings (default Settings()), its
     stats describing the new path, stats.unsimplified the raw one and simplification_time_s the time taken.
-    Deterministic for a seed unless time_limit (seconds) cuts it short."""
+    Deterministic for a seed unless time_limit (seconds) or should_stop() cuts it short."""
     started = time.perf_counter()
-    deadline = None if time_limit is None else started + time_limit
+    deadline = math.inf if time_limit is None else started + time_limit
     settings = replace(settings or Settings(), seed=seed).validated()
-    simplifier = Simplifier(problem, trajectory, settings,
-                            lambda: deadline is not None and time.perf_counter() > deadline)
+    simplifier = Simplifier(problem, trajectory, settings, lambda: time.perf_counter() > deadline or bool(
+        should_stop is not None and should_stop()))
     steps = simplifier.run()
     result = simplifier.trajectory(steps)
-    if steps != list(trajectory.steps) and not verify(problem, result).valid:
+    if steps != list(trajectory.steps) and check_plan(problem, result):
         result = simplifier.trajectory(list(trajectory.steps))
     previous = trajectory.simplification_time_s or 0.0
     return replace(result, simplification_time_s=previous + time.perf_counter() - started)
@@ -119,71 +126,147 @@ class Simplifier:
         return steps
 
     def shortcut(self, steps: list[Step], i: int, j: int) -> list[Step] | None:
-        """The steps with the piece from node i to node j replaced by the best attempt that reaches j (for the last
-        step of a solved plan: the goal), if that makes the plan better (module docstring); else None."""
+        """The steps with the piece from node i onward replaced by the best chain toward node j's pose (for the
+        last step of a solved plan: the goal) that lands on a later step or rests in the goal, if that makes the
+        plan better (module docstring); else None."""
         q = np.array(steps[i].q, dtype=float)
         node = Node(q, self.fingers(steps[i]), self.world.contacts(q))
-        to_goal = self.input.solved and j == len(steps) - 1
-        targets = turn_targets(q, self.problem.goal_for(q) if to_goal else np.array(steps[j].q))
-        best, best_counts = None, None
-        for mode in enumerate_modes(node.contacts.points, node.contacts.normals):
-            if self.should_stop():
-                break
-            piece = self.attempt(node, mode, targets, steps, j, to_goal)
-            if piece is None:
-                continue
-            candidate = merged_relocations(self, steps[:i] + piece)
-            counts = self.counts(candidate)
-            if best_counts is None or counts < best_counts:
-                best, best_counts = candidate, counts
+        goal = None if not (self.input.solved and j == len(steps) - 1) else self.problem.goal_for
+        aim = goal or (lambda _q: np.array(steps[j].q, dtype=float))
+        best, best_rank = None, None
+        for fingers, head in self.finger_options(node, steps, i, j, goal is not None):
+            for piece in self.chains(node, fingers, aim, steps, i, goal is not None):
+                candidate = self.merged(steps[:i] + head + piece, i)
+                rank = (self.counts(candidate), len(candidate))
+                if best_rank is None or rank < best_rank:
+                    best, best_rank = candidate, rank
         if best is None or not self.better(best, steps):
             return None
-        return best if self.junctions_valid(best, i, len(best) - (len(steps) - j - 1)) else None
+        return best if self.new_steps_valid(best, steps, i) else None
+
+    def chains(self, node: Node, fingers: tuple[Finger, ...], aim: Callable[[np.ndarray], np.ndarray],
+               steps: list[Step], i: int, to_goal: bool) -> list[list[Step]]:
+        """Pieces from the node with these fingers: up to MAX_LINKS integrations toward aim(q), each under every
+        mode of the pose it starts from; the pieces of the first link that ends one (see ending) are the answer,
+        else the link that gets nearest the aim continues the chain while it gets nearer."""
+        motions: list[Step] = []
+        for _ in range(MAX_LINKS):
+            targets = turn_targets(node.q, aim(node.q))
+            gap = float(np.linalg.norm(desired_twist(node.q, targets[0])))
+            pieces, nearest, nearest_gap = [], None, gap - REACHED_DISTANCE
+            for mode in enumerate_modes(node.contacts.points, node.contacts.normals):
+                if self.should_stop():
+                    return pieces
+                motion = self.search.first_motion(node, fingers, mode, targets)
+                if motion is None:
+                    continue
+                segment = self.search.integrate(node, fingers, mode, *motion, self.should_stop)
+                if not segment.moved or (self.search.settings.stability_margin_min is not None
+                                         and not self.search.stable_segment(fingers, segment)):
+                    continue
+                ending = self.ending(segment, fingers, steps, i, to_goal)
+                if ending is not None:
+                    pieces.append(motions + ending)
+                    continue
+                end_gap = float(np.linalg.norm(desired_twist(segment.poses[-1], aim(segment.poses[-1]))))
+                if end_gap < nearest_gap:
+                    nearest, nearest_gap = segment, end_gap
+            if pieces or nearest is None:
+                return pieces
+            motions = motions + self.motions(nearest, fingers)
+            node = Node(nearest.poses[-1], fingers, nearest.end_contacts)
+        return []
+
+    def ending(self, segment: Segment, fingers: tuple[Finger, ...], steps: list[Step], i: int, to_goal: bool
+               ) -> list[Step] | None:
+        """The segment's steps to a rest in the goal if the search's goal test cut it there (the plan is solved),
+        else (not toward the goal) up to the latest later step it lands on (see landing) and the plan from there."""
+        end = segment.poses[-1]
+        if self.input.solved and self.problem.in_goal(end) and self.search.holds_at(end, fingers):
+            return self.motions(segment, fingers) + [rest_step(self.world, end, fingers, segment.end_contacts)]
+        if to_goal:
+            return None
+        for m, k in self.passes(segment, steps, i):
+            landing = self.landing(prefix(segment, m), fingers, steps[k])
+            if landing is None:
+                continue
+            tail = self.handover(fingers, steps, k)
+            if tail is not None:
+                return self.motions(prefix(segment, m), fingers) + [landing] + tail
+        return None
+
+    def finger_options(self, node: Node, steps: list[Step], i: int, j: int, to_goal: bool
+                       ) -> Iterator[tuple[tuple[Finger, ...], list[Step]]]:
+        """The fingers an attempt from node i may use, each with the relocation step that puts them on (none for the
+        node's own): the node's fingers, then node j's, then those the plan uses between them, latest first (a
+        placement counts when its fingers are clear of the environment at node i and the fingers they keep hold the
+        object there with the environment); toward the goal, then, for each mode, fingers CHANGE-MANIP-CONTACT
+        samples to move the object under it."""
+        seen = {node_key(node.fingers)} if node.fingers else set()
+        if node.fingers:
+            yield node.fingers, []
+        for k in [j, *range(j - 1, i, -1)]:
+            key = steps[k].finger_key()
+            if not key or key in seen:
+                continue
+            seen.add(key)
+            fingers = self.fingers(steps[k])
+            if not fingers_ok(self.problem, self.world.env, fingers, node.q):
+                continue
+            relocation = self.relocation(node.q, node.fingers, steps[k])
+            if relocation is not None:
+                yield fingers, [relocation]
+        if not to_goal:
+            return
+        targets = turn_targets(node.q, self.problem.goal_for(node.q))
+        for mode in enumerate_modes(node.contacts.points, node.contacts.normals):
+            change = None if self.should_stop() else self.search.change_fingers(node, mode, targets)
+            if change is not None and node_key(change[0]) not in seen:
+                seen.add(node_key(change[0]))
+                yield change[0], [relocation_step(node.q, node.fingers, node.contacts, change[1])]
 
     def better(self, new: list[Step], old: list[Step]) -> bool:
         """No count worse and one better, or all equal and fewer steps."""
         a, b = self.counts(new), self.counts(old)
         return all(x <= y for x, y in zip(a, b)) and (a != b or len(new) < len(old))
 
-    def junctions_valid(self, steps: list[Step], i: int, tail: int) -> bool:
-        """The verifier's step checks where the new piece meets the old steps: around node i (relocations before
-        it may have merged) and on the last moves before steps[tail:], the old steps kept after node j."""
-        return not (check_steps(self.problem, steps, i - 3, i + 1) or check_steps(self.problem, steps, tail - 3, tail))
+    def merged(self, steps: list[Step], i: int) -> list[Step]:
+        """The steps with consecutive relocations at node i's pose (A to B, then B to C) merged into one (A to C)
+        where the fingers A and C share hold the object, or dropped when C is A."""
+        out = list(steps)
+        k = max(i - 2, 0)
+        while k <= i and k + 2 < len(out):
+            a, b, c = out[k], out[k + 1], out[k + 2]
+            if not (a.q == b.q == c.q):
+                k += 1
+                continue
+            if same_fingers(a, c):
+                del out[k:k + 2]
+                continue
+            merged = self.relocation(np.array(a.q, dtype=float), self.fingers(a), c)
+            if merged is None:
+                k += 1
+                continue
+            out[k:k + 2] = [merged]
+        return out
 
-    def attempt(self, node: Node, mode: tuple[Mode, ...], targets: tuple[np.ndarray, ...], steps: list[Step], j: int,
-                to_goal: bool) -> list[Step] | None:
-        """The new piece from the node to step j under the mode (its steps, then steps[j:]; for the goal, its
-        steps to a rest in the goal), the node's fingers kept if they reach j, else relocated; None if neither
-        does."""
-        motion = self.search.first_motion(node, node.fingers, mode, targets) if node.fingers else None
-        if motion is not None:
-            piece = self.piece(node, node.fingers, None, mode, *motion, steps, j, to_goal)
-            if piece is not None:
-                return piece
-        change = self.search.change_fingers(node, mode, targets)
-        if change is None:
-            return None
-        return self.piece(node, *change[:2], mode, *change[2:], steps, j, to_goal)
+    def new_steps_valid(self, new: list[Step], old: list[Step], i: int) -> bool:
+        """The verifier's step checks on the new steps: from just before node i (relocations there may have
+        merged) to where the old steps resume (the longest common tail of old and new)."""
+        tail = 0
+        while tail < min(len(new), len(old)) - i and new[-1 - tail] == old[-1 - tail]:
+            tail += 1
+        return not check_steps(self.problem, new, i - 3, len(new) - tail + 1)
 
-    def piece(self, node: Node, fingers: tuple[Finger, ...], relocation: Solution | None, mode: tuple[Mode, ...],
-              target: ArrayLike, first: Solution, steps: list[Step], j: int, to_goal: bool) -> list[Step] | None:
-        """Integrate toward target and make the piece's steps if the segment reaches step j, or the goal (also on
-        the way to another node: the search's goal test cuts the segment there)."""
-        segment = self.search.integrate(node, fingers, mode, target, first, self.should_stop)
-        if not segment.moved or (self.search.settings.stability_margin_min is not None
-                                 and not self.search.stable_segment(fingers, segment)):
-            return None
-        head = [] if relocation is None else [relocation_step(node.q, node.fingers, node.contacts, relocation)]
-        end = segment.poses[-1]
-        if self.input.solved and self.problem.in_goal(end) and self.search.holds_at(end, fingers):
-            return head + self.motions(segment, fingers) + [rest_step(self.world, end, fingers, segment.end_contacts)]
-        if to_goal:
-            return None
-        landing = self.landing(segment, fingers, steps[j], target)
-        if landing is None:
-            return None
-        tail = self.handover(fingers, steps, j)
-        return None if tail is None else head + self.motions(segment, fingers) + [landing] + tail
+    def passes(self, segment: Segment, steps: list[Step], i: int) -> list[tuple[int, int]]:
+        """(m, k) where the segment's pose m comes within REACHED_DISTANCE of step k > i's pose (in the eq. 8
+        metric's units, unweighted), the latest step first, then the earliest pose: where a landing may go."""
+        later = np.array([s.q for s in steps[i + 1:]], dtype=float)
+        poses = segment.poses[1:]
+        gaps = np.linalg.norm(poses[:, None, :] - later[None, :, :], axis=2)
+        m, k = np.nonzero(gaps < REACHED_DISTANCE)
+        order = np.lexsort((m, -k))
+        return [(int(m[o]) + 1, int(k[o]) + i + 1) for o in order]
 
     def motions(self, segment: Segment, fingers: tuple[Finger, ...]) -> list[Step]:
         """The segment's motion steps, with stability margins when the plan carries them."""
@@ -193,12 +276,9 @@ class Simplifier:
                        for k, s in enumerate(segment.solutions)]
         return motion_steps(segment, fingers, margins)
 
-    def landing(self, segment: Segment, fingers: tuple[Finger, ...], step: Step, target: ArrayLike) -> Step | None:
-        """The motion step from the segment's end onto the step's pose under the segment's last mode, if the
-        segment got within REACHED_DISTANCE of the target and the mode allows that twist within LANDING."""
-        if segment.stop is not Stop.REACHED or float(np.linalg.norm(desired_twist(segment.poses[-1], target))
-                                                        ) >= REACHED_DISTANCE:
-            return None
+    def landing(self, segment: Segment, fingers: tuple[Finger, ...], step: Step) -> Step | None:
+        """The motion step from the segment's end onto the step's pose under the segment's last mode, if the mode
+        allows that twist within LANDING."""
         q_end, goal = segment.poses[-1], np.array(step.q)
         match = match_contacts(segment.contacts[-1], segment.poses[-2], segment.end_contacts, q_end)
         if -1 in match:
@@ -244,22 +324,14 @@ def _key(finger: Finger) -> tuple:
     return finger.index, finger.point, finger.normal
 
 
-def merged_relocations(simplifier: Simplifier, steps: list[Step]) -> list[Step]:
-    """Consecutive relocations at one pose (A to B, then B to C) merged into one (A to C) where the fingers A and
-    C share hold the object, or dropped when C is A."""
-    out = list(steps)
-    k = 0
-    while k + 2 < len(out):
-        a, b, c = out[k], out[k + 1], out[k + 2]
-        if not (a.q == b.q == c.q):
-            k += 1
-            continue
-        if same_fingers(a, c):
-            del out[k:k + 2]
-            continue
-        merged = simplifier.relocation(np.array(a.q, dtype=float), simplifier.fingers(a), c)
-        if merged is None:
-            k += 1
-            continue
-        out[k:k + 2] = [merged]
-    return out
+def node_key(fingers: tuple[Finger, ...]) -> tuple:
+    """The fingers' placements as Step.finger_key lists them."""
+    return tuple(_key(f) for f in fingers)
+
+
+def prefix(segment: Segment, m: int) -> Segment:
+    """The segment's first m motions, ending at poses[m]."""
+    if m == len(segment.solutions):
+        return segment
+    return Segment(segment.poses[:m + 1], segment.contacts[:m], segment.modes[:m], segment.solutions[:m],
+                   segment.contacts[m], Stop.REACHED)

@@ -29,8 +29,9 @@ from typing import Any, Callable, Iterable, Iterator
 
 from .atomic import write_atomic
 
-SUMMARY_COLUMNS = ("task", "seed", "solved", "valid", "planning_time_s", "tree_nodes", "path_nodes",
-                   "contact_modes_in_path", "finger_relocations", "error", "run_key")
+SUMMARY_COLUMNS = ("task", "seed", "solved", "valid", "planning_time_s", "simplification_time_s", "tree_nodes",
+                   "path_nodes", "contact_modes_in_path", "distinct_contact_states", "finger_relocations", "error",
+                   "run_key")
 """The columns of summary.csv, one row per run."""
 
 @dataclass(frozen=True)
@@ -101,15 +102,16 @@ def execute(run: Run) -> dict[str, Any]:
     trajectory = plan(problem, seed=run.seed, time_limit=run.time_limit, **dict(run.params)).trajectory
     report = verify(problem, trajectory)
     return {"task": run.name, "seed": run.seed, "solved": trajectory.solved, "valid": report.valid,
-            "planning_time_s": round(trajectory.planning_time_s, 4), **trajectory.stats(), "error": "",
+            "planning_time_s": round(trajectory.planning_time_s, 4),
+            "simplification_time_s": "" if trajectory.simplification_time_s is None else round(
+                trajectory.simplification_time_s, 4), **trajectory.stats(), "error": "",
             "run_key": run.run_key, "first_failure": str(report.failures[0]) if report.failures else "",
             "trajectory": trajectory.to_json()}
 
 
 def _crashed(run: Run, error: BaseException) -> dict[str, Any]:
     """The summary row of a run that raised: everything empty but the error."""
-    return {"task": run.name, "seed": run.seed, "solved": "", "valid": "", "planning_time_s": "", "tree_nodes": "",
-            "path_nodes": "", "contact_modes_in_path": "", "finger_relocations": "",
+    return {**dict.fromkeys(SUMMARY_COLUMNS, ""), "task": run.name, "seed": run.seed,
             "error": f"{type(error).__name__}: {error}", "run_key": run.run_key}
 
 

@@ -162,13 +162,17 @@ class Report:
 
 def verify(problem: Problem, trajectory: Trajectory, max_step: float = MAX_STEP) -> Report:
     """Check every step and every transition of the trajectory against the problem (module docstring)."""
-    physics = Physics.from_problem(problem)
     steps = trajectory.steps
-    failures = list(_check_plan(problem, trajectory)) + _check_ends(problem, physics, trajectory)
-    failures.extend(check_steps(problem, steps, 0, len(steps), max_step))
+    failures = check_plan(problem, trajectory) + check_steps(problem, steps, 0, len(steps), max_step)
     failures.sort(key=lambda f: -1 if f.step is None else f.step)
     return Report(problem=trajectory.problem, solved=trajectory.solved, valid=not failures,
                   failures=tuple(failures), steps_checked=len(steps))
+
+
+def check_plan(problem: Problem, trajectory: Trajectory) -> list[Failure]:
+    """The checks of the plan as a whole, without those of each step: its problem, its start and goal, and the
+    object's rest at both ends."""
+    return _check_plan(problem, trajectory) + _check_ends(problem, Physics.from_problem(problem), trajectory)
 
 
 def check_steps(problem: Problem, steps: Sequence[Step], first: int, stop: int, max_step: float = MAX_STEP

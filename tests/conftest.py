@@ -1,6 +1,7 @@
 """Fixtures and helpers shared by the test files: the benchmark task files, any of them loaded by name, and the ones
 most tests use loaded once per session."""
 
+import json
 from pathlib import Path
 
 import pytest
@@ -16,6 +17,14 @@ def problem_file(name: str) -> Path:
     """The benchmark task file with this name ("p7_planar_passage") or this prefix ("p7")."""
     exact = PROBLEMS_DIR / f"{name}.toml"
     return exact if exact.exists() else next(PROBLEMS_DIR.glob(f"{name}_*.toml"))
+
+
+def timeless(text: str) -> dict:
+    """A trajectory file's JSON without the run's times (planning, simplification)."""
+    data = json.loads(text)
+    data.pop("planning_time_s")
+    data.pop("simplification_time_s", None)
+    return data
 
 
 def load_benchmark(name: str) -> Problem:

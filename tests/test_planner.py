@@ -6,7 +6,6 @@ OMPL objects are created inside the test functions only (module globals make nan
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import time
 
@@ -24,7 +23,7 @@ from cmg_ompl.search import RandomTreeSearch, Search, turn_targets
 from cmg_ompl.settings import Settings
 from cmg_ompl.setup import EllipseGoal, PoseProjection, make_setup, pose_of
 from cmg_ompl.tree import Node
-from conftest import load_benchmark
+from conftest import load_benchmark, timeless
 
 SOLVE_TIME = 20.0          # P1 and P2 solve in well under a second; this is only a safety net
 
@@ -41,13 +40,6 @@ def path_poses(ss) -> list[np.ndarray]:
     """The solution path's poses, copied out while the path is alive."""
     path = ss.getSolutionPath()
     return [pose_of(path.getState(i)) for i in range(path.getStateCount())]
-
-
-def json_without_time(planner: CMGPlanner) -> dict:
-    data = json.loads(planner.trajectory().to_json())
-    data.pop("planning_time_s")
-    data.pop("simplification_time_s", None)
-    return data
 
 
 def tree_poses(planner: CMGPlanner) -> list[tuple[float, ...]]:
@@ -99,7 +91,7 @@ def test_same_seed_gives_identical_trajectory(p1):
     second = setup_with_planner(p1, seed=3)
     second[0].solve(SOLVE_TIME)
 
-    assert json_without_time(first[1]) == json_without_time(second[1])
+    assert timeless(first[1].trajectory().to_json()) == timeless(second[1].trajectory().to_json())
     assert tree_poses(first[1]) == tree_poses(second[1])
 
 
@@ -254,14 +246,14 @@ def test_solved_tree_stays_on_second_solve(p1):
 def test_clear_starts_over(p1):
     ss, planner = setup_with_planner(p1, seed=0)
     ss.solve(SOLVE_TIME)
-    first = json_without_time(planner)
+    first = timeless(planner.trajectory().to_json())
     ss.clear()
     assert planner.tree == []
     assert planner.search is None
     assert not ss.haveSolutionPath()
 
     assert ss.solve(SOLVE_TIME) == ob.PlannerStatus.EXACT_SOLUTION
-    assert json_without_time(planner) == first
+    assert timeless(planner.trajectory().to_json()) == first
 
 
 # -- parameters ----------------------------------------------------------------------------------------------

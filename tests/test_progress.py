@@ -3,20 +3,13 @@
 from __future__ import annotations
 
 import io
-import json
 
 import numpy as np
 
 from cmg_ompl.api import plan
 from cmg_ompl.problem import load_problem
 from cmg_ompl.progress import Progress, ProgressLine
-from conftest import problem_file
-
-
-def without_time(result) -> dict:
-    data = json.loads(result.trajectory.to_json())
-    data.pop("planning_time_s")
-    return data
+from conftest import problem_file, timeless
 
 
 def test_progress_reports_the_growing_search_and_changes_no_result():
@@ -25,7 +18,7 @@ def test_progress_reports_the_growing_search_and_changes_no_result():
     plain = plan(problem, seed=1, time_limit=1e5)
     watched = plan(problem, seed=1, time_limit=1e5, progress=seen.append)
     assert np.array_equal(plain.poses, watched.poses) and np.array_equal(plain.parents, watched.parents)
-    assert without_time(watched) == without_time(plain)
+    assert timeless(watched.trajectory.to_json()) == timeless(plain.trajectory.to_json())
     assert seen, "a run of more than 0.1 s reports at least once"
     assert all(0 < p.nodes <= watched.trajectory.tree_nodes and p.time_limit == 1e5 for p in seen)
     assert [p.elapsed for p in seen] == sorted(p.elapsed for p in seen)

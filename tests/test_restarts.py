@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -13,6 +12,7 @@ from cmg_ompl.api import plan
 from cmg_ompl.restarts import Restarts, cap_factor, luby
 from cmg_ompl.search import Search
 from cmg_ompl.settings import Settings
+from conftest import timeless
 
 
 def test_luby_sequence():
@@ -74,17 +74,12 @@ def test_unsolved_the_tree_closest_to_the_goal_is_kept():
     assert restarts.trees == 3 and restarts.best.distance == 1.5
 
 
-def json_without_time(result) -> dict:
-    data = json.loads(result.trajectory.to_json())
-    data.pop("planning_time_s")
-    return data
-
-
 def test_a_tree_that_exhausts_its_cap_is_followed_by_fresh_ones_until_one_solves(p3):
     first = plan(p3, seed=0, time_limit=60.0, max_nodes=1)
     assert first.trajectory.solved and first.trajectory.trees > 1
     assert verify(p3, first.trajectory).complete
-    assert json_without_time(first) == json_without_time(plan(p3, seed=0, time_limit=60.0, max_nodes=1))
+    again = plan(p3, seed=0, time_limit=60.0, max_nodes=1)
+    assert timeless(first.trajectory.to_json()) == timeless(again.trajectory.to_json())
     # tree_nodes and the tree arrays describe the tree that produced the path
     assert first.trajectory.tree_nodes <= len(first.poses) and first.path_indices[-1] < len(first.poses)
 
@@ -92,7 +87,8 @@ def test_a_tree_that_exhausts_its_cap_is_followed_by_fresh_ones_until_one_solves
 def test_a_first_tree_that_solves_is_the_single_tree(p1):
     with_restarts = plan(p1, seed=0, time_limit=60.0)
     assert with_restarts.trajectory.trees == 1
-    assert json_without_time(with_restarts) == json_without_time(plan(p1, seed=0, time_limit=60.0, restarts=False))
+    single = plan(p1, seed=0, time_limit=60.0, restarts=False)
+    assert timeless(with_restarts.trajectory.to_json()) == timeless(single.trajectory.to_json())
 
 
 def test_the_next_tree_draws_from_the_next_stream_of_the_same_seed(p3):

@@ -63,7 +63,7 @@ def test_the_defaults_are_valid_and_unchanged():
                         "max_nodes": 200, "max_steps_factor": 10, "relocation_attempts": 10, "waypoints": 2,
                         "solver": "daqp", "stability_margin_min": None, "relocation_candidates": 1,
                         "min_tracking": 0.9, "restarts": True, "restart_schedule": "luby",
-                        "simplify": False}
+                        "simplify": True}
 
 
 @pytest.mark.parametrize("name, value, range_text", [
@@ -101,7 +101,7 @@ def test_every_parameter_is_settable_from_plan():
                            "max_nodes": 50, "max_steps_factor": 4, "relocation_attempts": 5, "waypoints": 0,
                            "solver": "quadprog", "stability_margin_min": 0.2, "relocation_candidates": 3,
                            "min_tracking": -1.0, "restarts": False, "restart_schedule": "fixed",
-                           "simplify": True}
+                           "simplify": False}
 
 
 def test_omitted_flags_are_not_given():

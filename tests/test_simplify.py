@@ -41,11 +41,12 @@ def test_simplify_keeps_every_plan_valid_and_never_lengthens_it(path):
     assert simplified.planning_time_s == raw.planning_time_s
 
 
-def test_p1_loses_its_needless_relocations(p1_raw):
-    problem, raw = p1_raw
-    simplified = simplify(problem, raw, seed=0)
-    assert raw.finger_relocations == 3 and simplified.finger_relocations == 1
-    assert simplified.contact_modes_in_path < raw.contact_modes_in_path
+def test_p1_loses_its_needless_relocation():
+    problem = load_problem(P1)
+    raw = plan(problem, seed=1, time_limit=60, simplify=False).trajectory
+    simplified = simplify(problem, raw, seed=1)
+    assert (raw.finger_relocations, simplified.finger_relocations) == (2, 1)
+    assert (raw.contact_modes_in_path, simplified.contact_modes_in_path) == (6, 3)
     assert simplified.steps[0].q == raw.steps[0].q
 
 
@@ -55,7 +56,7 @@ def test_simplify_is_deterministic_for_a_seed(p1_raw):
 
 
 @pytest.mark.parametrize("mutation", ["floor", "teleport"])
-def test_a_mutated_plan_is_returned_valid_or_unchanged(p1_raw, mutation):
+def test_simplification_adds_no_failure_to_a_mutated_plan(p1_raw, mutation):
     problem, raw = p1_raw
     steps = list(raw.steps)
     k = len(steps) // 2
@@ -64,7 +65,8 @@ def test_a_mutated_plan_is_returned_valid_or_unchanged(p1_raw, mutation):
     broken = replace(raw, steps=tuple(steps))
     assert not verify(problem, broken).valid
     result = simplify(problem, broken, seed=0)
-    assert result.steps == broken.steps or verify(problem, result).valid
+    failing = {result.steps[f.step] for f in verify(problem, result).failures if f.step is not None}
+    assert failing <= set(broken.steps)  # simplification adds no failure: what fails was in the input
 
 
 def test_plan_simplifies_on_request_and_the_file_round_trips():
@@ -83,8 +85,10 @@ def test_plan_simplifies_on_request_and_the_file_round_trips():
     assert again.unsimplified == trajectory.unsimplified
 
 
-def test_by_default_the_raw_plan_is_written_without_simplification_keys():
-    trajectory = plan(load_problem(P1), seed=0, time_limit=60).trajectory
+def test_plans_are_simplified_by_default_and_a_raw_plan_has_no_simplification_keys():
+    problem = load_problem(P1)
+    assert plan(problem, seed=0, time_limit=60).trajectory.unsimplified is not None
+    trajectory = plan(problem, seed=0, time_limit=60, simplify=False).trajectory
     data = json.loads(trajectory.to_json())
     assert "simplification_time_s" not in data and "unsimplified" not in data["stats"]
     assert data["stats"]["path_nodes"] == trajectory.path_nodes

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import csv
-import json
 import signal
 import socket
 import subprocess
@@ -16,17 +15,11 @@ import pytest
 from cmg_ompl.api import plan
 from cmg_ompl.problem import load_problem
 from cmg_ompl.sweep import SUMMARY_COLUMNS, Run, make_runs, sweep
+from conftest import timeless
 
 ROOT = Path(__file__).resolve().parent.parent
 P1 = ROOT / "problems" / "p1_move_pivot.toml"
 L_FLIP = ROOT / "examples" / "l_bracket_flip.toml"
-
-
-def without_time(text: str) -> dict:
-    data = json.loads(text)
-    data.pop("planning_time_s")
-    data.pop("simplification_time_s", None)
-    return data
 
 
 def summary(folder: Path) -> list[dict[str, str]]:
@@ -47,7 +40,7 @@ def test_a_local_sweep_writes_every_plan_as_plan_would_and_resumes(tmp_path):
         problem = load_problem(path)
         expected = plan(problem, seed=seed, time_limit=20.0, max_nodes=100).trajectory.to_json()
         written = (tmp_path / f"{problem.name}-s{seed}.json").read_text()
-        assert without_time(written) == without_time(expected)
+        assert timeless(written) == timeless(expected)
     before = {p.name: p.stat().st_mtime_ns for p in tmp_path.glob("*.json")}
     progress = []
     again = sweep(runs, tmp_path, jobs=1, on_progress=lambda p: progress.append(p.total))
