@@ -1,8 +1,10 @@
-"""Raw against simplified plans: seeds 0-9 of every problem, simplification on, every simplified plan verified.
+"""Raw against simplified plans: seeds 0-9 of every problem, each raw plan simplified and verified.
 
 Prints, per problem, the medians of contact_modes_in_path (runs), distinct_contact_states and finger_relocations of
-the raw paths (stats.unsimplified) and the simplified ones, the paper's Table I column, and the median simplification
-time against the median planning time:
+the raw paths and the simplified ones, the paper's Table I column, the motion states of both (the distinct pairs of
+touching-contact modes and finger placements over the steps that move the object, rests left out) and the finger
+placements those steps use (the paper's count for P6), and the median simplification time against the median
+planning time:
 
   python benchmarks/simplify_stats.py [--seeds 0-9] [problems/p1_move_pivot.toml ...]
 """
@@ -18,14 +20,21 @@ ROOT = Path(__file__).resolve().parent.parent
 if __package__ in (None, ""):
     sys.path.insert(0, str(ROOT))
 
-from cmg_ompl import load_problem, plan, verify  # noqa: E402
+from cmg_ompl import Trajectory, load_problem, plan, simplify, verify  # noqa: E402
 from cmg_ompl.sweep import parse_seeds  # noqa: E402
 
 PAPER = {"p1_move_pivot": 3, "p2_pick_blade": 3, "p3_unpacking": 5, "p4_cliff": 5, "p5_obstacle_course": 9,
          "p6_inhand_t": 4.5, "p7_planar_passage": 9.5}
 """The paper's Table I medians of "contact modes in path"."""
 
-COUNTS = ("contact_modes_in_path", "distinct_contact_states", "finger_relocations")
+COUNTS = ("contact_modes_in_path", "distinct_contact_states", "finger_relocations", "motion_states",
+          "motion_finger_placements")
+
+
+def motion_states(trajectory: Trajectory) -> tuple[int, int]:
+    """(distinct Step.mode_key pairs, distinct finger placements) over the steps whose next pose differs."""
+    keys = [a.mode_key() for a, b in zip(trajectory.steps, trajectory.steps[1:]) if a.q != b.q]
+    return len(set(keys)), len({fingers for _, fingers in keys})
 
 
 def row(path: Path, seed_list: list[int]) -> str:
@@ -35,17 +44,22 @@ def row(path: Path, seed_list: list[int]) -> str:
     simplified = {key: [] for key in COUNTS}
     planning, simplifying, valid = [], [], 0
     for seed in seed_list:
-        trajectory = plan(problem, seed=seed, time_limit=problem.time_limit or 60.0, simplify=True).trajectory
-        stats = trajectory.stats()
-        for key in COUNTS:
-            raw[key].append(stats["unsimplified"][key])
-            simplified[key].append(stats[key])
-        planning.append(trajectory.planning_time_s)
-        simplifying.append(trajectory.simplification_time_s)
-        valid += verify(problem, trajectory).valid
+        before = plan(problem, seed=seed, time_limit=problem.time_limit or 60.0, simplify=False).trajectory
+        after = simplify(problem, before, seed=seed)
+        for key, value in zip(COUNTS[3:], motion_states(before)):
+            raw[key].append(value)
+        for key, value in zip(COUNTS[3:], motion_states(after)):
+            simplified[key].append(value)
+        for key in COUNTS[:3]:
+            raw[key].append(getattr(before, key))
+            simplified[key].append(getattr(after, key))
+        planning.append(before.planning_time_s)
+        simplifying.append(after.simplification_time_s)
+        valid += verify(problem, after).valid
     cells = [f"{statistics.median(raw[key]):g} → {statistics.median(simplified[key]):g}" for key in COUNTS]
     return (f"| {problem.name} | {cells[0]} | {cells[1]} | {PAPER.get(problem.name, '–')} | {cells[2]} | "
-            f"{statistics.median(simplifying):.2f} | {statistics.median(planning):.2f} | {valid}/{len(seed_list)} |")
+            f"{cells[3]} | {cells[4]} | {statistics.median(simplifying):.2f} | {statistics.median(planning):.2f} | "
+            f"{valid}/{len(seed_list)} |")
 
 
 def main() -> None:
@@ -54,8 +68,8 @@ def main() -> None:
     parser.add_argument("--seeds", type=parse_seeds, default=list(range(10)), help="e.g. 0-9 (default) or 0,5")
     args = parser.parse_args()
     print("| problem | runs (raw → simplified) | distinct contact states | paper | finger relocations | "
-          "simplification s | planning s | verified |")
-    print("|---|---|---|---:|---|---:|---:|---:|")
+          "motion states | finger placements in motion | simplification s | planning s | verified |")
+    print("|---|---|---|---:|---|---|---|---:|---:|---:|")
     for path in args.tasks:
         print(row(path, args.seeds), flush=True)
 

@@ -102,7 +102,8 @@ def build_parser() -> argparse.ArgumentParser:
                                "Exit 0 solved, 1 not solved within the limits, 2 bad input.")
     plan.add_argument("problem", metavar="PROBLEM.toml", help="the task file")
     plan.add_argument("--time-limit", type=_seconds, metavar="SECONDS",
-                      help="planning time limit (default: the task file's, else 60)")
+                      help="time limit of the search and the simplification of its path (default: the task "
+                           "file's, else 60)")
     plan.add_argument("--planner", choices=tuple(PLANNERS), default="rrt",
                       help="rrt: Algorithm 1 (default); random-tree: Algorithm 2, every node extended per sample")
     add_arguments(plan.add_argument_group("planner parameters"))
