@@ -1,15 +1,16 @@
 """Start-up of the command line: the wall time of `cmg-ompl plan` on problem 1 against a bare import of OMPL.
 
-Paired runs, A then B, each a fresh process:
+Rounds of runs, A, B, C, each a fresh process:
   A: python -c "import ompl.base, ompl.geometric, numpy"
   B: python -m cmg_ompl plan problems/p1_move_pivot.toml   (the `cmg-ompl` console script runs the same main)
-B runs this checkout's package (PYTHONPATH is set to it). Pairing keeps a change of the machine's load from
-favouring one side. Both sides run with their bytecode cached, as after `pip install` (which compiles it):
+  C: the same with --no-simplify (the plan as the search found it, without the simplification's time)
+B and C run this checkout's package (PYTHONPATH is set to it). Interleaving keeps a change of the machine's load
+from favouring one side. Every side runs with its bytecode cached, as after `pip install` (which compiles it):
 PYTHONDONTWRITEBYTECODE is dropped from the children's environment, so the warm-up run writes the package's
 __pycache__ (an environment that sets it would otherwise recompile every module on every run, about 0.1 s).
-Prints both medians, the ratio B/A (issue 19 asks for at most 2) and the machine.
+Prints the medians, the ratios B/A and C/A (issue 19 asks for at most 2) and the machine.
 
-  python benchmarks/bench_cli.py [--pairs 10] [PROBLEM.toml]
+  python benchmarks/bench_cli.py [--rounds 10] [PROBLEM.toml]
 """
 
 from __future__ import annotations
@@ -45,21 +46,23 @@ def wall_time(command: list[str], env: dict[str, str]) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("problem", nargs="?", default="problems/p1_move_pivot.toml", help="the task to plan")
-    parser.add_argument("--pairs", type=int, default=10, help="A, B pairs of runs (default 10)")
+    parser.add_argument("--rounds", type=int, default=10, help="rounds of runs (default 10)")
     args = parser.parse_args()
     env = {key: value for key, value in os.environ.items() if key != "PYTHONDONTWRITEBYTECODE"}
     env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))
     plan = [sys.executable, "-m", "cmg_ompl", "plan", args.problem]
-    wall_time(plan, env)  # warm the file cache and the bytecode of both sides
-    wall_time(BARE, env)
-    bare, planned = [], []
-    for _ in range(args.pairs):
-        bare.append(wall_time(BARE, env))
-        planned.append(wall_time(plan, env))
-    a, b = statistics.median(bare), statistics.median(planned)
-    print(f"A  {' '.join(BARE[1:])!s:<60} median {a:.3f} s")
-    print(f"B  {'-m cmg_ompl plan ' + args.problem:<60} median {b:.3f} s")
-    print(f"ratio B/A {b / a:.2f} over {args.pairs} pairs (target <= 2)")
+    sides = {"A": BARE, "B": plan, "C": [*plan, "--no-simplify"]}
+    for command in sides.values():  # warm the file cache and the bytecode of every side
+        wall_time(command, env)
+    times = {side: [] for side in sides}
+    for _ in range(args.rounds):
+        for side, command in sides.items():
+            times[side].append(wall_time(command, env))
+    medians = {side: statistics.median(values) for side, values in times.items()}
+    for side, command in sides.items():
+        print(f"{side}  {' '.join(command[1:])!s:<70} median {medians[side]:.3f} s")
+    for side in "BC":
+        print(f"ratio {side}/A {medians[side] / medians['A']:.2f} over {args.rounds} rounds (target <= 2)")
     print(f"machine: {machine()}; load average {' '.join(f'{x:.2f}' for x in os.getloadavg())}; "
           f"Python {sys.version.split()[0]}")
 

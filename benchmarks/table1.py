@@ -5,7 +5,8 @@ Each run is cmg_ompl.api.plan(problem, seed=s, time_limit=S) with the task file'
 tree per run (restarts off), so a run ends at the node cap; --restarts plans with the product's defaults instead. A
 run succeeds when it is solved AND its plan verifies; a solved plan that fails verification is a failure and is
 listed with its first failure reason. Time is the planner's own planning time (without the simplification,
-which is on by default); the path counts are given for the raw paths and the simplified plans. --rate-seeds adds a column: the
+which is on by default); nodes in path count the raw path's tree nodes, as the paper's; runs and distinct contact
+states are given for the raw paths and the simplified plans. --rate-seeds adds a column: the
 success rate over more seeds with its 95 % Wilson interval. A Markdown table puts our numbers next to the paper's,
 followed by the machine, the command line and the failed runs; --out writes every run's record as JSON.
 
@@ -109,7 +110,7 @@ def table(records: list[dict], names: list[str], seeds: list[int], rate_seeds: l
     lines = ["Success: solved and verified runs. Time (planning time, s) and node counts: over the successful runs "
              "only, as in the paper.", "",
              f"| Problem | Success | paper | Time min/med/max (s) | paper | Nodes in tree | paper "
-             f"| Nodes in path | paper | Runs in path, raw → simplified | Distinct contact states, raw → simplified "
+             f"| Nodes in path (raw) | paper | Runs in path, raw → simplified | Distinct contact states, raw → simplified "
              f"| Contact modes in path, paper |{rate_head}",
              "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|" + ("---:|" if rate_seeds else "")]
     for name in names:
@@ -129,7 +130,7 @@ def table(records: list[dict], names: list[str], seeds: list[int], rate_seeds: l
             rate = f" {wins}/{len(pool)} = {100 * wins / len(pool):.0f} % ({100 * low:.0f}-{100 * high:.0f} %) |"
         lines.append(f"| {name} | {len(good)}/{len(runs)} | {p_success} | {ours_time} | {p_time} "
                      f"| {median([r['tree_nodes'] for r in good])} | {p_tree} "
-                     f"| {median([r['path_nodes'] for r in good])} | {p_path} "
+                     f"| {median([r.get('unsimplified', r)['path_nodes'] for r in good])} | {p_path} "
                      f"| {raw_and_simplified(good, 'contact_modes_in_path')} "
                      f"| {raw_and_simplified(good, 'distinct_contact_states')} | {p_modes} |{rate}")
     return lines
