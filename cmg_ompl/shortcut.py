@@ -50,8 +50,8 @@ plan's nodes (farther nodes were rarely reached, and trying them all made P7's s
 planning time)."""
 
 LANDING = 1e-3
-"""The landing step's twist may differ from the exact twist onto j's pose by this much relative to its length (the
-verifier's relative velocity tolerance), plus LANDING_ABSOLUTE."""
+"""The landing step's twist may differ from the exact twist onto the later step's pose by this much relative to its
+length (the verifier's relative velocity tolerance), plus LANDING_ABSOLUTE."""
 
 LANDING_ABSOLUTE = 1e-5
 """The absolute part of the landing tolerance: the verifier's VELOCITY_ABSOLUTE."""
@@ -259,8 +259,8 @@ class Simplifier:
         return not check_steps(self.problem, new, i - 3, len(new) - tail + 1)
 
     def passes(self, segment: Segment, steps: list[Step], i: int) -> list[tuple[int, int]]:
-        """(m, k) where the segment's pose m comes within REACHED_DISTANCE of step k > i's pose (in the eq. 8
-        metric's units, unweighted), the latest step first, then the earliest pose: where a landing may go."""
+        """(m, k) where the segment's pose m comes within REACHED_DISTANCE of step k > i's pose, the Euclidean norm
+        of (dx, dy, dtheta), the latest step first, then the earliest pose: where a landing may go."""
         later = np.array([s.q for s in steps[i + 1:]], dtype=float)
         poses = segment.poses[1:]
         gaps = np.linalg.norm(poses[:, None, :] - later[None, :, :], axis=2)
