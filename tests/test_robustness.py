@@ -356,9 +356,10 @@ def test_the_time_limit_holds(path):
     problem = load_problem(path)
     started = time.perf_counter()
     with deadline(10.0):
-        result = plan(problem, time_limit=0.2, simplify=False)  # the limit bounds the search, not the simplification
+        result = plan(problem, time_limit=0.2)  # the limit bounds the search and the simplification together
     assert time.perf_counter() - started <= 1.2
-    assert result.trajectory.planning_time_s <= 0.3
+    trajectory = result.trajectory
+    assert trajectory.planning_time_s + (trajectory.simplification_time_s or 0.0) <= 0.4
 
 
 def test_very_many_fingers_are_a_problem_error():
