@@ -13,8 +13,8 @@ from __future__ import annotations
 
 import logging
 import time
-from typing import Callable
 from dataclasses import replace
+from typing import Callable
 
 from ompl import base as ob
 from ompl import geometric as og

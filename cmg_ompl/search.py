@@ -49,6 +49,13 @@ def turn_targets(q_near: ArrayLike, q_rand: ArrayLike) -> tuple[np.ndarray, ...]
     return short, short - np.array([0.0, 0.0, math.copysign(2.0 * math.pi, turn)])
 
 
+def node_modes(node: Node) -> list[tuple[Mode, ...]]:
+    """CONTACT-MODE-ENUMERATION at the node's contacts, computed once and kept in node.modes."""
+    if node.modes is None:
+        node.modes = enumerate_modes(node.contacts.points, node.contacts.normals)
+    return node.modes
+
+
 def _object_frame(q, fingers: tuple[Finger, ...], contacts: Contacts) -> tuple[float, list[Pair], LocalContacts]:
     """(theta, the fingers, the contacts), the fingers and contacts in the object frame at q."""
     return float(q[2]), finger_pairs(fingers), contacts.in_object_frame(q)
@@ -142,11 +149,8 @@ class Search:
         return [i for i, n in enumerate(self.tree.nodes) if not n.expanded]
 
     def modes_of(self, index: int) -> list[tuple[Mode, ...]]:
-        """CONTACT-MODE-ENUMERATION at a node, cached."""
-        node = self.tree.nodes[index]
-        if node.modes is None:
-            node.modes = enumerate_modes(node.contacts.points, node.contacts.normals)
-        return node.modes
+        """CONTACT-MODE-ENUMERATION at a tree node, cached (node_modes)."""
+        return node_modes(self.tree.nodes[index])
 
     def _expand(self, index: int, q_rand, should_stop) -> None:
         for mode in self.modes_of(index):

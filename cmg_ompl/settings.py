@@ -86,8 +86,8 @@ class Choice:
 
     def argparse_options(self, default: Any) -> dict[str, Any]:
         """The add_argument keywords that accept one of the options (or of the others)."""
-        return {"choices": self.options, "metavar": "NAME"} if self.others is None else {"type": self.parse,
-                                                                                          "metavar": "NAME"}
+        accepted = {"choices": self.options} if self.others is None else {"type": self.parse}
+        return {**accepted, "metavar": "NAME"}
 
 
 @dataclass(frozen=True)

@@ -30,8 +30,7 @@ from . import se2
 from .export import motion_steps, relocation_step, rest_step
 from .fingers import Finger, finger_on, fingers_ok
 from .integrate import REACHED_DISTANCE, Segment, Stop, desired_twist, match_contacts
-from .modes import enumerate_modes
-from .search import Search, turn_targets
+from .search import Search, node_modes, turn_targets
 from .settings import Settings
 from .trajectory import Step, Trajectory
 from .tree import Node
@@ -115,8 +114,10 @@ class Simplifier:
             later = [k for k in node_indices(steps) if k > i]
             if not later:
                 break
+            q = np.array(steps[i].q, dtype=float)
+            node = Node(q, self.fingers(steps[i]), self.world.contacts(q))
             for j in dict.fromkeys([later[-1], *reversed(later[:REACH])]):
-                shorter = self.shortcut(steps, i, j)
+                shorter = self.shortcut(steps, node, i, j)
                 if shorter is not None:
                     steps = shorter
                     break
@@ -125,12 +126,10 @@ class Simplifier:
             i = next((k for k in node_indices(steps) if k > i), len(steps))
         return steps
 
-    def shortcut(self, steps: list[Step], i: int, j: int) -> list[Step] | None:
-        """The steps with the piece from node i onward replaced by the best chain toward node j's pose (for the
-        last step of a solved plan: the goal) that lands on a later step or rests in the goal, if that makes the
-        plan better (module docstring); else None."""
-        q = np.array(steps[i].q, dtype=float)
-        node = Node(q, self.fingers(steps[i]), self.world.contacts(q))
+    def shortcut(self, steps: list[Step], node: Node, i: int, j: int) -> list[Step] | None:
+        """The steps with the piece from node i (the node: its pose, fingers and contacts) onward replaced by the
+        best chain toward node j's pose (for the last step of a solved plan: the goal) that lands on a later step
+        or rests in the goal, if that makes the plan better (module docstring); else None."""
         goal = None if not (self.input.solved and j == len(steps) - 1) else self.problem.goal_for
         aim = goal or (lambda _q: np.array(steps[j].q, dtype=float))
         best, best_rank = None, None
@@ -154,7 +153,7 @@ class Simplifier:
             targets = turn_targets(node.q, aim(node.q))
             gap = float(np.linalg.norm(desired_twist(node.q, targets[0])))
             pieces, nearest, nearest_gap = [], None, gap - REACHED_DISTANCE
-            for mode in enumerate_modes(node.contacts.points, node.contacts.normals):
+            for mode in node_modes(node):
                 if self.should_stop():
                     return pieces
                 motion = self.search.first_motion(node, fingers, mode, targets)
@@ -219,7 +218,7 @@ class Simplifier:
         if not to_goal:
             return
         targets = turn_targets(node.q, self.problem.goal_for(node.q))
-        for mode in enumerate_modes(node.contacts.points, node.contacts.normals):
+        for mode in node_modes(node):
             change = None if self.should_stop() else self.search.change_fingers(node, mode, targets)
             if change is not None and node_key(change[0]) not in seen:
                 seen.add(node_key(change[0]))
@@ -296,7 +295,7 @@ class Simplifier:
     def handover(self, fingers: tuple[Finger, ...], steps: list[Step], j: int) -> list[Step] | None:
         """steps[j:], after a relocation at j's pose from these fingers to step j's when they differ (the fingers
         both hold and the environment must hold the object); None when they cannot."""
-        if {_key(f) for f in fingers} == set(steps[j].finger_key()):
+        if set(node_key(fingers)) == set(steps[j].finger_key()):
             return steps[j:]
         q = np.array(steps[j].q, dtype=float)
         relocation = self.relocation(q, fingers, steps[j])
