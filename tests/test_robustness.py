@@ -359,6 +359,7 @@ def test_the_time_limit_holds(path):
         result = plan(problem, time_limit=0.2)  # the limit bounds the search and the simplification together
     assert time.perf_counter() - started <= 1.2
     trajectory = result.trajectory
+    assert trajectory.planning_time_s <= 0.3
     assert trajectory.planning_time_s + (trajectory.simplification_time_s or 0.0) <= 0.4
 
 
