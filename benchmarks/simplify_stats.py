@@ -27,36 +27,28 @@ PAPER = {"p1_move_pivot": 3, "p2_pick_blade": 3, "p3_unpacking": 5, "p4_cliff": 
          "p6_inhand_t": 4.5, "p7_planar_passage": 9.5}
 """The paper's Table I medians of "contact modes in path"."""
 
-COUNTS = ("contact_modes_in_path", "distinct_contact_states", "finger_relocations", "motion_states",
-          "motion_finger_placements")
-
-
-def motion_states(trajectory: Trajectory) -> tuple[int, int]:
-    """(distinct Step.mode_key pairs, distinct finger placements) over the steps whose next pose differs."""
+def counts(trajectory: Trajectory) -> tuple[int, ...]:
+    """Runs, distinct contact states, relocations, then the motion states (distinct Step.mode_key pairs over the
+    steps whose next pose differs) and the finger placements of those steps."""
     keys = [a.mode_key() for a, b in zip(trajectory.steps, trajectory.steps[1:]) if a.q != b.q]
-    return len(set(keys)), len({fingers for _, fingers in keys})
+    return (trajectory.contact_modes_in_path, trajectory.distinct_contact_states, trajectory.finger_relocations,
+            len(set(keys)), len({fingers for _, fingers in keys}))
 
 
 def row(path: Path, seed_list: list[int]) -> str:
     """One table row: the medians over the seeds, raw -> simplified, and how many simplified plans verified."""
     problem = load_problem(path)
-    raw = {key: [] for key in COUNTS}
-    simplified = {key: [] for key in COUNTS}
+    raw, simplified = [], []
     planning, simplifying, valid = [], [], 0
     for seed in seed_list:
         before = plan(problem, seed=seed, time_limit=problem.time_limit or 60.0, simplify=False).trajectory
         after = simplify(problem, before, seed=seed)
-        for key, value in zip(COUNTS[3:], motion_states(before)):
-            raw[key].append(value)
-        for key, value in zip(COUNTS[3:], motion_states(after)):
-            simplified[key].append(value)
-        for key in COUNTS[:3]:
-            raw[key].append(getattr(before, key))
-            simplified[key].append(getattr(after, key))
+        raw.append(counts(before))
+        simplified.append(counts(after))
         planning.append(before.planning_time_s)
         simplifying.append(after.simplification_time_s)
         valid += verify(problem, after).valid
-    cells = [f"{statistics.median(raw[key]):g} → {statistics.median(simplified[key]):g}" for key in COUNTS]
+    cells = [f"{statistics.median(a):g} → {statistics.median(b):g}" for a, b in zip(zip(*raw), zip(*simplified))]
     return (f"| {problem.name} | {cells[0]} | {cells[1]} | {PAPER.get(problem.name, '–')} | {cells[2]} | "
             f"{cells[3]} | {cells[4]} | {statistics.median(simplifying):.2f} | {statistics.median(planning):.2f} | "
             f"{valid}/{len(seed_list)} |")
