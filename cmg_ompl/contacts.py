@@ -36,6 +36,7 @@ from numpy.typing import ArrayLike
 import shapely
 
 from cmg_ompl import se2
+from cmg_ompl.depth import Pieces, depths
 from cmg_ompl.polygons import Polygon, cross
 from cmg_ompl.tolerances import CONTACT_DISTANCE, CONTACT_MERGE, FINGER_CLEARANCE, GEOMETRY_EPS
 
@@ -324,8 +325,9 @@ class Environment:
     """The obstacles, precompiled into stacked numpy arrays for fast queries.
 
     A query first keeps the obstacles whose bounding boxes come near the object's; the stacked arrays of the
-    object with each such subset of obstacles are compiled once and kept while the object lives. The last pose's
-    pass is kept too, so `penetration` and `contacts` at one pose (as the integrator asks) share it.
+    object with each such subset of obstacles are compiled once and kept while the object lives, and so are the
+    object's convex pieces for `penetration`. The last pose's pass is kept too, so repeated queries at one pose
+    share it.
     """
 
     def __init__(self, obstacles: Sequence[Polygon]) -> None:
@@ -335,6 +337,8 @@ class Environment:
         self._compiled: weakref.WeakKeyDictionary[Polygon, _Compiled] = weakref.WeakKeyDictionary()
         self._last: tuple[Polygon, tuple[bytes, float], tuple[_Scene, _Pass] | None] | None = None
         self._covered = covered_edges(self.obstacles)
+        self._pieces: weakref.WeakKeyDictionary[Polygon, Pieces] = weakref.WeakKeyDictionary()
+        self._obstacle_pieces = Pieces.of([o.vertices for o in self.obstacles]) if self.obstacles else None
         # A box thinner than 2 clearances erodes to nothing; near that, GEOS's rounding decides: shapely checks it.
         rectangles = [_is_axis_aligned_box(o) and bool(np.ptp(o.vertices, axis=0).min() > 4.0 * FINGER_CLEARANCE)
                       for o in self.obstacles]
@@ -400,27 +404,15 @@ class Environment:
         return _merged(points, normals, distances)
 
     def penetration(self, obj: Polygon, q: ArrayLike) -> float:
-        """Penetration depth >= 0 of the object at pose q; 0 when touching or apart.
-
-        The largest of: the distance of a vertex strictly inside the other polygon to that polygon's boundary
-        (object vertices in obstacles and obstacle vertices in the object), and, for each proper crossing of an
-        object edge with an obstacle edge, the smallest distance of the four segment ends to the other segment's
-        line. The second term makes a crossing with no vertex inside (a thin obstacle cutting through the object)
-        count, by at least as far as its shallowest end reaches past the other edge.
-        """
-        posed = self._posed_pass(obj, q, CONTACT_DISTANCE + GEOMETRY_EPS)  # the margin `contacts` uses: shared
-        if posed is None:
+        """Penetration depth >= 0 of the object at pose q: the largest over the obstacles of the minimum
+        translation distance that separates the object from it (cmg_ompl.depth); 0 when touching or apart."""
+        if not self.obstacles:
             return 0.0
-        scene, p = posed
-        start, end = p.offset, p.offset[scene.next]  # the ends of edge k (rows) against each edge's line
-        straddles = start * end < 0.0
-        crossing = straddles & straddles.T
-        depths = p.nearest[p.inside]
-        if crossing.any():
-            shallow = np.minimum(np.abs(start), np.abs(end))
-            shallowest = np.minimum(shallow, shallow.T)[crossing]
-            depths = np.concatenate([depths, shallowest[shallowest > GEOMETRY_EPS]])
-        return float(depths.max(initial=0.0))
+        pieces = self._pieces.get(obj)
+        if pieces is None:
+            pieces = self._pieces[obj] = Pieces.of([obj.vertices])
+        x, y, theta = np.asarray(q, dtype=float).tolist()
+        return float(depths(pieces, math.cos(theta), math.sin(theta), x, y, self._obstacle_pieces).max())
 
     def square_clear(self, centres: ArrayLike, size: float) -> list[bool]:
         """Per world centre (x, y): whether the axis-aligned square of side size (a point if 0) there misses every

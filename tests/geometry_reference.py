@@ -1,7 +1,7 @@
-"""TEST ORACLE, not planner code: a frozen, deliberately simple copy of the contact and penetration code as it stood
-before its speed-up (commit 04894d8). tests/test_geometry.py checks the fast `Environment` against it. Keep it
-simple and unchanged: do not optimise it, share code with it or delete it; change it only where the contact rules
-themselves change."""
+"""TEST ORACLE, not planner code: a frozen, deliberately simple copy of the contact code as it stood before its
+speed-up (commit 04894d8). tests/test_geometry.py checks the fast `Environment.contacts` against it. Keep it simple
+and unchanged: do not optimise it, share code with it or delete it; change it only where the contact rules
+themselves change. (The penetration depth has its own brute-force reference: tests/depth_reference.py.)"""
 
 from __future__ import annotations
 
@@ -203,7 +203,7 @@ def _merged(points: np.ndarray, normals: np.ndarray, distances: np.ndarray) -> C
 
 
 class ReferenceEnvironment:
-    """`Environment.contacts` and `Environment.penetration` as they were, without the caches."""
+    """`Environment.contacts` as it was, without the caches."""
 
     def __init__(self, obstacles: Sequence[Polygon]) -> None:
         self.obstacles = tuple(obstacles)
@@ -235,16 +235,3 @@ class ReferenceEnvironment:
         if corners is not None:
             points, normals, distances = (np.concatenate(pair) for pair in zip((points, normals, distances), corners))
         return _merged(points, normals, distances)
-
-    def penetration(self, obj: Polygon, q) -> float:
-        """Penetration depth >= 0 of the object at pose q; 0 when touching or apart."""
-        posed = self._fresh_pass(obj, q, CONTACT_DISTANCE + GEOMETRY_EPS)
-        if posed is None:
-            return 0.0
-        scene, p = posed
-        start, end = p.offset, p.offset[scene.next]
-        straddles = start * end < 0.0
-        shallow = np.minimum(np.abs(start), np.abs(end))
-        shallowest = np.minimum(shallow, shallow.T)
-        crossing = straddles & straddles.T & (shallowest > GEOMETRY_EPS)
-        return float(np.concatenate([p.nearest[p.inside], shallowest[crossing]]).max(initial=0.0))
