@@ -45,7 +45,7 @@ def rest_step(world: World, q: ArrayLike, fingers: tuple[Finger, ...], contacts:
 
 
 def path_trajectory(tree: Tree, world: World, margins: Margins | None, seed: int, planning_time_s: float,
-                    trees: int = 1) -> Trajectory:
+                    trees: int = 1, step_length: float | None = None) -> Trajectory:
     """Every step of the path to the tree's best node, start to end: a relocation step at the old pose where the
     fingers change, the segment's motion steps (with margins(index) when margins is given), and a last step with
     the forces that hold the object at the end pose."""
@@ -60,4 +60,5 @@ def path_trajectory(tree: Tree, world: World, margins: Margins | None, seed: int
     steps.append(rest_step(world, last.q, last.fingers, last.contacts))
     return Trajectory(problem=tree.problem.name, solved=tree.goal_index is not None, seed=seed,
                       planning_time_s=planning_time_s, steps=tuple(steps),
-                      tree_nodes=sum(1 for n in tree.nodes if not n.waypoint), path_nodes=len(path), trees=trees)
+                      tree_nodes=sum(1 for n in tree.nodes if not n.waypoint), path_nodes=len(path), trees=trees,
+                      step_length=step_length)

@@ -349,7 +349,8 @@ class Search:
         """The path to the best node as a Trajectory (export.path_trajectory) of a run that grew `trees` trees; the
         motion steps carry their stability margins when stability_margin_min is set."""
         margins = None if self.settings.stability_margin_min is None else self.motion_margins
-        return path_trajectory(self.tree, self.world, margins, self.settings.seed, planning_time_s, trees)
+        return path_trajectory(self.tree, self.world, margins, self.settings.seed, planning_time_s, trees,
+                               self.settings.h)
 
 
 class RandomTreeSearch(Search):

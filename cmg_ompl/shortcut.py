@@ -34,7 +34,7 @@ from .search import Search, node_modes, turn_targets
 from .settings import Settings
 from .trajectory import Step, Trajectory
 from .tree import Node
-from .verifier import check_plan, check_steps, same_fingers
+from .verifier import check_plan, check_steps, max_step, same_fingers
 
 if TYPE_CHECKING:
     from .problem import Problem
@@ -255,7 +255,7 @@ class Simplifier:
         tail = 0
         while tail < min(len(new), len(old)) - i and new[-1 - tail] == old[-1 - tail]:
             tail += 1
-        return not check_steps(self.problem, new, i - 3, len(new) - tail + 1)
+        return not check_steps(self.problem, new, i - 3, len(new) - tail + 1, max_step(self.input))
 
     def passes(self, segment: Segment, steps: list[Step], i: int) -> list[tuple[int, int]]:
         """(m, k) where the segment's pose m comes within REACHED_DISTANCE of step k > i's pose, the Euclidean norm

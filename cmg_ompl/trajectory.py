@@ -17,6 +17,8 @@ A file without "trees" reads as one tree.
 Optional, when the path was simplified (cmg_ompl.simplify): a top-level "simplification_time_s" (not part of
 planning_time_s) and stats "unsimplified": {"path_nodes", "contact_modes_in_path", "distinct_contact_states",
 "finger_relocations", "steps"} of the raw path.
+Optional: a top-level "step_length", the planner's integration step h that the verifier's step bound follows (a
+file without it was planned with the default h).
 """
 
 from __future__ import annotations
@@ -94,6 +96,7 @@ class Trajectory:
     extra: dict = field(default_factory=dict)
     simplification_time_s: float | None = None  # None: the path was not simplified
     unsimplified: dict | None = None            # the raw path's path_stats, when simplified
+    step_length: float | None = None            # the planner's h; None: the default
 
     @property
     def finger_relocations(self) -> int:
@@ -138,6 +141,7 @@ class Trajectory:
         """The JSON-ready dict of the file format."""
         return {"format": FORMAT, "problem": self.problem, "solved": self.solved, "seed": self.seed,
                 "planning_time_s": round(self.planning_time_s, 4),
+                **({} if self.step_length is None else {"step_length": self.step_length}),
                 **({} if self.simplification_time_s is None
                    else {"simplification_time_s": round(self.simplification_time_s, 4)}),
                 "stats": self.stats(),
@@ -260,7 +264,18 @@ def _parse(data, source: str) -> Trajectory:
                       extra={k: v for k, v in stats.items() if k not in known},
                       simplification_time_s=(_require(data, "simplification_time_s", float, "", source)
                                              if "simplification_time_s" in data else None),
-                      unsimplified=_unsimplified(stats, source))
+                      unsimplified=_unsimplified(stats, source),
+                      step_length=_step_length(data, source))
+
+
+def _step_length(data: dict, source: str) -> float | None:
+    """The top-level "step_length", when present: a number > 0."""
+    if "step_length" not in data:
+        return None
+    value = _require(data, "step_length", float, "", source)
+    if value <= 0.0:
+        raise TrajectoryError(f"{source}: step_length: expected a number > 0, got {value!r}")
+    return float(value)
 
 
 def _unsimplified(stats: dict, source: str) -> dict | None:

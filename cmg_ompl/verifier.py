@@ -15,8 +15,9 @@ Checks, each failure named by a stable code:
   (Report.complete is False).
 - ``penetration``: every pose penetrates the obstacles by at most tolerances.PENETRATION.
 - ``jump``: consecutive poses are one integration step apart: the body twist xi = log(q_k^-1 q_k+1) has Euclidean
-  length |xi| <= max_step (MAX_STEP = 0.25: the planner's steered twist has length h = 0.2, plus the QP's depth
-  correction of at most a few CONTACT_DISTANCE). A jump is not checked further.
+  length |xi| <= max_step = h + STEP_SLACK, where h is the plan's own step length (Trajectory.step_length, the
+  default h when the file does not say): the planner's steered twist has length h, plus the QP's depth correction
+  of at most a few CONTACT_DISTANCE. A jump is not checked further.
 - ``interpolation``: along the constant-twist motion q_k exp(t xi), t in (0, 1), the penetration stays at most
   tolerances.PENETRATION_INTERPOLATED. The motion's eq. 8 length (w_r = 1) is L = |(vx, vy)| + |omega|; it is
   sampled at t = i / n, i = 1 .. n - 1, with n = max(MIN_INTERPOLATION_SAMPLES + 1, ceil(L / INTERPOLATION_SPACING)):
@@ -82,11 +83,12 @@ from .equilibrium import balance_residual, load_wrench, rest_residual, slack
 from .mechanics import Physics
 from .modes import Mode
 from .problem import Problem
+from .settings import Settings
 from .tolerances import GEOMETRY_EPS, PENETRATION, PENETRATION_INTERPOLATED
 from .trajectory import Step, Trajectory
 
-MAX_STEP = 0.25
-"""Default bound on the Euclidean length of the body twist between consecutive poses."""
+STEP_SLACK = 0.05
+"""What the body twist between consecutive poses may exceed the step length h by: the QP's depth correction."""
 
 SAME_POSE = 1e-9
 """Two poses (per coordinate, angles wrapped) or finger placements (per coordinate) closer than this are the same."""
@@ -160,10 +162,15 @@ class Report:
         return "\n".join(lines)
 
 
-def verify(problem: Problem, trajectory: Trajectory, max_step: float = MAX_STEP) -> Report:
+def max_step(trajectory: Trajectory) -> float:
+    """The bound on the body twist between consecutive steps of this plan: its step length h + STEP_SLACK."""
+    return (Settings().h if trajectory.step_length is None else trajectory.step_length) + STEP_SLACK
+
+
+def verify(problem: Problem, trajectory: Trajectory) -> Report:
     """Check every step and every transition of the trajectory against the problem (module docstring)."""
     steps = trajectory.steps
-    failures = check_plan(problem, trajectory) + check_steps(problem, steps, 0, len(steps), max_step)
+    failures = check_plan(problem, trajectory) + check_steps(problem, steps, 0, len(steps), max_step(trajectory))
     failures.sort(key=lambda f: -1 if f.step is None else f.step)
     return Report(problem=trajectory.problem, solved=trajectory.solved, valid=not failures,
                   failures=tuple(failures), steps_checked=len(steps))
@@ -175,8 +182,7 @@ def check_plan(problem: Problem, trajectory: Trajectory) -> list[Failure]:
     return _check_plan(problem, trajectory) + _check_ends(problem, Physics.from_problem(problem), trajectory)
 
 
-def check_steps(problem: Problem, steps: Sequence[Step], first: int, stop: int, max_step: float = MAX_STEP
-               ) -> list[Failure]:
+def check_steps(problem: Problem, steps: Sequence[Step], first: int, stop: int, max_step: float) -> list[Failure]:
     """The checks of each step k in [first, stop) and of its move to step k + 1 (when there is one): poses,
     fingers, relocations and motions, without the checks of the plan as a whole (start, goal, the ends' rest)."""
     physics = Physics.from_problem(problem)
