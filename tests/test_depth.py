@@ -4,6 +4,7 @@ properties: rigid-motion invariance, zero exactly when apart or touching, growth
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -170,3 +171,21 @@ def test_depth_never_shrinks_sinking_into_a_floor(i, theta, x):
     depths = [env.penetration(obj, (x, -lowest - s, theta)) for s in np.linspace(-0.05, 1.0, 30)]
     assert np.all(np.diff(depths) >= -1e-12)
     assert depths[0] == 0.0 and depths[-1] == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("seed", [0, 2])
+def test_t_part_pushed_around_a_pillar_plans_no_deep_pose(seed):
+    # The task of issue 25, as a variant of our own: its solved plans verify, and no pose of them lies deeper
+    # than PENETRATION by the brute-force reference.
+    import cmg_ompl
+
+    problem = cmg_ompl.load_problem(Path(__file__).parent / "data" / "t_part_pillar.toml")
+    trajectory = cmg_ompl.plan(problem, seed=seed, time_limit=20, simplify=False).trajectory
+    assert trajectory.solved
+    assert cmg_ompl.verify(problem, trajectory).valid
+    pieces = triangles(problem.obj.vertices)
+    solids = [triangles(o.vertices) for o in problem.obstacles]
+    for step in trajectory.steps:
+        c, s = math.cos(step.q[2]), math.sin(step.q[2])
+        world = pieces @ np.array([[c, s], [-s, c]]) + step.q[:2]
+        assert max(minkowski_mtd(world, tb) for tb in solids) <= PENETRATION
