@@ -28,7 +28,7 @@ from __future__ import annotations
 import math
 import weakref
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import NamedTuple
 
 import numpy as np
@@ -144,6 +144,8 @@ class _Scene:
     prev: np.ndarray
     neighbours: np.ndarray
     corner_before_start: np.ndarray
+    kept: tuple[int, ...] = ()
+    convex: bool = False
 
 
 def covered_edges(obstacles: Sequence[Polygon]) -> list[np.ndarray]:
@@ -207,8 +209,9 @@ class _Pass(NamedTuple):
 
     along: position of the projection along the edge from its midpoint; beyond: |along| - l/2, how far the
     projection lies beyond the nearer end of the segment (negative within it); offset: signed distance to the
-    edge's line, positive outside (+inf within one polygon); distance: to the segment; nearest (K, P): distance to
-    each polygon's boundary; inside (K, P): the vertex lies strictly inside the polygon.
+    edge's line, positive outside (+inf within one polygon); lines: the same without the +inf; distance: to the
+    segment; nearest (K, P): distance to each polygon's boundary; inside (K, P): the vertex lies strictly inside
+    the polygon.
     """
 
     points: np.ndarray
@@ -216,6 +219,7 @@ class _Pass(NamedTuple):
     along: np.ndarray
     beyond: np.ndarray
     offset: np.ndarray
+    lines: np.ndarray
     distance: np.ndarray
     nearest: np.ndarray
     inside: np.ndarray
@@ -239,13 +243,14 @@ def _pass(scene: _Scene, world: np.ndarray, cos: float, sin: float, x: float, y:
     edges = mixer @ scene.basis
     points = np.concatenate([world, scene.obstacle_points])
     projections = points @ edges
-    along, offset = projections[:, :k], projections[:, k:2 * k] + scene.apart
+    along, lines = projections[:, :k], projections[:, k:2 * k]
+    offset = lines + scene.apart
     beyond = np.abs(along) - scene.half_lengths
     distance = np.hypot(offset, np.maximum(beyond, 0.0))
     nearest = np.minimum.reduceat(distance, scene.firsts, axis=1)
     nearest_in_front = np.minimum.reduceat(np.where(offset >= -GEOMETRY_EPS, distance, np.inf), scene.firsts, axis=1)
     inside = nearest_in_front > nearest + GEOMETRY_EPS
-    return _Pass(points[:, :2], edges[:2, 2 * k:].T, along, beyond, offset, distance, nearest, inside)
+    return _Pass(points[:, :2], edges[:2, 2 * k:].T, along, beyond, offset, lines, distance, nearest, inside)
 
 
 def _edge_contacts(scene: _Scene, p: _Pass, threshold: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -302,6 +307,17 @@ def _merged(points: np.ndarray, normals: np.ndarray, distances: np.ndarray) -> C
     return Contacts(points, normals, distances)
 
 
+def _convex_depth(scene: _Scene, p: _Pass) -> float:
+    """`depth.depths`, the largest over the obstacles, for a convex object among convex obstacles, read off the
+    pass: per obstacle, the separating-axis theorem's -max over the edges of either polygon of the least signed
+    distance of the other polygon's vertices to that edge's line."""
+    n, starts = int(scene.firsts[1]), scene.firsts[1:] - scene.firsts[1]
+    along_obstacle_edges = np.maximum.reduceat(p.lines[:n, n:].min(axis=0), starts)
+    along_object_edges = np.minimum.reduceat(p.lines[n:, :n], starts, axis=0).max(axis=1)
+    depth = -float(np.maximum(along_obstacle_edges, along_object_edges).min())
+    return depth if depth > GEOMETRY_EPS else 0.0
+
+
 @dataclass(frozen=True, eq=False)
 class _Compiled:
     """An object's vertices as rows [v, 1] and its scenes, one per subset of near obstacles (keyed by the mask)."""
@@ -338,7 +354,7 @@ class Environment:
         self._last: tuple[Polygon, tuple[bytes, float], tuple[_Scene, _Pass] | None] | None = None
         self._covered = covered_edges(self.obstacles)
         self._pieces: weakref.WeakKeyDictionary[Polygon, Pieces] = weakref.WeakKeyDictionary()
-        self._obstacle_pieces = Pieces.of([o.vertices for o in self.obstacles]) if self.obstacles else None
+        self._obstacle_pieces: dict[tuple[int, ...], Pieces] = {}
         # A box thinner than 2 clearances erodes to nothing; near that, GEOS's rounding decides: shapely checks it.
         rectangles = [_is_axis_aligned_box(o) and bool(np.ptp(o.vertices, axis=0).min() > 4.0 * FINGER_CLEARANCE)
                       for o in self.obstacles]
@@ -387,8 +403,9 @@ class Environment:
         scene = compiled.scenes.get(subset)
         if scene is None:
             kept = np.flatnonzero(np.frombuffer(subset, dtype=bool))
-            scene = compiled.scenes[subset] = _compile(obj, [self.obstacles[i] for i in kept],
-                                                       [self._covered[i] for i in kept])
+            scene = compiled.scenes[subset] = replace(
+                _compile(obj, [self.obstacles[i] for i in kept], [self._covered[i] for i in kept]),
+                kept=tuple(kept.tolist()), convex=obj.convex and all(self.obstacles[i].convex for i in kept))
         return scene, _pass(scene, posed[:, :3], cos, sin, x, y)
 
     def contacts(self, obj: Polygon, q: ArrayLike, threshold: float = CONTACT_DISTANCE) -> Contacts:
@@ -405,14 +422,22 @@ class Environment:
 
     def penetration(self, obj: Polygon, q: ArrayLike) -> float:
         """Penetration depth >= 0 of the object at pose q: the largest over the obstacles of the minimum
-        translation distance that separates the object from it (cmg_ompl.depth); 0 when touching or apart."""
-        if not self.obstacles:
+        translation distance that separates the object from it (cmg_ompl.depth); 0 when touching or apart.
+        Only the obstacles whose boxes come near the object's can overlap it (the pass `contacts` shares)."""
+        posed = self._posed_pass(obj, q, CONTACT_DISTANCE + GEOMETRY_EPS)
+        if posed is None:
             return 0.0
+        scene, p = posed
+        if scene.convex:
+            return _convex_depth(scene, p)
         pieces = self._pieces.get(obj)
         if pieces is None:
             pieces = self._pieces[obj] = Pieces.of([obj.vertices])
+        obstacles = self._obstacle_pieces.get(scene.kept)
+        if obstacles is None:
+            obstacles = self._obstacle_pieces[scene.kept] = Pieces.of([self.obstacles[i].vertices for i in scene.kept])
         x, y, theta = np.asarray(q, dtype=float).tolist()
-        return float(depths(pieces, math.cos(theta), math.sin(theta), x, y, self._obstacle_pieces).max())
+        return float(depths(pieces, math.cos(theta), math.sin(theta), x, y, obstacles).max())
 
     def square_clear(self, centres: ArrayLike, size: float) -> list[bool]:
         """Per world centre (x, y): whether the axis-aligned square of side size (a point if 0) there misses every

@@ -110,9 +110,9 @@ class Pieces:
     def turned(self, cos: float, sin: float, x: float, y: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Vertices, normals and offsets of the pieces rotated by (cos, sin) and moved by (x, y)."""
         rotation = np.array([[cos, sin], [-sin, cos]])
-        vertices = self.vertices @ rotation + (x, y)
+        shift = np.array([x, y])
         normals = self.normals @ rotation
-        return vertices, normals, self.offsets + normals @ np.array([x, y])
+        return self.vertices @ rotation + shift, normals, self.offsets + normals @ shift
 
 
 def _hull(vertices: np.ndarray) -> np.ndarray:
@@ -142,12 +142,17 @@ def depths(obj: Pieces, cos: float, sin: float, x: float, y: float, obstacles: P
     The deepest overlapping pair of pieces is a lower bound, the depth of the convex hulls an upper bound (leaving
     a hull leaves what it holds); the union is measured only where the two differ."""
     posed = obj.turned(cos, sin, x, y)
-    pair = _pair_depths(posed, _fixed(obstacles))
-    lower = np.zeros(len(obstacles.single))
-    np.maximum.at(lower, obstacles.owner, pair.max(axis=0))
-    lower[lower <= GEOMETRY_EPS] = 0.0
-    if not lower.any() or (obj.single[0] and obstacles.single.all()):
-        return lower
+    pair = _pair_depths(posed, _fixed(obstacles)).max(axis=0)
+    if obstacles.hulls is None:  # one piece per obstacle
+        lower = np.where(pair > GEOMETRY_EPS, pair, 0.0)
+        if obj.hulls is None or not lower.any():
+            return lower
+    else:
+        lower = np.zeros(len(obstacles.single))
+        np.maximum.at(lower, obstacles.owner, pair)
+        lower[lower <= GEOMETRY_EPS] = 0.0
+        if not lower.any():
+            return lower
     object_hull = posed if obj.hulls is None else obj.hulls.turned(cos, sin, x, y)
     obstacle_hulls = _fixed(obstacles) if obstacles.hulls is None else _fixed(obstacles.hulls)
     upper = _pair_depths(object_hull, obstacle_hulls)[0]
