@@ -25,7 +25,8 @@ def _version() -> str:
 
 
 _LAZY = {"CMGPlanner": "planner", "CMGRandomTree": "planner", "make_setup": "setup", "plan": "api", "PlanResult": "api",
-         "verify": "verifier", "Report": "verifier", "simplify": "shortcut"}
+         "verify": "verifier", "Report": "verifier", "simplify": "shortcut",
+         "benchmark": "benchmarking"}
 
 __all__ = ["ProblemError", "Problem", "load_problem", "Trajectory", "TrajectoryError", *_LAZY]
 
