@@ -7,11 +7,17 @@ OMPL's Python bindings cannot declare planner parameters, so the parameters are 
 the space that other planners and the projection share. Rules from the OMPL notes: no getPlannerData,
 printProperties or printSettings on the subclass, always return an `ob.PlannerStatus`, call the base
 setup/clear, catch everything in solve.
+
+As every OMPL planner does, it plans to its ProblemDefinition's goal (`planning_problem`: the task itself under the
+task's own EllipseGoal, which make_setup installs; else the task with that goal, goals.with_goal: its isSatisfied,
+its distanceGoal, and goal samples to steer toward where it is sampleable). The task's rest requirements apply on
+top: a plan ends where the object can stay (and held by the environment alone where the task's goal says at_rest).
 """
 
 from __future__ import annotations
 
 import logging
+import math
 import time
 from dataclasses import replace
 from typing import Callable
@@ -23,7 +29,8 @@ from .restarts import Restarts
 from .search import RandomTreeSearch, Search
 from .settings import PARAMS, Settings
 from .shortcut import simplify
-from .setup import pose_of, set_pose
+from .problem import Problem
+from .setup import pose_of, planning_problem, set_pose
 from .trajectory import Trajectory
 
 log = logging.getLogger(__name__)
@@ -37,6 +44,7 @@ class CMGPlanner(ob.Planner):
     def __init__(self, si, problem, name: str = "CMG", **params):
         super().__init__(si, name)
         self.problem = problem
+        self.planning_problem: Problem = problem
         defaults = Settings(max_nodes=problem.max_nodes or Settings.max_nodes)
         unknown = sorted(set(params) - set(PARAMS))
         if unknown:
@@ -70,6 +78,7 @@ class CMGPlanner(ob.Planner):
         super().clear()
         self.runner = None
         self.search = None
+        self.planning_problem = self.problem
         self.planning_time_s = 0.0
         self._trajectory = None
 
@@ -96,9 +105,12 @@ class CMGPlanner(ob.Planner):
             if start is None:
                 return ob.PlannerStatus(ob.PlannerStatus.INVALID_START)
             q0 = pose_of(start)
+            self.planning_problem = planning_problem(self.problem, self.getProblemDefinition().getGoal(),
+                                                     self.getSpaceInformation())
 
             def new_tree(k: int, cap: int) -> Search:
-                return self.search_type(self.problem, replace(self._settings(), max_nodes=cap), start=q0, stream=k)
+                return self.search_type(self.planning_problem, replace(self._settings(), max_nodes=cap), start=q0,
+                                        stream=k)
 
             self.runner = Restarts(new_tree, settings.max_nodes, settings.restart_schedule, settings.restarts)
         self.runner.configure(settings.max_nodes, settings.restart_schedule, settings.restarts)
@@ -124,7 +136,9 @@ class CMGPlanner(ob.Planner):
         for step in self._trajectory.steps:
             set_pose(state, step.q)
             path.append(state)
-        difference = 0.0 if solved else max(0.0, self.problem.goal_distance(self.search.tree.nodes[best].q) - 1.0)
+        goal = self.getProblemDefinition().getGoal()
+        set_pose(state, self.search.tree.nodes[best].q)
+        difference = 0.0 if solved else goal.distanceGoal(state) if isinstance(goal, ob.GoalRegion) else math.inf
         self.getProblemDefinition().addSolutionPath(path, not solved, difference, self.getName())
 
     def trajectory(self) -> Trajectory:
@@ -142,7 +156,7 @@ class CMGPlanner(ob.Planner):
         raw = self.search.trajectory(self.planning_time_s, self.runner.trees)
         if not self.simplify:
             return raw
-        return simplify(self.problem, raw, seed=self.seed, settings=self.search.settings, should_stop=should_stop)
+        return simplify(self.planning_problem, raw, seed=self.seed, settings=self.search.settings, should_stop=should_stop)
 
     def planner_data(self) -> ob.PlannerData:
         """The tree as a decoupled `ob.PlannerData` (vertices: node poses; edges: parent to child)."""

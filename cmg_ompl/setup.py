@@ -9,6 +9,7 @@ from numpy.typing import ArrayLike
 from ompl import base as ob
 from ompl import geometric as og
 
+from .goals import GoalRegion, with_goal
 from .problem import Problem
 from .settings import Settings
 from .tolerances import PENETRATION
@@ -18,6 +19,10 @@ GOAL_SAMPLES = 1000
 
 GOAL_TRIES = 100
 """Poses drawn from the goal ellipse per goal sample before the least violating one is taken instead of a valid one."""
+
+GOAL_TARGETS = 100
+"""Goal states CMGPlanner draws from a sampleable ProblemDefinition goal to steer toward (at most its
+maxSampleCount)."""
 
 _CELL_SIZE = 0.2
 _GOAL_EPS = 1e-12
@@ -109,6 +114,43 @@ def sample_valid_goal_pose(problem: Problem, rng: np.random.Generator, tries: in
         if best is None or amount < least:
             best, least = q, amount
     return best
+
+
+def planning_problem(problem: Problem, goal: ob.Goal, si: ob.SpaceInformation) -> Problem:
+    """The problem CMGPlanner plans: the task itself under its own EllipseGoal, else the task with the
+    ProblemDefinition's goal in place of its ellipse (goals.with_goal over goal_region)."""
+    if isinstance(goal, EllipseGoal) and goal.problem is problem:
+        return problem
+    return with_goal(problem, goal_region(goal, si))
+
+
+def goal_region(goal: ob.Goal, si: ob.SpaceInformation) -> GoalRegion:
+    """An OMPL goal as a GoalRegion: its isSatisfied, its distanceGoal and threshold (a goal that is no GoalRegion:
+    distance 0 where satisfied, else inf) and, if it is sampleable, up to GOAL_TARGETS of its samples."""
+    state = si.allocState()
+
+    def at(q) -> ob.State:
+        set_pose(state, q)
+        return state
+
+    def satisfied(q) -> bool:
+        return bool(goal.isSatisfied(at(q)))
+
+    region = isinstance(goal, ob.GoalRegion)
+
+    def distance(q) -> float:
+        if region:
+            return float(goal.distanceGoal(at(q)))
+        return 0.0 if satisfied(q) else math.inf
+
+    targets = []
+    if isinstance(goal, ob.GoalSampleableRegion):
+        for _ in range(min(GOAL_TARGETS, goal.maxSampleCount())):
+            goal.sampleGoal(state)
+            targets.append(pose_of(state))
+    threshold = float(goal.getThreshold()) if region else 0.0
+    weight = si.getStateSpace().getSubspaceWeight(1)
+    return GoalRegion(satisfied, distance, threshold, np.array(targets, dtype=float).reshape(-1, 3), weight)
 
 
 def make_space(problem: Problem, w_r: float = Settings.w_r) -> ob.SE2StateSpace:

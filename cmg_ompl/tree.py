@@ -87,8 +87,8 @@ class Tree:
         return node.rests
 
     def _goal_reached(self, index: int) -> bool:
-        """The goal test: the node lies in the goal region and the object can stay there (rests)."""
-        return self._goal_distances[index] <= 1.0 and self.rests(index)
+        """The goal test: the node lies in the goal region (problem.in_goal) and the object can stay there (rests)."""
+        return bool(self.problem.in_goal(self.nodes[index].q)) and self.rests(index)
 
     def best_index(self) -> int:
         """The goal node if one was reached, else the node closest to the goal where the object can stay (the root
