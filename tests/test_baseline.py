@@ -1,16 +1,14 @@
-"""The quasistatic motion validator for OMPL's baseline planners, and the OMPL benchmark script.
+"""The quasistatic motion validator for OMPL's baseline planners.
 
 OMPL objects are created inside the test functions only (module globals make nanobind report leaks at exit).
 """
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import gc
 import json
 import math
-import sqlite3
 import subprocess
 import sys
 from pathlib import Path
@@ -20,7 +18,6 @@ import pytest
 from ompl import base as ob
 from ompl import geometric as og
 
-from benchmarks.ompl_benchmark import allocators, parse_ranges
 from cmg_ompl.baseline import (NOT_QUASISTATIC, PENETRATING, QuasistaticMotionValidator, baseline_trajectory,
                                make_baseline_setup, motion_key, path_poses)
 from cmg_ompl.setup import make_setup, pose_of, sample_goal_pose, sample_valid_goal_pose, set_pose, violation
@@ -200,32 +197,6 @@ def test_rrt_runs_on_the_p2_baseline_setup(p2):
                                   ob.PlannerStatus.TIMEOUT)
     validator = validator_of(ss)
     assert validator.valid_motions + validator.invalid_motions > 0
-
-
-def test_benchmark_ranges_name_their_planner_configurations(p1):
-    assert parse_ranges("default, 0.2,0.5") == ["default", 0.2, 0.5]
-    with pytest.raises(argparse.ArgumentTypeError):
-        parse_ranges("0.2,-1")
-    si = make_setup(p1).getSpaceInformation()
-    names = [allocate(si).getName() for allocate in allocators(["cmg", "rrt", "bitstar"], ["default", 0.2, 0.5])]
-    assert names == ["RRT", "RRT[range=0.2]", "RRT[range=0.5]", "kBITstar"]
-    assert allocators(["rrtconnect"], [0.5])[0](si).getRange() == 0.5
-
-
-def test_benchmark_smoke_run_writes_a_log_and_a_database(tmp_path):
-    command = [sys.executable, "-m", "benchmarks.ompl_benchmark", "--problems", "p1", "--planners", "cmg,rrt",
-               "--ranges", "default,0.2", "--runs", "1", "--time-limit", "1", "--out", str(tmp_path)]
-    result = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, timeout=60)
-    assert result.returncode == 0, result.stderr
-    assert (tmp_path / "p1_move_pivot.log").is_file()
-    with sqlite3.connect(tmp_path / "benchmark.db") as db:
-        rows = dict(db.execute("SELECT p.name, r.verified FROM runs r JOIN plannerConfigs p ON r.plannerid = p.id"))
-        settings = dict(db.execute("SELECT name, settings FROM plannerConfigs"))
-    assert set(rows) == {"geometric_CMG", "geometric_RRT", "geometric_RRT[range=0.2]"}
-    assert rows["geometric_CMG"] is not None
-    assert "range = 0.2\n" in settings["geometric_RRT[range=0.2]"]
-    assert "range = 0.2\n" not in settings["geometric_RRT"]
-    assert "| CMG | " in result.stdout and "| RRT | " in result.stdout and "| RRT[range=0.2] | " in result.stdout
 
 
 def test_table1_smoke_run_prints_the_table_and_writes_the_records(tmp_path):

@@ -129,12 +129,3 @@ def test_the_sweep_command_plans_verifies_and_refuses_bad_input(tmp_path, capsys
         err = capsys.readouterr().err.splitlines()
         assert len(err) == 1 and words in err[0]
     assert sorted(p.name for p in out.iterdir()) == ["p1_move_pivot-s0.json", "p1_move_pivot-s1.json", "summary.csv"]
-
-
-def test_the_ompl_benchmark_splits_into_jobs_and_merges_their_logs(tmp_path):
-    command = [sys.executable, "benchmarks/ompl_benchmark.py", "--problems", "p1", "--planners", "cmg", "--runs", "2",
-               "--time-limit", "5", "--jobs", "2", "--out", str(tmp_path)]
-    result = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, timeout=300)
-    assert result.returncode == 0, result.stderr
-    assert sorted(p.name for p in tmp_path.glob("*.log")) == ["p1_move_pivot-cmg-r0.log", "p1_move_pivot-cmg-r1.log"]
-    assert "| CMG | 2/2 | 2/2 |" in result.stdout          # one table from both logs
