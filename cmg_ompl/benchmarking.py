@@ -5,7 +5,8 @@ Each run is one configuration on one task under `ompl.tools.Benchmark` (benchmar
 one after the other, or, with `jobs` or `scheduler`, on Dask distributed as `sweep`'s runs do (they carry the task's
 content, not its path, and send their results back; the client writes every file). Results go into the SQLite
 database `out` as each run finishes (benchmark_db); a rerun into the same database adds only the runs it lacks,
-per task, limits, configuration and run number. Logs, one experiment per task, are written from the database.
+per task, limits, configuration and run number. Logs, one per experiment (task and limits), are written from the
+database.
 """
 
 from __future__ import annotations
@@ -94,10 +95,9 @@ def benchmark(tasks: Sequence[str | Path], planners: str | Sequence[str | Config
                 add_run(db, keys[spec.name], runs, spec.config.name, result)
                 progress.count(result["properties"])
                 on_progress(progress)
-            experiments = [e for e in (find_experiment(db, key) for key in keys.values()) if e is not None]
             if logs is not None:
-                write_logs(db, experiments, Path(logs))
-            return records(db, experiments)
+                write_logs(db, Path(logs))
+            return records(db, [e for e in (find_experiment(db, key) for key in keys.values()) if e is not None])
         finally:
             db.close()
 
@@ -147,20 +147,18 @@ def _results(specs: list[RunSpec], jobs: int | None, scheduler: str | None) -> I
             future.release()
 
 
-def write_logs(db, experiments: list[int], folder: Path) -> list[Path]:
-    """One OMPL benchmark log per experiment, folder/<task>.log (<task>-<k>.log for a task's later experiments),
-    each written atomically."""
+def write_logs(db, folder: Path) -> list[Path]:
+    """One OMPL benchmark log per experiment of the database, folder/<task>.log (<task>-<k>.log for the k-th
+    experiment of a task, k >= 2: other limits or an edited task file), each written atomically."""
     from .atomic import write_atomic
     from .benchmark_db import log_text
 
     folder.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
-    for experiment in experiments:
-        name = db.execute("SELECT name FROM experiments WHERE id = ?", (experiment,)).fetchone()[0]
-        path, k = folder / f"{name}.log", 1
-        while path in written:
-            k += 1
-            path = folder / f"{name}-{k}.log"
+    seen: dict[str, int] = {}
+    for experiment, name in db.execute("SELECT id, name FROM experiments ORDER BY id").fetchall():
+        seen[name] = seen.get(name, 0) + 1
+        path = folder / (f"{name}.log" if seen[name] == 1 else f"{name}-{seen[name]}.log")
         write_atomic(path, log_text(db, experiment))
         written.append(path)
     return written
