@@ -41,8 +41,8 @@ def draw_benchmark(database: str | Path, out: str | Path) -> int:
         planners = grouped[(task, limit)]
         _times_panel(times, planners, limit)
         times.set_title(f"{task}: time per run (limit {limit:g} s)", fontsize=9)
-        _rates_panel(rates, planners)
-        rates.set_title(f"{task}: runs solved / solved and verified", fontsize=9)
+        _rates_panel(rates, planners, widest)
+        rates.set_title("runs solved / solved and verified", fontsize=9)
     figure.tight_layout()
     figure.savefig(out, dpi=110)
     plt.close(figure)
@@ -58,6 +58,8 @@ def _times_panel(axis, planners: dict[str, list[tuple[float, bool, bool]]], limi
         axis.plot([x] * len(unsolved), unsolved, "x", color="tab:red", markersize=5)
     axis.axhline(limit, color="grey", linestyle="--", linewidth=0.8)
     axis.set_yscale("log")
+    shortest = min(t for runs in planners.values() for t, _, _ in runs)
+    axis.set_ylim(min(0.8 * shortest, limit / 10), 1.5 * limit)  # a decade at least: readable log ticks
     axis.set_ylabel("time (s)")
     axis.set_xticks(list(positions), names, rotation=30, ha="right", fontsize=8)
     if any(not solved for runs in planners.values() for _, solved, _ in runs):
@@ -65,7 +67,7 @@ def _times_panel(axis, planners: dict[str, list[tuple[float, bool, bool]]], limi
         axis.legend(fontsize=7, loc="lower right")
 
 
-def _rates_panel(axis, planners: dict[str, list[tuple[float, bool, bool]]]) -> None:
+def _rates_panel(axis, planners: dict[str, list[tuple[float, bool, bool]]], slots: int) -> None:
     names = list(planners)
     solved = [sum(s for _, s, _ in planners[n]) / len(planners[n]) for n in names]
     good = [sum(s and v for _, s, v in planners[n]) / len(planners[n]) for n in names]
@@ -73,6 +75,7 @@ def _rates_panel(axis, planners: dict[str, list[tuple[float, bool, bool]]]) -> N
     axis.bar([i - 0.2 for i in x], solved, width=0.4, label="solved", color="tab:blue")
     axis.bar([i + 0.2 for i in x], good, width=0.4, label="solved, verified", color="tab:green")
     axis.set_ylim(0, 1.05)
+    axis.set_xlim(-0.6, slots - 0.4)  # bars of one width in every row
     axis.set_ylabel("fraction of runs")
     axis.set_xticks(list(x), names, rotation=30, ha="right", fontsize=8)
     axis.legend(fontsize=7)
