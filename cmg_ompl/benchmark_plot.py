@@ -14,8 +14,8 @@ def runs_by_experiment(db: sqlite3.Connection) -> dict[tuple[str, float], dict[s
     """(task, time limit) -> configuration -> [(time, solved, verified)] in run order."""
     columns = {row[1] for row in db.execute("PRAGMA table_info(runs)")}
     verified = "r.verified" if "verified" in columns else "NULL"
-    rows = db.execute(f"SELECT e.name, e.timelimit, p.name, r.time, r.solved, {verified} FROM runs r JOIN experiments e "
-                      "ON r.experimentid = e.id JOIN plannerConfigs p ON r.plannerid = p.id ORDER BY e.id, p.id, r.id")
+    rows = db.execute(f"SELECT e.name, e.timelimit, p.name, r.time, r.solved, {verified} FROM runs r JOIN experiments "
+                      "e ON r.experimentid = e.id JOIN plannerConfigs p ON r.plannerid = p.id ORDER BY e.id, p.id, r.id")
     grouped: dict[tuple[str, float], dict[str, list[tuple[float, bool, bool]]]] = {}
     for task, limit, planner, seconds, solved, good in rows:
         grouped.setdefault((task, limit), {}).setdefault(planner.removeprefix(PREFIX), []).append(

@@ -156,7 +156,8 @@ class CMGPlanner(ob.Planner):
         raw = self.search.trajectory(self.planning_time_s, self.runner.trees)
         if not self.simplify:
             return raw
-        return simplify(self.planning_problem, raw, seed=self.seed, settings=self.search.settings, should_stop=should_stop)
+        return simplify(self.planning_problem, raw, seed=self.seed, settings=self.search.settings,
+                        should_stop=should_stop)
 
     def planner_data(self) -> ob.PlannerData:
         """The tree as a decoupled `ob.PlannerData` (vertices: node poses; edges: parent to child)."""

@@ -14,7 +14,6 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import pytest
 from ompl import base as ob
 from ompl import geometric as og
 

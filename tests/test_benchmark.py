@@ -103,6 +103,10 @@ def test_the_log_reads_into_the_same_runs_with_ompls_parser(task, tmp_path):
         assert (ours.execute("SELECT name, timelimit, version, hostname, task_hash FROM experiments").fetchall()
                 == theirs.execute("SELECT name, timelimit, version, hostname, task_hash FROM experiments").fetchall())
     assert [(r["planner"], r["run"]) for r in records] == [("CMG", 0), ("RRTstar[range=0.2]", 0)]
+    again = cmg_ompl.benchmark([task], "cmg", runs=1, time_limit=0.2, out=out, logs=logs)   # another experiment
+    assert [(r["planner"], r["time_limit"]) for r in again] == [("CMG", 0.2)]
+    assert sorted(p.name for p in logs.iterdir()) == ["p1_move_pivot-2.log", "p1_move_pivot.log"]
+    assert "\n0.2 seconds per run\n" in (logs / "p1_move_pivot-2.log").read_text()
 
 
 def test_the_python_entry_returns_one_record_per_run_and_writes_nothing_unasked(task, tmp_path, monkeypatch):
