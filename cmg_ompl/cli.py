@@ -397,19 +397,19 @@ def _add_benchmark(commands) -> None:
                                 description="Run each planner configuration --runs times on each task under OMPL's "
                                 "benchmark harness, verify every run's plan, and write the runs into RESULTS.db "
                                 "(OMPL's ompl_benchmark_statistics schema, for Planner Arena) and one OMPL log per "
-                                "task into --logs. A rerun into the same RESULTS.db adds only the missing runs. With "
+                                "task and limits into --logs. A rerun into the same RESULTS.db adds only the missing runs. With "
                                 "--plot, draw RESULTS.db instead. Exit 0 done, 2 bad input (nothing is run).")
     bench.add_argument("tasks", nargs="*", metavar="TASK.toml", help="the task files")
     bench.add_argument("--planners", default=DEFAULT_PLANNERS, metavar="LIST",
                        help=f"configurations as OMPL names with settings (default {DEFAULT_PLANNERS})")
-    bench.add_argument("--runs", type=Interval(1, integer=True).parse, default=RUNS,
+    bench.add_argument("--runs", type=Interval(1, integer=True).parse, default=RUNS, metavar="N",
                        help=f"runs per configuration and task (default {RUNS})")
     bench.add_argument("--time-limit", type=_seconds, default=TIME_LIMIT, metavar="SECONDS",
                        help=f"per run (default {TIME_LIMIT:g})")
     bench.add_argument("--memory-limit", type=Interval(0, low_open=True).parse, default=MEMORY_LIMIT, metavar="MB",
                        help=f"per run (default {MEMORY_LIMIT:g})")
     bench.add_argument("--out", metavar="RESULTS.db", help="the SQLite database to fill")
-    bench.add_argument("--logs", metavar="DIR", help="write one OMPL benchmark log per task here")
+    bench.add_argument("--logs", metavar="DIR", help="write one OMPL benchmark log per task (and limits) here")
     where = bench.add_mutually_exclusive_group()
     where.add_argument("--jobs", type=Interval(1, integer=True).parse, metavar="N",
                        help="run on a local Dask cluster of N processes (default: one run after the other here)")
