@@ -5,12 +5,16 @@ OMPL objects are created inside the test functions only (module globals make nan
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from ompl import base as ob
 
 from cmg_ompl.goals import GoalProblem, GoalRegion, with_goal
 from cmg_ompl.planner import CMGPlanner
+from cmg_ompl.search import Search
+from cmg_ompl.settings import Settings
 from cmg_ompl.setup import make_setup, pose_of, set_pose
 from cmg_ompl.verifier import verify
 
@@ -41,13 +45,22 @@ def test_cmg_plans_to_a_goal_state_set_on_the_simple_setup(p1):
     assert {f.check for f in verify(p1, trajectory).failures} == {"goal"}  # the task's own goal is elsewhere
 
 
-def test_the_task_goal_make_setup_installs_is_planned_as_the_task(p1):
+def test_the_task_goal_make_setup_installs_is_planned_as_the_task_and_rest_applies_at_any_goal(p1):
     ss = make_setup(p1)
     planner = CMGPlanner(ss.getSpaceInformation(), p1, seed=0, simplify=False)
     ss.setPlanner(planner)
     assert ss.solve(20.0) == ob.PlannerStatus.EXACT_SOLUTION
     assert planner.planning_problem is p1
     assert verify(p1, planner.trajectory()).complete
+
+
+    # The rest requirement applies at whatever goal is planned to: where the task says at_rest, the object must
+    # stay there without the fingers. At P1's goal, wedged in the corner, the fingers' help is needed.
+    end = planner.search.tree.nodes[planner.search.tree.goal_index]
+    resting = dataclasses.replace(p1, goal_at_rest=True)
+    anywhere, nowhere = region([], satisfied=True), region([], satisfied=False)
+    assert Search(with_goal(resting, nowhere), Settings()).holds_at(end.q, end.fingers)
+    assert not Search(with_goal(resting, anywhere), Settings()).holds_at(end.q, end.fingers)
 
 
 def test_an_approximate_solution_reports_the_goal_s_own_distance(p1):
@@ -68,12 +81,15 @@ def test_an_approximate_solution_reports_the_goal_s_own_distance(p1):
     assert pdef.getSolutionDifference() == pytest.approx(si.distance(end, goal))
 
 
-def region(targets, threshold: float = 0.5) -> GoalRegion:
-    """A disc of radius `threshold` around (2, 0.5) in x, y, whatever the angle."""
+def region(targets, threshold: float = 0.5, satisfied: bool | None = None) -> GoalRegion:
+    """A disc of radius `threshold` around (2, 0.5) in x, y, whatever the angle (satisfied: every pose or none)."""
     def distance(q):
         return float(np.hypot(q[0] - 2.0, q[1] - 0.5))
 
-    return GoalRegion(lambda q: distance(q) <= threshold, distance, threshold, np.array(targets).reshape(-1, 3), 1.0)
+    def test(q) -> bool:
+        return distance(q) <= threshold if satisfied is None else satisfied
+
+    return GoalRegion(test, distance, threshold, np.array(targets).reshape(-1, 3), 1.0)
 
 
 def test_with_goal_answers_the_goal_queries_from_the_region(p1):
