@@ -110,7 +110,8 @@ def build_parser() -> argparse.ArgumentParser:
     plan.add_argument("--out", metavar="PLAN.json", help="write the trajectory here (also when unsolved)")
     plan.add_argument("--plot", metavar="PLAN.png", help="draw the plan here")
     plan.add_argument("--gif", metavar="PLAN.gif", help="animate the plan here")
-    plan.add_argument("--tree", metavar="TREE.png", help="draw the explored tree here")
+    plan.add_argument("--tree", metavar="TREE.png", help="draw the explored tree here (and into --html's page)")
+    plan.add_argument("--html", metavar="PLAN.html", help="write the interactive viewer page here (cmg-ompl view)")
     plan.add_argument("--quiet", action="store_true",
                       help="no live progress line on stderr (shown on a terminal once a run lasts 1 s)")
 
@@ -157,6 +158,7 @@ def build_parser() -> argparse.ArgumentParser:
                          help="frames per second (default 10)")
     _add_picture_size(animate, "640x512")
     _add_simplify(commands)
+    _add_view(commands)
     return parser
 
 
@@ -204,6 +206,7 @@ def _plan(args) -> int:
     _output_ok(args.plot, "--plot", PICTURE_SUFFIXES)
     _output_ok(args.gif, "--gif", (".gif",))
     _output_ok(args.tree, "--tree", PICTURE_SUFFIXES)
+    _output_ok(args.html, "--html", HTML_SUFFIXES)
     from .progress import ProgressLine
 
     problem = load_problem(args.problem)
@@ -236,6 +239,11 @@ def _plan(args) -> int:
         write_atomic(args.out, trajectory.to_json())
         print(f"wrote {args.out}")
     _draw(problem, trajectory, args, result)
+    if args.html:
+        from .viewer import write_html
+
+        write_html(problem, trajectory, args.html, report, (result.poses, result.parents) if args.tree else None)
+        print(f"wrote {args.html}")
     return 0 if trajectory.solved and report.valid else 1
 
 
@@ -360,14 +368,21 @@ def _animate(args) -> int:
     return 0
 
 
+def _plan_file_command(commands, name: str, out: str, **texts) -> argparse.ArgumentParser:
+    """A subcommand that reads PROBLEM.toml and PLAN.json and writes -o/--out `out`."""
+    command = commands.add_parser(name, **texts)
+    command.add_argument("problem", metavar="PROBLEM.toml")
+    command.add_argument("trajectory", metavar="PLAN.json")
+    command.add_argument("-o", "--out", metavar=out, required=True)
+    return command
+
+
 def _add_simplify(commands) -> None:
-    simplify = commands.add_parser("simplify", help="shorten a plan file by contact-aware shortcuts",
-                                   description="Shortcut a plan under the planner's physics (cmg_ompl.simplify) and "
-                                   "write it; the result passes the verifier, else it is the input. Exit 0 valid and "
-                                   "reaching the goal, 1 otherwise, 2 bad input.")
-    simplify.add_argument("problem", metavar="PROBLEM.toml")
-    simplify.add_argument("trajectory", metavar="PLAN.json")
-    simplify.add_argument("-o", "--out", metavar="OUT.json", required=True)
+    simplify = _plan_file_command(commands, "simplify", "OUT.json",
+                                  help="shorten a plan file by contact-aware shortcuts",
+                                  description="Shortcut a plan under the planner's physics (cmg_ompl.simplify) and "
+                                  "write it; the result passes the verifier, else it is the input. Exit 0 valid and "
+                                  "reaching the goal, 1 otherwise, 2 bad input.")
     simplify.add_argument("--seed", type=Interval(0, integer=True).parse, help="default: the plan's seed")
 
 
@@ -389,8 +404,34 @@ def _simplify(args) -> int:
     return 0 if report.complete else 1
 
 
+HTML_SUFFIXES = (".html", ".htm")
+
+
+def _add_view(commands) -> None:
+    _plan_file_command(commands, "view", "OUT.html", help="write a plan file's interactive viewer page (HTML)",
+                       description="Write one self-contained HTML page that replays the plan step by step: the "
+                       "object, fingers and contacts with their modes and forces, the verifier's verdict with the "
+                       "failing steps. It needs no network; #step=N in its URL opens step N. Exit 0 written (whatever "
+                       "the verdict), 2 bad input.")
+
+
+def _view(args) -> int:
+    from .problem import load_problem
+    from .verifier import verify
+    from .viewer import write_html
+
+    _output_ok(args.out, "--out", HTML_SUFFIXES)
+    problem = load_problem(args.problem)
+    trajectory = _load_trajectory(args.trajectory)
+    check_matches(problem, trajectory, args.trajectory)
+    report = verify(problem, trajectory)
+    write_html(problem, trajectory, args.out, report)
+    print(f"verifier: {report.verdict}; wrote {args.out}")
+    return 0
+
+
 _COMMANDS = {"show": _show, "plan": _plan, "sweep": _sweep, "verify": _verify, "plot": _plot, "animate": _animate,
-             "simplify": _simplify}
+             "simplify": _simplify, "view": _view}
 
 
 def main(argv: list[str] | None = None) -> int:
