@@ -17,7 +17,12 @@
   let current = 0;
   let timer = null;
 
-  const fmt = (x, digits = 3) => (x === null || x === undefined) ? "–" : Number(x).toFixed(digits);
+  function fmt(x, digits = 3) {
+    if (x === null || x === undefined) return "–";
+    const text = Number(x).toFixed(digits);
+    return /^-0\.?0*$/.test(text) ? text.slice(1) : text;   // no "-0.000"
+  }
+
   const pct = (x) => (x === null || x === undefined) ? "–" : (100 * x).toFixed(0) + " %";
   const pt = (x, y) => x + "," + (-y);  // world (y up) to SVG (y down)
 
