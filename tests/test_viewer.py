@@ -13,7 +13,6 @@ import os
 import re
 import shutil
 import subprocess
-import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -44,11 +43,12 @@ def embedded_scene(html: str) -> dict:
 
 @pytest.fixture(scope="module")
 def p1_plan(p1, tmp_path_factory) -> tuple[Trajectory, Path]:
-    """A solved P1 plan (seed 0) and its viewer page."""
-    trajectory = plan(p1, seed=0, time_limit=20).trajectory
+    """A solved P1 plan (seed 0) and its viewer page with the explored tree."""
+    result = plan(p1, seed=0, time_limit=20)
+    trajectory = result.trajectory
     assert trajectory.solved
     path = tmp_path_factory.mktemp("viewer") / "p1.html"
-    path.write_text(page(p1, trajectory, verify(p1, trajectory)), encoding="utf-8")
+    path.write_text(page(p1, trajectory, verify(p1, trajectory), (result.poses, result.parents)), encoding="utf-8")
     return trajectory, path
 
 
@@ -176,6 +176,14 @@ def _text(driver, css: str) -> str:
     return driver.find_element("css selector", css).text
 
 
+def _wait_text(driver, css: str, predicate, timeout: float = 5.0) -> str:
+    """The element's text once predicate(text) holds (events such as hashchange and the play timer are async)."""
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    WebDriverWait(driver, timeout).until(lambda d: predicate(_text(d, css)))
+    return _text(driver, css)
+
+
 def _open(driver, path: Path, fragment: str = "") -> None:
     driver.get(path.as_uri() + fragment)
 
@@ -215,7 +223,7 @@ def test_slider_keys_and_fragment_move_the_step(chromium, p1_plan):
     assert _text(chromium, "#step-label") == f"step {k + 1} / {last}"
     assert chromium.execute_script("return location.hash") == f"#step={k + 1}"
     chromium.execute_script("location.hash = '#step=3'")
-    assert _text(chromium, "#step-label") == f"step 3 / {last}"
+    assert _wait_text(chromium, "#step-label", lambda t: t.startswith("step 3 ")) == f"step 3 / {last}"
     _open(chromium, path, f"#step={last + 50}")
     assert _text(chromium, "#step-label") == f"step {last} / {last}"
 
@@ -239,9 +247,13 @@ def test_panel_shows_the_contacts_modes_and_the_drawing_changes(chromium, p1_pla
     assert all(m.value_of_css_property("fill") == "rgb(44, 123, 182)" for m in marks)
 
 
-def test_arrows_toggle_play_and_pan_zoom_reset(chromium, p1_plan):
+def test_toggles_play_and_pan_zoom_reset(chromium, p1_plan):
     trajectory, path = p1_plan
     _open(chromium, path, "#step=2")
+    tree = chromium.find_element("id", "layer-tree")
+    assert tree.is_displayed() and len(tree.find_elements("css selector", "path")) == 2
+    chromium.find_element("id", "show-tree").click()
+    assert not tree.is_displayed()
     arrows = chromium.find_elements("css selector", "#world .arrow")
     assert arrows and all(a.is_displayed() for a in arrows)
     chromium.find_element("id", "show-arrows").click()
@@ -255,9 +267,7 @@ def test_arrows_toggle_play_and_pan_zoom_reset(chromium, p1_plan):
     chromium.find_element("id", "reset-view").click()
     assert world.get_dom_attribute("viewBox") == initial
     chromium.find_element("id", "play").click()
-    deadline = time.monotonic() + 5.0
-    while _text(chromium, "#step-label").split()[1] == "2" and time.monotonic() < deadline:
-        time.sleep(0.05)
+    _wait_text(chromium, "#step-label", lambda t: int(t.split()[1]) > 2)
     chromium.find_element("id", "play").click()
     assert int(_text(chromium, "#step-label").split()[1]) > 2
     assert _text(chromium, "#play") == "Play"
