@@ -29,7 +29,8 @@ from cmg_ompl.viewer import write_html  # noqa: E402
 TASK = Path(__file__).resolve().parent.parent / "problems" / "p7_planar_passage.toml"
 CHROMIUM_FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
                   "--disable-background-networking", "--disable-component-update", "--disable-sync")
-PAINTED = "const done = arguments[0]; requestAnimationFrame(() => requestAnimationFrame(() => done(performance.now())));"
+PAINTED = ("const done = arguments[0]; "
+           "requestAnimationFrame(() => requestAnimationFrame(() => done(performance.now())));")
 
 
 def main() -> None:

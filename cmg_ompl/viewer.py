@@ -3,8 +3,13 @@
 `scene` turns a problem, a plan and the verifier's report into a JSON-ready dict; `page` inlines it with the
 template (web/viewer.html, .css, .js, shipped as package data) into the page that `write_html` writes. The page
 draws the world in SVG with y up, the object at the current step with a faint trail, fingers as squares of their
-size, environment contacts coloured by mode, force arrows scaled so that a force of the object's weight is
-FORCE_VIEW_FRACTION of the view's larger side, a timeline of relocations and failing steps, and a side panel.
+size, environment contacts coloured by mode, force arrows (a force of the object's weight is plot.FORCE_VIEW_FRACTION
+of the view's larger side, times the page's arrow factor, by default the largest that keeps every force of the plan
+under 0.35 of it), a timeline of relocations and failing steps, and a side panel.
+
+Hand-written rather than a plotting library: the page stays a few tens of kilobytes (plotly's inlined script
+alone weighs megabytes), draws its first step synchronously (so `chromium --headless --dump-dom` sees it) and
+needs nothing beyond the standard library and matplotlib's colour names.
 
 Per finger the panel shows the share of its friction cone, |f_t| / (mu_finger f_n), and of its force limit,
 f_n / finger_fn_max, that its force uses (None where undefined: f_n = 0, or no limit).

@@ -9,6 +9,7 @@ moved 0.1 into the floor: the verifier fails steps 6 and 7.
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
 import shutil
@@ -82,6 +83,16 @@ def test_scene_carries_steps_forces_and_verdict(p1, p1_plan, broken):
     assert not shown["valid"] and shown["verdict"] == report.verdict
     assert [(f["step"], f["check"], f["reason"]) for f in shown["failures"]] == \
         [(f.step, f.check, f.reason) for f in report.failures]
+
+
+def test_scene_carries_stability_margins(p1, p1_plan):
+    trajectory, _ = p1_plan
+    steps = list(trajectory.steps)
+    steps[1], steps[2] = replace(steps[1], margin=0.25), replace(steps[2], margin=math.inf)
+    marked = replace(trajectory, steps=tuple(steps))
+    data = scene(p1, marked, verify(p1, marked))
+    assert [s.get("margin") for s in data["steps"][:4]] == [None, 0.25, "unbounded", None]
+    assert data["stats"]["min_stability_margin"] == 0.25
 
 
 def test_page_is_self_contained_and_escapes_its_data(p1, p1_plan):
