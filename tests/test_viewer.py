@@ -14,6 +14,7 @@ import os
 import re
 import shutil
 import subprocess
+import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -196,6 +197,8 @@ def _wait_text(driver, css: str, predicate, timeout: float = 5.0) -> str:
 
 
 def _open(driver, path: Path, fragment: str = "") -> None:
+    """Load the page afresh (the same page with another fragment would only fire a later hashchange)."""
+    driver.get("about:blank")
     driver.get(path.as_uri() + fragment)
 
 
@@ -259,6 +262,8 @@ def test_panel_shows_the_contacts_modes_and_the_drawing_changes(chromium, p1_pla
 
 
 def test_toggles_play_and_pan_zoom_reset(chromium, p1_plan):
+    from selenium.webdriver.support.ui import Select
+
     trajectory, path = p1_plan
     _open(chromium, path, "#step=2")
     tree = chromium.find_element("id", "layer-tree")
@@ -277,11 +282,15 @@ def test_toggles_play_and_pan_zoom_reset(chromium, p1_plan):
     assert zoomed[2] < float(initial.split()[2])
     chromium.find_element("id", "reset-view").click()
     assert world.get_dom_attribute("viewBox") == initial
+    Select(chromium.find_element("id", "speed")).select_by_value("0.25")     # 2.5 steps a second
     chromium.find_element("id", "play").click()
+    assert _text(chromium, "#play") == "Pause"
     _wait_text(chromium, "#step-label", lambda t: int(t.split()[1]) > 2)
     chromium.find_element("id", "play").click()
-    assert int(_text(chromium, "#step-label").split()[1]) > 2
-    assert _text(chromium, "#play") == "Play"
+    paused = _text(chromium, "#step-label")
+    assert _text(chromium, "#play") == "Play" and int(paused.split()[1]) > 2
+    time.sleep(0.5)
+    assert _text(chromium, "#step-label") == paused
 
 
 def test_broken_plan_is_marked_red(chromium, p1, broken, tmp_path):
