@@ -4,8 +4,8 @@
 template (web/viewer.html, .css, .js, shipped as package data) into the page that `write_html` writes. The page
 draws the world in SVG with y up, the object at the current step with a faint trail, fingers as squares of their
 size, environment contacts coloured by mode, force arrows (a force of the object's weight is plot.FORCE_VIEW_FRACTION
-of the view's larger side, times the page's arrow factor, by default the largest that keeps every force of the plan
-under 0.35 of it), a timeline of relocations and failing steps, and a side panel.
+of the view's larger side, times the page's arrow factor, by default the largest that keeps the plan's median
+force under 0.2 of it), a timeline of relocations and failing steps, and a side panel.
 
 Hand-written rather than a plotting library: the page stays a few tens of kilobytes (plotly's inlined script
 alone weighs megabytes), draws its first step synchronously (so `chromium --headless --dump-dom` sees it) and

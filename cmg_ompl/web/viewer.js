@@ -11,7 +11,8 @@
   const size = Math.max(S.view[2] - S.view[0], S.view[3] - S.view[1]);
   const dot = 0.008 * size;           // radius of a contact point, and the side of a finger without a size
   const head = 0.018 * size;          // arrow head length at most
-  const LONGEST_ARROW = 0.35;         // the default arrow scale keeps the plan's largest force this short (of size)
+  const FINGER_ARROW = "#7f0000";    // darker than the finger squares it starts on
+  const TYPICAL_ARROW = 0.2;          // of size: the default arrow scale keeps the median force this short
   const initialView = [S.view[0], -S.view[3], S.view[2] - S.view[0], S.view[3] - S.view[1]];
   let view = initialView.slice();
   let current = 0;
@@ -62,14 +63,20 @@
     return [(fn * n[0] + ft * n[1]) * k, (fn * n[1] - ft * n[0]) * k];
   }
 
-  // The largest option of the arrow-scale menu under which the plan's largest force stays LONGEST_ARROW long.
+  // The largest option of the arrow-scale menu under which the median of the plan's nonzero forces stays
+  // TYPICAL_ARROW long: the few large forces then overshoot rather than shrink every other arrow to nothing.
   function defaultArrowScale() {
-    let largest = 0;
+    const forces = [];
     for (const step of S.steps) {
-      for (const f of step.fingers.concat(step.contacts)) largest = Math.max(largest, Math.hypot(f.fn, f.ft));
+      for (const f of step.fingers.concat(step.contacts)) {
+        const magnitude = Math.hypot(f.fn, f.ft);
+        if (magnitude > 0) forces.push(magnitude);
+      }
     }
+    forces.sort((a, b) => a - b);
+    const typical = forces.length ? forces[Math.floor(forces.length / 2)] : 0;
     const options = Array.from($("arrow-scale").options).map((o) => Number(o.value));
-    const fits = options.filter((x) => largest * S.force_scale * x <= LONGEST_ARROW * size);
+    const fits = options.filter((x) => typical * S.force_scale * x <= TYPICAL_ARROW * size);
     return fits.length ? Math.max(...fits) : Math.min(...options);
   }
 
@@ -165,7 +172,7 @@
       const [p] = posed(step.q, [f.p]);
       el("rect", {x: p[0] - side / 2, y: -p[1] - side / 2, width: side, height: side, fill: S.colours.finger,
                   "fill-opacity": 0.75, stroke: "#000", "stroke-width": 0.8, class: "finger"}, fingers);
-      arrow(fingers, p, forceVector(rotate(step.q[2], f.n), f.fn, f.ft), S.colours.finger, "finger-force");
+      arrow(fingers, p, forceVector(rotate(step.q[2], f.n), f.fn, f.ft), FINGER_ARROW, "finger-force");
     }
   }
 
