@@ -1,6 +1,8 @@
 """The `cmg-ompl` command: show a task, plan it, verify, draw or animate a plan.
 
-Exit status: 0 success (a plan found / a plan valid), 1 not solved or invalid, 2 bad input (one line on stderr).
+Exit status: 0 success (a plan found / a plan valid), 1 not solved or invalid, 2 bad input (one line on stderr),
+130 or 143 interrupted by SIGINT or SIGTERM. Output files are written before anything is printed, and a closed stdout
+(`| head -1`) changes no file and no exit status.
 """
 
 from __future__ import annotations
@@ -8,25 +10,86 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import os
+import signal
 import sys
+import threading
 import time
+import warnings
+from contextlib import contextmanager
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Iterator, TextIO
 
-from .api import MAX_TIME_LIMIT, PLANNERS
 from .atomic import write_atomic
-from .errors import ProblemError
+from .errors import ProblemError, ProblemWarning
 from .problem import Problem
 from .settings import Interval, add_arguments, given
 from .sweep import parse_seeds
 from .trajectory import Trajectory, TrajectoryError
 
 if TYPE_CHECKING:
-    from .progress import Progress
+    from .sweep import Progress as SweepProgress
 
 
 class UsageError(Exception):
     """A bad command-line argument."""
+
+
+class Interrupted(Exception):
+    """SIGINT or SIGTERM where the command cannot finish its work first: it ends with status 128 + signum."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+@contextmanager
+def _signals_stop(first_stops: bool) -> Iterator[list[int]]:
+    """SIGINT and SIGTERM within the block: with first_stops, the first only joins the yielded list (the block
+    polls it and winds up, keeping its work) and a second raises Interrupted; else each raises Interrupted. Off the
+    main thread (no signal handlers there) the list stays empty."""
+    caught: list[int] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield caught
+        return
+
+    def handler(signum, frame) -> None:
+        if caught or not first_stops:
+            raise Interrupted(signum)
+        caught.append(signum)
+
+    previous = {signum: signal.signal(signum, handler) for signum in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield caught
+    finally:
+        for signum, action in previous.items():
+            signal.signal(signum, action)
+
+
+class _PipeSafe:
+    """A text stream (stdout) that, once its reader is gone (a closed pipe), discards what is written to it: the
+    command goes on and ends with its own exit status."""
+
+    def __init__(self, stream: TextIO) -> None:
+        self.stream = stream
+        self.gone = False
+
+    def write(self, text: str) -> int:
+        if not self.gone:
+            try:
+                self.stream.write(text)
+                self.stream.flush()
+            except BrokenPipeError:
+                self.gone = True
+                devnull = os.open(os.devnull, os.O_WRONLY)  # the interpreter's last flush goes there, not to the pipe
+                os.dup2(devnull, self.stream.fileno())
+                os.close(devnull)
+        return len(text)
+
+    def flush(self) -> None:
+        self.write("")
+
+    def __getattr__(self, name: str):
+        return getattr(self.stream, name)
 
 
 class _Version(argparse.Action):
@@ -52,16 +115,6 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message: str):
         raise UsageError(f"{self.prog}: {message}")
-
-
-def _seconds(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not 0 < value <= MAX_TIME_LIMIT:
-        raise argparse.ArgumentTypeError(f"must be > 0 and <= {MAX_TIME_LIMIT:g} seconds, got {text}")
-    return value
 
 
 def _pixels(text: str) -> tuple[int, int]:
@@ -99,14 +152,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     plan = commands.add_parser("plan", help="plan a task and write the trajectory and a picture",
                                description="Plan with CMGPlanner (or CMGRandomTree) through OMPL's SimpleSetup. "
-                               "Exit 0 solved, 1 not solved within the limits, 2 bad input.")
+                               "Exit 0 solved, 1 not solved within the limits, 2 bad input, 130 or 143 "
+                               "interrupted by SIGINT or SIGTERM (the best plan so far written, unsolved).")
     plan.add_argument("problem", metavar="PROBLEM.toml", help="the task file")
-    plan.add_argument("--time-limit", type=_seconds, metavar="SECONDS",
-                      help="time limit of the search and the simplification of its path (default: the task "
-                           "file's, else 60)")
-    plan.add_argument("--planner", choices=tuple(PLANNERS), default="rrt",
-                      help="rrt: Algorithm 1 (default); random-tree: Algorithm 2, every node extended per sample")
-    add_arguments(plan.add_argument_group("planner parameters"))
+    add_arguments(plan.add_argument_group("planner parameters (a flag given wins over the task file's [planner] "
+                                          "value, which wins over the default)"))
     plan.add_argument("--out", metavar="PLAN.json", help="write the trajectory here (also when unsolved)")
     plan.add_argument("--plot", metavar="PLAN.png", help="draw the plan here")
     plan.add_argument("--gif", metavar="PLAN.gif", help="animate the plan here")
@@ -119,12 +169,13 @@ def build_parser() -> argparse.ArgumentParser:
                                 "--jobs processes, or --scheduler's), verify each plan, and write DIR/<task>-s<seed>"
                                 ".json and DIR/summary.csv. A rerun into the same DIR skips the runs already done "
                                 "with the same task and parameters. Exit 0 when every run finished (solved or not), "
-                                "1 when a run crashed, 2 bad input (nothing is run).")
-    sweep.add_argument("tasks", nargs="+", metavar="TASK.toml", help="the task files")
+                                "1 when a run crashed, 2 bad input (nothing is run), 130 or 143 interrupted (the "
+                                "runs finished are kept; the same command resumes).")
+    sweep.add_argument("tasks", nargs="+", metavar="TASK.toml", help="the task files, each with its own name")
     sweep.add_argument("--seeds", type=parse_seeds, required=True, metavar="A-B", help="e.g. 0-99 or 0,3,5")
-    sweep.add_argument("--time-limit", type=_seconds, metavar="SECONDS",
-                       help="per run (default: each task file's, else 60)")
-    add_arguments(sweep.add_argument_group("planner parameters"), exclude=("seed",))
+    add_arguments(sweep.add_argument_group("planner parameters, for every run (a flag given wins over each task "
+                                           "file's [planner] value, which wins over the default)"),
+                  exclude=("seed",))
     where = sweep.add_mutually_exclusive_group()
     where.add_argument("--jobs", type=Interval(1, integer=True).parse, metavar="N",
                        help="worker processes of the local cluster (default: the number of cores)")
@@ -198,23 +249,29 @@ def _show(args) -> int:
 def _plan(args) -> int:
     from .api import plan
     from .problem import load_problem
+    from .progress import ProgressLine
     from .verifier import verify
 
     _output_ok(args.out, "--out")
     _output_ok(args.plot, "--plot", PICTURE_SUFFIXES)
     _output_ok(args.gif, "--gif", (".gif",))
     _output_ok(args.tree, "--tree", PICTURE_SUFFIXES)
-    from .progress import ProgressLine
-
     problem = load_problem(args.problem)
-    time_limit = args.time_limit or problem.time_limit or 60.0
     line = None if args.quiet or not sys.stderr.isatty() else ProgressLine(sys.stderr)
-    try:
-        result = plan(problem, time_limit=time_limit, planner=args.planner, progress=line, **given(args))
-    finally:
-        if line is not None:
-            line.clear()
-    trajectory = result.trajectory
+    with _signals_stop(first_stops=True) as caught:
+        try:
+            result = plan(problem, progress=line, should_stop=lambda: bool(caught), **given(args))
+        finally:
+            if line is not None:
+                line.clear()
+        trajectory = result.trajectory
+        if args.out:
+            write_atomic(args.out, trajectory.to_json())
+        started = time.perf_counter()
+        report = verify(problem, trajectory)
+        checked = time.perf_counter() - started
+        written = [args.out] if args.out else []
+        written += _draw(problem, trajectory, args, result)
     stats = trajectory.stats()
     margin = trajectory.min_stability_margin
     margin_text = "" if margin is None else f" | min stability margin {margin:.3f}"
@@ -224,18 +281,18 @@ def _plan(args) -> int:
           f"{margin_text} | status {result.status}")
     if trajectory.unsimplified is not None:
         print(_simplified_text(trajectory))
-    if result.stopped_by is not None:
-        print(_stop_text(result, time_limit))
-    started = time.perf_counter()
-    report = verify(problem, trajectory)
-    print(f"verifier: {report.verdict} ({report.steps_checked} steps checked in "
-          f"{time.perf_counter() - started:.2f} s)")
+    if caught:
+        print(f"interrupted by {signal.Signals(caught[0]).name}: the best plan so far, "
+              f"{'solved' if trajectory.solved else 'unsolved'}")
+    elif result.stopped_by is not None:
+        print(_stop_text(result))
+    print(f"verifier: {report.verdict} ({report.steps_checked} steps checked in {checked:.2f} s)")
     if not report.valid:
         print(report.summary())
-    if args.out:
-        write_atomic(args.out, trajectory.to_json())
-        print(f"wrote {args.out}")
-    _draw(problem, trajectory, args, result)
+    for path in written:
+        print(f"wrote {path}")
+    if caught:
+        return 128 + caught[0]
     return 0 if trajectory.solved and report.valid else 1
 
 
@@ -248,32 +305,31 @@ def _simplified_text(trajectory) -> str:
             f"{trajectory.finger_relocations} | steps {raw['steps']} -> {len(trajectory.steps)}")
 
 
-def _stop_text(result, time_limit: float) -> str:
+def _stop_text(result) -> str:
     """Which limit stopped an unsolved run, and whether a larger one can help: not when nothing ever moved the
     object from the start (the tree is the start alone), which more time or nodes would only repeat."""
     limit = (f"the node cap (--max-nodes {result.settings['max_nodes']})" if result.stopped_by == "max_nodes"
-             else f"the time limit (--time-limit {time_limit:g})")
+             else f"the time limit (--time-limit {result.limits.time_limit:g})")
     if len(result.poses) == 1:
         return (f"stopped at {limit}: no extension moved the object from the start; check the fingers' count, "
                 f"friction and force limit against the weight")
     return f"stopped at {limit}; a larger one searches further"
 
 
-def _draw(problem, trajectory, args, result) -> None:
+def _draw(problem, trajectory, args, result) -> list[str]:
+    """Write the pictures plan's flags ask for; returns their paths."""
     if not (args.plot or args.gif or args.tree):
-        return
+        return []
     from . import plot  # matplotlib: most of a second to import
 
     if args.plot:
         plot.draw_plan(problem, trajectory, args.plot)
-        print(f"wrote {args.plot}")
     if args.gif:
         plot.animate(problem, trajectory, args.gif)
-        print(f"wrote {args.gif}")
     if args.tree:
         plot.draw_tree(problem, result.poses, result.parents, result.path_indices, args.tree,
                        waypoints=len(result.poses) - trajectory.stats()["tree_nodes"])
-        print(f"wrote {args.tree}")
+    return [path for path in (args.plot, args.gif, args.tree) if path]
 
 
 def _verify(args) -> int:
@@ -289,20 +345,36 @@ def _verify(args) -> int:
 
 
 def _sweep(args) -> int:
-    from .sweep import make_runs, quiet_dask, sweep
+    from .sweep import make_runs, pending, quiet_dask, sweep
 
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out {args.out}: is a file, expected a folder")
     if importlib.util.find_spec("distributed") is None:
-        raise UsageError("sweep needs Dask distributed: pip install 'cmg-ompl[sweep]'")
-
+        raise UsageError("sweep needs Dask distributed: pip install '.[sweep]' in a clone of cmg_ompl "
+                         "(or 'cmg-ompl[sweep]' from an index)")
+    runs = make_runs([Path(task) for task in args.tasks], args.seeds, None, given(args))
+    todo = pending(runs, out)
+    if not todo:
+        print(f"all {len(runs)} runs are already in {out} with the same tasks and parameters: nothing to run")
+    else:
+        where = f"the scheduler at {args.scheduler}" if args.scheduler else \
+            f"a local cluster of {args.jobs or os.cpu_count()} processes"
+        done = f", {len(runs) - len(todo)} of them already in {out}" if len(todo) < len(runs) else ""
+        print(f"{len(runs)} runs ({len(args.tasks)} task(s) x {len(args.seeds)} seed(s)){done}; running {len(todo)} "
+              f"on {where}")
     quiet_dask()
-    runs = make_runs([Path(task) for task in args.tasks], args.seeds, args.time_limit, given(args))
-    where = f"the scheduler at {args.scheduler}" if args.scheduler else \
-        f"a local cluster of {args.jobs or os.cpu_count()} processes"
-    print(f"{len(runs)} runs ({len(args.tasks)} task(s) x {len(args.seeds)} seed(s)) on {where}")
-    rows = sweep(runs, out, jobs=args.jobs, scheduler=args.scheduler, on_progress=_progress_printer())
+    finished = []
+    try:
+        with _signals_stop(first_stops=False):
+            rows = sweep(runs, out, jobs=args.jobs, scheduler=args.scheduler,
+                         on_progress=_progress_printer(finished))
+    except (Interrupted, KeyboardInterrupt) as stop:
+        name = stop.args[0] if isinstance(stop, Interrupted) else "SIGINT"
+        below_the_bar = "\n" if sys.stderr.isatty() else ""
+        print(f"{below_the_bar}interrupted by {name}: {finished[-1] if finished else 0} of {len(todo)} runs finished, kept in "
+              f"{out}; the same command resumes the rest", file=sys.stderr)
+        return 128 + (stop.signum if isinstance(stop, Interrupted) else signal.SIGINT)
     good = sum(1 for r in rows if str(r["solved"]) == "True" and str(r["valid"]) == "True")
     crashed = [r for r in rows if r["error"]]
     print(f"{good} of {len(rows)} runs solved and verified, {len(crashed)} crashed; wrote {out / 'summary.csv'}")
@@ -311,12 +383,16 @@ def _sweep(args) -> int:
     return 1 if crashed else 0
 
 
-def _progress_printer():
-    """A Progress callback: a line redrawn in place on a terminal, else a line every 5 % of the runs."""
+def _progress_printer(finished: list[int]):
+    """A SweepProgress callback: a line redrawn in place on a terminal, else a line every 5 % of the runs; nothing
+    when there is nothing to run. `finished` gets the count of runs done after each call."""
     tty = sys.stderr.isatty()
     shown = []
 
-    def show(progress: Progress) -> None:
+    def show(progress: SweepProgress) -> None:
+        finished.append(progress.done)
+        if progress.total == 0:
+            return
         step = max(1, progress.total // 20)
         if tty:
             print(f"\r{progress.line()}", end="\n" if progress.done == progress.total else "", file=sys.stderr,
@@ -381,10 +457,10 @@ def _simplify(args) -> int:
     trajectory = _load_trajectory(args.trajectory)
     check_matches(problem, trajectory, args.trajectory)
     result = simplify(problem, trajectory, seed=trajectory.seed if args.seed is None else args.seed)
-    print(f"{problem.name}: {_simplified_text(result)}")
-    report = verify(problem, result)
-    print(f"verifier: {report.verdict} ({report.steps_checked} steps checked)")
     write_atomic(args.out, result.to_json())
+    report = verify(problem, result)
+    print(f"{problem.name}: {_simplified_text(result)}")
+    print(f"verifier: {report.verdict} ({report.steps_checked} steps checked)")
     print(f"wrote {args.out}")
     return 0 if report.complete else 1
 
@@ -393,18 +469,39 @@ _COMMANDS = {"show": _show, "plan": _plan, "sweep": _sweep, "verify": _verify, "
              "simplify": _simplify}
 
 
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """warnings.showwarning for the command line: a ProblemWarning as one line on stderr, others as usual."""
+    if issubclass(category, ProblemWarning):
+        print(f"warning: {message}", file=sys.stderr)
+    else:
+        _PYTHON_SHOWWARNING(message, category, filename, lineno, file, line)
+
+
+_PYTHON_SHOWWARNING = warnings.showwarning
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit status."""
     parser = build_parser()
+    stdout = sys.stdout
+    sys.stdout = _PipeSafe(stdout)
     try:
-        args = parser.parse_args(argv)
-        return _COMMANDS[args.command](args)
+        with warnings.catch_warnings():
+            warnings.showwarning = _show_warning
+            args = parser.parse_args(argv)
+            return _COMMANDS[args.command](args)
     except (UsageError, ProblemError, TrajectoryError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return 130
+        print("interrupted by SIGINT", file=sys.stderr)
+        return 128 + signal.SIGINT
+    except Interrupted as stop:
+        print(f"interrupted by {stop}", file=sys.stderr)
+        return 128 + stop.signum
+    finally:
+        sys.stdout.flush()
+        sys.stdout = stdout
 
 
 if __name__ == "__main__":

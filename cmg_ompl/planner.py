@@ -21,7 +21,7 @@ from ompl import geometric as og
 
 from .restarts import Restarts
 from .search import RandomTreeSearch, Search
-from .settings import PARAMS, Settings
+from .settings import PARAMS, Settings, resolve
 from .shortcut import simplify
 from .setup import pose_of, set_pose
 from .trajectory import Trajectory
@@ -37,11 +37,10 @@ class CMGPlanner(ob.Planner):
     def __init__(self, si, problem, name: str = "CMG", **params):
         super().__init__(si, name)
         self.problem = problem
-        defaults = Settings(max_nodes=problem.max_nodes or Settings.max_nodes)
         unknown = sorted(set(params) - set(PARAMS))
         if unknown:
             raise ValueError(f"unknown planner parameter {unknown[0]!r}; known: {', '.join(PARAMS)}")
-        for key, value in replace(defaults, **params).__dict__.items():
+        for key, value in resolve(problem, params)[1].__dict__.items():
             setattr(self, key, value)
         self._settings()
         self.runner: Restarts | None = None

@@ -1,7 +1,10 @@
-"""The planner's parameters, each declared once in `Settings`: default, range, meaning and command-line flag.
+"""The parameters of a run, each declared once: the time limit and the planner in `Limits`, the planner's own in
+`Settings`; each with its default, range, meaning and command-line flag.
 
-From these declarations come `Settings.validated()`, the `cmg-ompl plan` flags (`add_arguments`, `given`),
-`CMGPlanner.settings()` (the field names) and the README's parameter table (`markdown_table`).
+From these declarations come `Settings.validated()`, the `cmg-ompl plan` and `sweep` flags (`add_arguments`,
+`given`), `CMGPlanner.settings()` (the field names) and docs/parameters.md's table (`markdown_table`). `resolve` is
+the one rule for the values a run uses: a value given (argument or flag) wins over the task file's `[planner]`
+value, which wins over the default.
 """
 
 from __future__ import annotations
@@ -10,7 +13,7 @@ import argparse
 import math
 from dataclasses import dataclass, field, fields
 from numbers import Integral, Real
-from typing import Any, Callable
+from typing import Any, Callable, Mapping, Protocol
 
 from .qp import DEFAULT_SOLVER, DIRECT_SOLVERS
 from .restarts import SCHEDULES
@@ -127,6 +130,29 @@ def _qpsolvers_backends() -> tuple[str, ...]:
     return tuple(qpsolvers.available_solvers)
 
 
+DEFAULT_TIME_LIMIT = 60.0
+"""Seconds: the time limit of a run whose task file and caller set none."""
+
+MAX_TIME_LIMIT = 1e6
+"""Seconds; OMPL's timed termination condition overflows near 9.2e9 s and then stops the planner at once."""
+
+PLANNER_NAMES = ("rrt", "random-tree")
+"""The planners by name (api.PLANNERS): Algorithm 1, the contact-mode guided RRT, and Algorithm 2, the random tree."""
+
+
+@dataclass(frozen=True)
+class Limits:
+    """What bounds a run and which planner grows it: the parameters of a run that are not the planner's own."""
+
+    time_limit: float = _param(DEFAULT_TIME_LIMIT, Interval(0.0, MAX_TIME_LIMIT, low_open=True), "--time-limit",
+                               "Seconds for the search and the simplification of its path together (a task file's "
+                               "time_limit replaces the default).")
+    planner: str = _param("rrt", Choice(PLANNER_NAMES), "--planner",
+                          "Which planner grows the tree: rrt, Algorithm 1, the contact-mode guided RRT "
+                          "(CMGPlanner); random-tree, Algorithm 2, every node extended toward each sample "
+                          "(CMGRandomTree).")
+
+
 _SOLVERS = Choice(DIRECT_SOLVERS, '"daqp", "proxqp", "quadprog" or another installed qpsolvers backend',
                   _qpsolvers_backends)
 
@@ -178,18 +204,51 @@ class Settings:
 
     def validated(self) -> Settings:
         """Self, or ValueError naming the first parameter outside its declared range, its value and the range."""
-        for name, param in PARAMS.items():
-            value = getattr(self, name)
-            if not param.range.contains(value):
-                raise ValueError(f"planner parameter {name} = {value!r} is out of its range: {param.range}")
-        return self
+        return _validated(self, PARAMS)
+
+
+def _validated(value: Any, params: dict[str, Param]) -> Any:
+    """value (Limits or Settings), or ValueError naming its first field outside its declared range."""
+    for name, param in params.items():
+        field_value = getattr(value, name)
+        if not param.range.contains(field_value):
+            raise ValueError(f"planner parameter {name} = {field_value!r} is out of its range: {param.range}")
+    return value
 
 
 PARAMS: dict[str, Param] = {f.name: f.metadata["param"] for f in fields(Settings)}
-"""Every parameter's declaration by name, in the order of Settings."""
+"""Every planner parameter's declaration by name, in the order of Settings."""
 
-DEFAULTS: dict[str, Any] = {f.name: f.default for f in fields(Settings)}
+LIMITS: dict[str, Param] = {f.name: f.metadata["param"] for f in fields(Limits)}
+"""The declarations of the time limit and the planner choice, in the order of Limits."""
+
+ALL_PARAMS: dict[str, Param] = {**LIMITS, **PARAMS}
+"""Every parameter of a run: the table of docs/parameters.md, the flags of `cmg-ompl plan`."""
+
+DEFAULTS: dict[str, Any] = {f.name: f.default for f in (*fields(Limits), *fields(Settings))}
 """Every parameter's default by name."""
+
+
+class TaskLimits(Protocol):
+    """What a task file may set of a run (Problem has both): None where it sets nothing."""
+
+    max_nodes: int | None
+    time_limit: float | None
+
+
+def resolve(task: TaskLimits, given: Mapping[str, Any]) -> tuple[Limits, Settings]:
+    """The limits and planner parameters a run of task uses: a value in given (an argument or a flag; None: not
+    given) first, then the task file's [planner] time_limit and max_nodes, then the defaults. ValueError on a name
+    that is no parameter, or a value outside its range."""
+    unknown = sorted(set(given) - set(ALL_PARAMS))
+    if unknown:
+        raise ValueError(f"unknown planner parameter {unknown[0]!r}; known: {', '.join(ALL_PARAMS)}")
+    from_task = {"time_limit": task.time_limit, "max_nodes": task.max_nodes}
+    values = {name: value for name, value in from_task.items() if value is not None}
+    values.update((name, value) for name, value in given.items() if value is not None)
+    limits = Limits(**{name: values[name] for name in LIMITS if name in values})
+    settings = Settings(**{name: values[name] for name in PARAMS if name in values})
+    return _validated(limits, LIMITS), settings.validated()
 
 
 def _shown(value: Any) -> str:
@@ -197,26 +256,34 @@ def _shown(value: Any) -> str:
     return f'"{value}"' if isinstance(value, str) else repr(value)
 
 
+def help_text(name: str) -> str:
+    """A flag's help: what a switch's flag does, or the meaning, range and default of a value."""
+    param = ALL_PARAMS[name]
+    if isinstance(param.range, Switch):
+        return f"Turn {name} {'off' if DEFAULTS[name] else 'on'} (it is {'on' if DEFAULTS[name] else 'off'} by " \
+               f"default). {name}: {param.meaning}"
+    return f"{param.meaning} Range {param.range}; default {_shown(DEFAULTS[name])}."
+
+
 def add_arguments(parser: argparse.ArgumentParser, exclude: tuple[str, ...] = ()) -> None:
-    """Add every parameter's flag but those of `exclude` to parser (type or choices from its range); an omitted
-    flag parses as None."""
-    for name, param in PARAMS.items():
+    """Add the flag of every parameter of ALL_PARAMS but those of `exclude` to parser (type or choices from its
+    range); an omitted flag parses as None."""
+    for name, param in ALL_PARAMS.items():
         if name in exclude:
             continue
-        help_text = f"{param.meaning} Range {param.range}; default {_shown(DEFAULTS[name])}."
-        parser.add_argument(param.flag, dest=name, default=None, help=help_text.replace("%", "%%"),
+        parser.add_argument(param.flag, dest=name, default=None, help=help_text(name).replace("%", "%%"),
                             **param.range.argparse_options(DEFAULTS[name]))
 
 
 def given(args: argparse.Namespace) -> dict[str, Any]:
     """The parameters set on the command line by the flags of add_arguments, by name."""
-    return {name: getattr(args, name) for name in PARAMS if getattr(args, name, None) is not None}
+    return {name: getattr(args, name) for name in ALL_PARAMS if getattr(args, name, None) is not None}
 
 
 def markdown_table() -> str:
-    """The README's parameter table: parameter | default | range | CLI flag | meaning, a row per parameter."""
+    """docs/parameters.md's table: parameter | default | range | CLI flag | meaning, a row per parameter."""
     rows = ["| parameter | default | range | CLI flag | meaning |", "|---|---|---|---|---|"]
-    for name, param in PARAMS.items():
+    for name, param in ALL_PARAMS.items():
         cells = (f"`{name}`", f"`{_shown(DEFAULTS[name])}`", str(param.range), f"`{param.flag}`", param.meaning)
         rows.append("| " + " | ".join(cell.replace("|", "\\|") for cell in cells) + " |")
     return "\n".join(rows) + "\n"

@@ -8,6 +8,8 @@ scheduler's address. A run whose worker dies is rerun elsewhere by the scheduler
 
 `run_key` hashes what decides a run's result (the task, the seed, the time limit, the planner parameters and
 the package version): a sweep into a folder that already holds a run's plan under the same key skips that run.
+Files and summary rows are keyed by task name and seed, so the tasks of a sweep must have distinct names
+(`make_runs` refuses two files of one name before anything runs).
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ import importlib
 import json
 import logging
 import math
+import signal
 import time
 import tomllib
 from contextlib import contextmanager
@@ -28,6 +31,8 @@ from pathlib import Path
 from typing import Any, Callable, Iterable, Iterator
 
 from .atomic import write_atomic
+from .errors import ProblemError
+from .settings import resolve
 
 SUMMARY_COLUMNS = ("task", "seed", "solved", "valid", "planning_time_s", "simplification_time_s", "tree_nodes",
                    "path_nodes", "contact_modes_in_path", "distinct_contact_states", "finger_relocations", "error",
@@ -77,17 +82,28 @@ def parse_seeds(text: str) -> list[int]:
 
 def make_runs(paths: Iterable[Path], seeds: Iterable[int], time_limit: float | None,
               params: dict[str, Any]) -> list[Run]:
-    """The runs of every task file and seed, each task validated first (ProblemError on the first bad one)."""
+    """The runs of every task file and seed, each task validated first: ProblemError on the first bad one, or on a
+    task whose name another file has or that is no file name; ValueError on a parameter out of its range. The time
+    limit (None: not given) and the parameters resolve against each task file (settings.resolve)."""
     from .problem import load_problem
 
     runs = []
     seeds = list(seeds)
+    sources: dict[str, str] = {}
     for path in paths:
         problem = load_problem(path)
-        limit = time_limit or problem.time_limit or 60.0
+        if problem.name in sources:
+            raise ProblemError(f"{path}: name: {problem.name!r} is also the name of {sources[problem.name]}; a sweep "
+                               f"keys its plan files and summary rows by task name, so give each task its own")
+        if Path(problem.name).name != problem.name or problem.name in ("", ".", ".."):
+            raise ProblemError(f"{path}: name: {problem.name!r} cannot name the sweep's plan files (<name>-s<seed>"
+                               f".json): no folder separators")
+        sources[problem.name] = str(path)
+        limits, _ = resolve(problem, {"time_limit": time_limit, **params})
         with Path(path).open("rb") as handle:
             task = tomllib.load(handle)
-        runs.extend(Run(problem.name, str(path), task, seed, limit, tuple(sorted(params.items()))) for seed in seeds)
+        runs.extend(Run(problem.name, str(path), task, seed, limits.time_limit, tuple(sorted(params.items())))
+                    for seed in seeds)
     return runs
 
 
@@ -138,26 +154,69 @@ class Progress:
                 f"failed, {elapsed:.0f} s, {left_text}")
 
 
-def quiet_dask() -> None:
-    """Only errors from distributed's loggers (each has its own level, set from dask's config at import)."""
+def _distributed_loggers() -> list[logging.Logger]:
     importlib.import_module("distributed")  # creates its loggers
-    for name in list(logging.root.manager.loggerDict):
-        if name == "distributed" or name.startswith("distributed."):
-            logging.getLogger(name).setLevel(logging.ERROR)
+    return [logging.getLogger(name) for name in list(logging.root.manager.loggerDict)
+            if name == "distributed" or name.startswith("distributed.")]
+
+
+def quiet_dask(level: int = logging.ERROR) -> None:
+    """Only messages of `level` and above from distributed's loggers (each has its own level, set from dask's
+    config at import)."""
+    for logger in _distributed_loggers():
+        logger.setLevel(level)
+
+
+def dask_setup(worker: Any) -> None:
+    """Dask's preload hook, run as each worker of _client's LocalCluster starts: the worker ignores SIGINT (a
+    terminal's Ctrl-C reaches the whole process group, and only the client is to shut the cluster down) and logs
+    nothing (a run's error reaches its summary row; the messages of an interrupted sweep's shutdown, cancelled
+    runs and closed connections, are no news)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    quiet_dask(logging.CRITICAL + 1)
+
+
+@contextmanager
+def _sigint_blocked() -> Iterator[None]:
+    """SIGINT held back within the block (the cluster's start), then delivered if it came."""
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+@contextmanager
+def _silent_if_aborted() -> Iterator[None]:
+    """When the block raises (an interrupted sweep), distributed logs nothing while the cluster shuts down."""
+    try:
+        yield
+    except BaseException:
+        loggers = _distributed_loggers()
+        levels = [logger.level for logger in loggers]
+        quiet_dask(logging.CRITICAL + 1)
+        try:
+            raise
+        finally:
+            for logger, level in zip(loggers, levels):
+                logger.setLevel(level)
 
 
 @contextmanager
 def _client(jobs: int | None, scheduler: str | None) -> Iterator[Any]:
-    """A Dask client on the given scheduler, or on a new LocalCluster of `jobs` single-threaded processes (its
-    dashboard on a free port: None would still claim 8787, dask/distributed#8136)."""
+    """A Dask client on the given scheduler, or on a new LocalCluster of `jobs` single-threaded processes set up by
+    dask_setup (its dashboard on a free port: None would still claim 8787,
+    dask/distributed#8136)."""
     from distributed import Client, LocalCluster
 
     if scheduler:
         with Client(scheduler, timeout="20s") as client:
             yield client
         return
-    with LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster, \
-            Client(cluster) as client:
+    with _sigint_blocked():
+        cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=":0",
+                               preload=[__name__])
+    with _silent_if_aborted(), cluster, Client(cluster) as client:
         yield client
 
 
@@ -193,19 +252,33 @@ def _summary_text(rows: Iterable[dict[str, Any]]) -> str:
     return out.getvalue()
 
 
+def _done(run: Run, out: Path, kept: dict[tuple[str, int], dict[str, str]]) -> dict[str, str] | None:
+    """The summary row of run kept in out, when out holds its plan under the same run_key without error; else None."""
+    row = kept.get((run.name, run.seed))
+    if row is not None and row["run_key"] == run.run_key and not row["error"] and (out / f"{run.stem}.json").exists():
+        return row
+    return None
+
+
+def pending(runs: list[Run], out: Path) -> list[Run]:
+    """The runs that a sweep into out would run: those it does not already hold (the module docstring)."""
+    kept = _read_summary(out / "summary.csv")
+    return [run for run in runs if _done(run, out, kept) is None]
+
+
 def sweep(runs: list[Run], out: Path, *, jobs: int | None = None, scheduler: str | None = None,
           on_progress: Callable[[Progress], None] = lambda progress: None) -> list[dict[str, Any]]:
     """Run what `out` does not already hold, write each plan as out/<stem>.json and rewrite out/summary.csv after
-    every result (all atomically); returns the summary rows of every run, skipped ones included."""
+    every result (all atomically); returns the summary rows of every run, skipped ones included. Interrupted, it
+    keeps every run finished, and a sweep of the same runs into out resumes with the others."""
     out.mkdir(parents=True, exist_ok=True)
     summary = out / "summary.csv"
     kept = _read_summary(summary)
     rows: dict[tuple[str, int], dict[str, Any]] = {}
     todo = []
     for run in runs:
-        row = kept.get((run.name, run.seed))
-        if row is not None and row["run_key"] == run.run_key and not row["error"] \
-                and (out / f"{run.stem}.json").exists():
+        row = _done(run, out, kept)
+        if row is not None:
             rows[(run.name, run.seed)] = row
         else:
             todo.append(run)

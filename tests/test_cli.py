@@ -175,7 +175,7 @@ def test_plan_node_cap_exits_one_and_still_writes(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("extra, words", [
-    (["--time-limit", "-1"], ["--time-limit", "> 0"]),
+    (["--time-limit", "-1"], ["--time-limit", "(0, 1e+06]"]),
     (["--time-limit", "abc"], ["--time-limit", "abc"]),
     (["--time-limit", "nan"], ["--time-limit"]),
     (["--max-nodes", "0"], ["--max-nodes", ">= 1"]),

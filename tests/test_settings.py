@@ -12,27 +12,28 @@ from pathlib import Path
 import pytest
 
 from cmg_ompl.cli import build_parser, main
-from cmg_ompl.settings import (DEFAULTS, PARAMS, Choice, Interval, Settings, Switch, add_arguments, given,
-                               markdown_table)
+from cmg_ompl.settings import (ALL_PARAMS, DEFAULTS, PARAMS, Choice, Interval, Limits, Settings, Switch,
+                               add_arguments, given, markdown_table, resolve)
+from cmg_ompl.problem import load_problem
 
 REPO = Path(__file__).resolve().parent.parent
 P1 = str(REPO / "problems" / "p1_move_pivot.toml")
 TABLE_HEADER = "| parameter | default | range | CLI flag | meaning |"
 
-GOOD = {"seed": "7", "goal_bias": "0.5", "goal_expansion": "nearest", "w_r": "3", "h": "0.1", "max_nodes": "50",
+GOOD = {"time_limit": "5", "planner": "random-tree", "seed": "7", "goal_bias": "0.5", "goal_expansion": "nearest", "w_r": "3", "h": "0.1", "max_nodes": "50",
         "max_steps_factor": "4", "relocation_attempts": "5", "waypoints": "0", "solver": "quadprog",
         "stability_margin_min": "0.2", "relocation_candidates": "3", "min_tracking": "-1", "restarts": None,
         "restart_schedule": "fixed", "simplify": None}
 """A valid value other than the default for every parameter, as typed on the command line (None: a switch, its
 flag alone)."""
 
-BAD = {"seed": "-1", "goal_bias": "1.5", "goal_expansion": "random", "w_r": "50", "h": "0", "max_nodes": "2.5",
+BAD = {"time_limit": "0", "planner": "rrt*", "seed": "-1", "goal_bias": "1.5", "goal_expansion": "random", "w_r": "50", "h": "0", "max_nodes": "2.5",
        "max_steps_factor": "0", "relocation_attempts": "x", "waypoints": "-1", "solver": "nosuchqp",
        "stability_margin_min": "inf", "relocation_candidates": "0", "min_tracking": "nan",
        "restart_schedule": "doubling"}
 """An invalid command-line value for every parameter that takes a value (a switch takes none)."""
 
-SWITCHES = {name for name, param in PARAMS.items() if isinstance(param.range, Switch)}
+SWITCHES = {name for name, param in ALL_PARAMS.items() if isinstance(param.range, Switch)}
 
 
 def readme_table() -> str:
@@ -49,7 +50,8 @@ def test_readme_table_is_the_generated_one():
 
 def test_every_field_declares_its_range_flag_and_meaning():
     assert list(PARAMS) == [f.name for f in fields(Settings)]
-    for name, param in PARAMS.items():
+    assert list(ALL_PARAMS) == [f.name for f in fields(Limits)] + list(PARAMS)
+    for name, param in ALL_PARAMS.items():
         prefix = "--no-" if name in SWITCHES and DEFAULTS[name] else "--"
         assert param.flag == prefix + name.replace("_", "-")
         assert param.meaning.endswith(".") and param.meaning[0].isupper()
@@ -59,7 +61,7 @@ def test_every_field_declares_its_range_flag_and_meaning():
 
 def test_the_defaults_are_valid_and_unchanged():
     assert Settings().validated() == Settings()
-    assert DEFAULTS == {"seed": 0, "goal_bias": 0.75, "goal_expansion": "greedy", "w_r": 1.0, "h": 0.2,
+    assert DEFAULTS == {"time_limit": 60.0, "planner": "rrt", "seed": 0, "goal_bias": 0.75, "goal_expansion": "greedy", "w_r": 1.0, "h": 0.2,
                         "max_nodes": 200, "max_steps_factor": 10, "relocation_attempts": 10, "waypoints": 2,
                         "solver": "daqp", "stability_margin_min": None, "relocation_candidates": 1,
                         "min_tracking": 0.9, "restarts": True, "restart_schedule": "luby",
@@ -94,10 +96,10 @@ def test_ranges_admit_what_they_describe(range_, inside, outside):
 
 
 def test_every_parameter_is_settable_from_plan():
-    flags = [word for name, text in GOOD.items() for word in (PARAMS[name].flag, text) if word is not None]
+    flags = [word for name, text in GOOD.items() for word in (ALL_PARAMS[name].flag, text) if word is not None]
     args = build_parser().parse_args(["plan", P1, *flags])
-    assert set(GOOD) == set(PARAMS)
-    assert given(args) == {"seed": 7, "goal_bias": 0.5, "goal_expansion": "nearest", "w_r": 3.0, "h": 0.1,
+    assert set(GOOD) == set(ALL_PARAMS)
+    assert given(args) == {"time_limit": 5.0, "planner": "random-tree", "seed": 7, "goal_bias": 0.5, "goal_expansion": "nearest", "w_r": 3.0, "h": 0.1,
                            "max_nodes": 50, "max_steps_factor": 4, "relocation_attempts": 5, "waypoints": 0,
                            "solver": "quadprog", "stability_margin_min": 0.2, "relocation_candidates": 3,
                            "min_tracking": -1.0, "restarts": False, "restart_schedule": "fixed",
@@ -110,11 +112,11 @@ def test_omitted_flags_are_not_given():
 
 @pytest.mark.parametrize("name", list(BAD))
 def test_a_bad_value_exits_two_with_one_line_naming_the_flag(capsys, name):
-    assert set(BAD) == set(PARAMS) - SWITCHES
-    assert main(["plan", P1, PARAMS[name].flag, BAD[name]]) == 2
+    assert set(BAD) == set(ALL_PARAMS) - SWITCHES
+    assert main(["plan", P1, ALL_PARAMS[name].flag, BAD[name]]) == 2
     lines = capsys.readouterr().err.splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: ")
-    assert PARAMS[name].flag in lines[0]
+    assert ALL_PARAMS[name].flag in lines[0]
 
 
 def test_plan_passes_the_flags_to_the_planner(monkeypatch):
@@ -141,11 +143,62 @@ def test_add_arguments_serves_any_parser():
         parser.parse_args(["--h", "2"])
 
 
-def test_help_lists_every_flag_with_its_range(capsys):
+def test_help_lists_every_flag_with_its_range_and_says_what_a_switch_does(capsys):
     with pytest.raises(SystemExit):
         main(["plan", "--help"])
     out = re.sub(r"\s+", " ", capsys.readouterr().out)
-    for name, param in PARAMS.items():
+    for name, param in ALL_PARAMS.items():
         assert param.flag in out
-        assert f"Range {param.range}" in out, name
+        if name not in SWITCHES:
+            assert f"Range {param.range}" in out, name
+    assert "--no-restarts Turn restarts off (it is on by default)." in out
+    assert "--no-simplify Turn simplify off (it is on by default)." in out
+    assert "default True" not in out
+
+
+# -- the one rule for the values of a run ------------------------------------------------------------------------
+
+class Task:
+    """What resolve reads of a problem: the task file's [planner] values."""
+
+    def __init__(self, max_nodes=None, time_limit=None):
+        self.max_nodes, self.time_limit = max_nodes, time_limit
+
+
+@pytest.mark.parametrize("task, given_values, expected", [
+    (Task(), {}, (60.0, "rrt", 200)),
+    (Task(max_nodes=50, time_limit=3.0), {}, (3.0, "rrt", 50)),
+    (Task(max_nodes=50, time_limit=3.0), {"time_limit": 7.0, "max_nodes": 9, "planner": "random-tree"},
+     (7.0, "random-tree", 9)),
+    (Task(max_nodes=50, time_limit=3.0), {"time_limit": None, "max_nodes": None, "planner": None}, (3.0, "rrt", 50)),
+])
+def test_resolve_takes_a_given_value_then_the_task_files_then_the_default(task, given_values, expected):
+    limits, settings = resolve(task, given_values)
+    assert (limits.time_limit, limits.planner, settings.max_nodes) == expected
+
+
+@pytest.mark.parametrize("given_values, words", [({"time_limit": 0.0}, "time_limit = 0.0"),
+                                                 ({"time_limit": 1e7}, "time_limit"),
+                                                 ({"planner": "rrt*"}, "planner = 'rrt*'"),
+                                                 ({"max_nodes": 0}, "max_nodes = 0"),
+                                                 ({"frobnicate": 1}, "unknown planner parameter 'frobnicate'")])
+def test_resolve_refuses_a_value_out_of_range_or_an_unknown_name(given_values, words):
+    with pytest.raises(ValueError, match=re.escape(words)):
+        resolve(Task(), given_values)
+
+
+def test_plan_honours_the_task_files_time_limit(tmp_path):
+    import cmg_ompl
+
+    # P3 with a node cap of 2 per tree: restarts go on until the time limit, which only the task file sets
+    path = tmp_path / "p3_limited.toml"
+    path.write_text((REPO / "problems" / "p3_unpacking.toml").read_text().replace(
+        "[planner]", "[planner]\ntime_limit = 0.5").replace("max_nodes = 200", "max_nodes = 2"))
+    problem = load_problem(path)
+    assert problem.time_limit == 0.5
+    result = cmg_ompl.plan(problem)
+    assert result.limits.time_limit == 0.5 and result.settings["max_nodes"] == 2
+    assert not result.trajectory.solved and result.stopped_by == "time_limit"
+    trajectory = result.trajectory
+    assert 0.4 <= trajectory.planning_time_s + (trajectory.simplification_time_s or 0.0) <= 1.0
 
