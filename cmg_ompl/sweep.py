@@ -84,7 +84,7 @@ def make_runs(paths: Iterable[Path], seeds: Iterable[int], time_limit: float | N
               params: dict[str, Any]) -> list[Run]:
     """The runs of every task file and seed, each task validated first: ProblemError on the first bad one, or on a
     task whose name another file has or that is no file name; ValueError on a parameter out of its range. The time
-    limit (None: not given) and the parameters resolve against each task file (settings.resolve)."""
+    limit (None: not given; params may give it too) resolves against each task file (settings.resolve)."""
     from .problem import load_problem
 
     runs = []
@@ -102,8 +102,8 @@ def make_runs(paths: Iterable[Path], seeds: Iterable[int], time_limit: float | N
         limits, _ = resolve(problem, {"time_limit": time_limit, **params})
         with Path(path).open("rb") as handle:
             task = tomllib.load(handle)
-        runs.extend(Run(problem.name, str(path), task, seed, limits.time_limit, tuple(sorted(params.items())))
-                    for seed in seeds)
+        rest = tuple(sorted((name, value) for name, value in params.items() if name != "time_limit"))
+        runs.extend(Run(problem.name, str(path), task, seed, limits.time_limit, rest) for seed in seeds)
     return runs
 
 

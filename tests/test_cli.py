@@ -5,8 +5,10 @@ from __future__ import annotations
 import json
 import os
 import re
+import signal
 import subprocess
 import sys
+import threading
 import tomllib
 from importlib import metadata
 from pathlib import Path
@@ -316,3 +318,48 @@ def test_a_benchmark_runs_as_a_file():
                             capture_output=True, text=True, timeout=60)
     assert result.returncode == 0, result.stderr
     assert "usage:" in result.stdout
+
+
+# -- the edges: a closed stdout, interruption -------------------------------------------------------------------
+
+
+def run_with_stdout_closed(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    """`python -m cmg_ompl ARGS | head -0`: the reader of stdout is gone before the command writes to it."""
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    process = subprocess.Popen([sys.executable, "-m", "cmg_ompl", *args], cwd=cwd, env=env, stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True)
+    process.stdout.close()
+    stderr = process.stderr.read()
+    process.stderr.close()
+    return subprocess.CompletedProcess(process.args, process.wait(timeout=120), None, stderr)
+
+
+def test_a_closed_stdout_keeps_the_files_and_the_exit_status_of_every_verb(tmp_path):
+    out = tmp_path / "p1.json"
+    planned = run_with_stdout_closed("plan", P1, "--time-limit", "20", "--out", str(out), cwd=tmp_path)
+    assert (planned.returncode, planned.stderr) == (0, "")
+    assert Trajectory.from_json(out.read_text(), source=str(out)).solved
+    verified = run_with_stdout_closed("verify", P1, str(out), cwd=tmp_path)
+    assert (verified.returncode, verified.stderr) == (0, "")
+    helped = run_with_stdout_closed("plan", "--help", cwd=tmp_path)
+    assert (helped.returncode, helped.stderr) == (0, "")
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_signal_during_plan_writes_the_best_plan_so_far_and_exits_128_plus_it(tmp_path, capsys, signum):
+    # P3 with 2 nodes per tree: restarts go on until the 600 s limit, so only the signal ends the run
+    out = tmp_path / "p3.json"
+    out.write_text('{"previous": "plan"}\n')
+    timer = threading.Timer(2.0, os.kill, (os.getpid(), signum))
+    timer.start()
+    try:
+        status = main(["plan", P3, "--max-nodes", "2", "--time-limit", "600", "--out", str(out)])
+    finally:
+        timer.cancel()
+    assert status == 128 + signum
+    printed = capsys.readouterr().out
+    assert f"interrupted by {signal.Signals(signum).name}: the best plan so far, unsolved" in printed
+    assert "a larger one searches further" not in printed
+    trajectory = Trajectory.from_json(out.read_text(), source=str(out))
+    assert not trajectory.solved and trajectory.planning_time_s < 60.0
+    assert [p.name for p in tmp_path.iterdir()] == ["p3.json"]

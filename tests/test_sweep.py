@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import csv
+import os
+import re
 import signal
 import socket
 import subprocess
@@ -14,7 +16,8 @@ import pytest
 
 from cmg_ompl.api import plan
 from cmg_ompl.problem import load_problem
-from cmg_ompl.sweep import SUMMARY_COLUMNS, Run, make_runs, sweep
+from cmg_ompl.errors import ProblemError
+from cmg_ompl.sweep import SUMMARY_COLUMNS, Run, make_runs, pending, sweep
 from conftest import timeless
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -44,7 +47,7 @@ def test_a_local_sweep_writes_every_plan_as_plan_would_and_resumes(tmp_path):
     before = {p.name: p.stat().st_mtime_ns for p in tmp_path.glob("*.json")}
     progress = []
     again = sweep(runs, tmp_path, jobs=1, on_progress=lambda p: progress.append(p.total))
-    assert progress == [0]
+    assert progress == [0] and pending(runs, tmp_path) == []
     assert [r["run_key"] for r in again] == [r["run_key"] for r in rows]
     assert {p.name: p.stat().st_mtime_ns for p in tmp_path.glob("*.json")} == before
     changed = make_runs([P1], [0], 20.0, {"max_nodes": 99})
@@ -116,10 +119,16 @@ def test_the_sweep_command_plans_verifies_and_refuses_bad_input(tmp_path, capsys
     from cmg_ompl.cli import main
 
     out = tmp_path / "sweep"
-    assert main(["sweep", str(P1), "--seeds", "0-1", "--max-nodes", "100", "--jobs", "1", "--out", str(out)]) == 0
+    assert main(["sweep", str(P1), "--seeds", "0-1", "--max-nodes", "100", "--time-limit", "20", "--jobs", "1",
+                 "--out", str(out)]) == 0
     printed = capsys.readouterr().out
     assert "2 runs (1 task(s) x 2 seed(s))" in printed and "2 of 2 runs solved and verified" in printed
     assert sorted(p.name for p in out.iterdir()) == ["p1_move_pivot-s0.json", "p1_move_pivot-s1.json", "summary.csv"]
+    assert main(["sweep", str(P1), "--seeds", "0-1", "--max-nodes", "100", "--time-limit", "20", "--jobs", "1",
+                 "--out", str(out)]) == 0
+    again = capsys.readouterr()
+    assert f"all 2 runs are already in {out} with the same tasks and parameters: nothing to run" in again.out
+    assert "2 of 2 runs solved and verified" in again.out and "0/0" not in again.err
     bad = tmp_path / "bad.toml"
     bad.write_text(P1.read_text().replace("mu = 0.3", "mu = -1"))
     for argv, words in ((["sweep", str(P1), str(bad), "--seeds", "0", "--out", str(out)], "object.mu"),
@@ -138,3 +147,52 @@ def test_the_ompl_benchmark_splits_into_jobs_and_merges_their_logs(tmp_path):
     assert result.returncode == 0, result.stderr
     assert sorted(p.name for p in tmp_path.glob("*.log")) == ["p1_move_pivot-cmg-r0.log", "p1_move_pivot-cmg-r1.log"]
     assert "| CMG | 2/2 | 2/2 |" in result.stdout          # one table from both logs
+
+
+def test_two_tasks_of_one_name_are_refused_before_anything_runs(tmp_path, capsys):
+    from cmg_ompl.cli import main
+
+    other = tmp_path / "three_fingers.toml"
+    other.write_text(P1.read_text().replace("count = 2", "count = 3"))
+    with pytest.raises(ProblemError, match=re.escape(f"{other}: name: 'p1_move_pivot' is also the name of {P1}")):
+        make_runs([P1, other], [0], None, {})
+    out = tmp_path / "sweep"
+    assert main(["sweep", str(P1), str(other), "--seeds", "0-1", "--jobs", "1", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and str(P1) in err[0] and str(other) in err[0]
+    assert not out.exists()
+
+
+def test_a_task_name_that_is_no_file_name_is_refused(tmp_path):
+    escape = tmp_path / "escape.toml"
+    escape.write_text(P1.read_text().replace('name = "p1_move_pivot"', 'name = "../p1"'))
+    with pytest.raises(ProblemError, match="name: '../p1' cannot name"):
+        make_runs([escape], [0], None, {})
+
+
+def test_an_interrupted_sweep_keeps_its_finished_runs_says_one_line_and_resumes(tmp_path):
+    out = tmp_path / "sweep"
+    command = [sys.executable, "-m", "cmg_ompl", "sweep", str(P1), "--seeds", "0-5", "--max-nodes", "100",
+               "--time-limit", "20", "--jobs", "2", "--out", str(out)]
+    process = subprocess.Popen(command, cwd=tmp_path, env=dict(os.environ, PYTHONPATH=str(ROOT)),
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        waited = time.perf_counter()
+        while not (out / "summary.csv").exists() and time.perf_counter() - waited < 180:
+            time.sleep(0.05)
+        os.killpg(process.pid, signal.SIGINT)        # as a terminal's Ctrl-C: the whole process group
+        _, err = process.communicate(timeout=120)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+    assert process.returncode == 130, err
+    assert "Traceback" not in err and "CancelledError" not in err and "WARNING" not in err, err
+    lines = [line for line in err.splitlines() if not line.startswith("[")]  # the progress lines
+    kept = sorted(p.name for p in out.glob("*.json"))
+    assert lines == [f"interrupted by SIGINT: {len(kept)} of 6 runs finished, kept in {out}; the same command "
+                     f"resumes the rest"], err
+    assert 1 <= len(kept) < 6 and len(summary(out)) == len(kept)
+    runs = make_runs([P1], range(6), 20.0, {"max_nodes": 100})
+    assert sorted(run.stem for run in pending(runs, out)) == sorted(
+        run.stem for run in runs if f"{run.stem}.json" not in kept)
