@@ -4,19 +4,26 @@
   table every pose is at rest.
 - The goal region must hold a pose free of penetration: the nominal goal, then a grid over the ellipse (GRID values
   per bounded axis, FREE_GRID over the sampling bounds on each free axis), within the bounds (goal_poses).
+- A goal at rest in the vertical plane needs the environment to hold the object, hence a pose of the goal region
+  within contact distance of it; `rest_fault` refuses a goal region that provably has none (goal_reach).
+
+`origin_note` is no fault but a warning: an object frame origin (the centre of mass) far from the polygon's centroid
+is more often a polygon written in the wrong frame than a weighted object.
 """
 
 from __future__ import annotations
 
 import itertools
+import math
 from typing import TYPE_CHECKING
 
 import numpy as np
+import shapely
 
 from .equilibrium import rest_residual, slack
 from .fingers import finger_arrays, initial_fingers
 from .mechanics import Physics
-from .tolerances import PENETRATION
+from .tolerances import CONTACT_DISTANCE, PENETRATION
 
 if TYPE_CHECKING:
     from .problem import Problem
@@ -26,6 +33,10 @@ GRID = 5
 
 FREE_GRID = 24
 """Values per free (inf-tolerance) goal axis, evenly spaced over the sampling bounds."""
+
+ORIGIN_OFFSET = 0.25
+"""origin_note speaks when the origin is further than this fraction of the polygon's radius (its farthest vertex
+from the centroid) from the centroid: a box's origin at a corner is 1, at the middle of a side about 0.7 or less."""
 
 
 def start_fault(problem: Problem) -> str | None:
@@ -76,3 +87,47 @@ def goal_fault(problem: Problem) -> str | None:
     depth = problem.environment.penetration(problem.obj, problem.goal)
     return (f"the goal region holds no pose free of penetration: the goal pose penetrates an obstacle by {depth:.3g} "
             f"(> {PENETRATION:g}), and so does every pose tried across the goal tolerance")
+
+
+def goal_reach(problem: Problem) -> tuple[np.ndarray, float]:
+    """A pose c and a length R such that no point of the object moves more than R between pose c and any pose of the
+    goal region within the bounds: c is the goal with each free axis at the middle of its bounds, and
+    R = hypot(a_x, a_y) + r min(a_theta, 2), with a the goal's semi-axes (a free axis: half its bounds' span) and r the
+    object's farthest vertex from its origin (a turn by d moves a point at distance r by 2 r |sin(d/2)| <= r min(|d|,
+    2))."""
+    free = ~np.isfinite(problem.goal_tolerance)
+    centre = np.where(free, problem.bounds.mean(axis=1), problem.goal)
+    semi_axes = np.where(free, (problem.bounds[:, 1] - problem.bounds[:, 0]) / 2.0, problem.goal_tolerance)
+    radius = float(np.hypot(*problem.obj.vertices.T).max())
+    return centre, float(np.hypot(semi_axes[0], semi_axes[1]) + radius * min(semi_axes[2], 2.0))
+
+
+def rest_fault(problem: Problem) -> str | None:
+    """Why the object cannot end at rest (goal at_rest, vertical plane) in the goal region, when no pose of it comes
+    within CONTACT_DISTANCE of the environment (goal_reach); None when one may."""
+    if not problem.goal_at_rest or problem.plane == "tabletop":
+        return None
+    if not problem.obstacles:
+        return "there are no obstacles for the object to rest on"
+    centre, reach = goal_reach(problem)
+    posed = shapely.Polygon(problem.obj.posed(centre))
+    gap = float(shapely.distance(posed, [shapely.Polygon(o.vertices) for o in problem.obstacles]).min()) - reach
+    if gap <= CONTACT_DISTANCE:
+        return None
+    return (f"no pose of the goal region comes within contact distance ({CONTACT_DISTANCE:g}) of the "
+            f"environment (every one is at least {gap:.3g} from it), so nothing but the fingers could hold the object "
+            f"there; move the goal onto a support or drop at_rest")
+
+
+def origin_note(problem: Problem) -> str | None:
+    """A warning when the object frame origin (the centre of mass) lies far from the polygon's centroid (further
+    than ORIGIN_OFFSET of the polygon's radius about it); None otherwise."""
+    outline = shapely.Polygon(problem.obj.vertices)
+    centroid = np.array(outline.centroid.coords[0])
+    radius = float(np.hypot(*(problem.obj.vertices - centroid).T).max())
+    offset = float(np.hypot(*centroid))
+    if offset <= ORIGIN_OFFSET * radius:
+        return None
+    return (f"the object's origin, its centre of mass, is {offset:.3g} from the polygon's centroid "
+            f"({centroid[0]:.3g}, {centroid[1]:.3g}), {offset / radius:.0%} of its radius; if that is not meant, "
+            f"give the vertices relative to the centre of mass")

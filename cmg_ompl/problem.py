@@ -38,12 +38,13 @@ Top level
   ``vertices``        ``[[x, y], ...]``: a simple polygon in the world frame.
 
 ``[start]``
-  ``q``               ``[x, y, theta]``, required: inside the bounds, not penetrating the obstacles, and at rest:
+  ``q``               ``[x, y, theta]``, required: inside the bounds (theta wrapped, see ``[bounds]``), not
+                      penetrating the obstacles, and at rest:
                       held against gravity by the start fingers and the environment (any pose on the table).
   ``fingers``         ``[[x, y], ...]``, optional (default none): object-frame points of the fingers already on
                       the object at the start, finger k first; each inside an allowed edge (not at a vertex).
 ``[goal]``
-  ``q``               ``[x, y, theta]``, required: inside the bounds.
+  ``q``               ``[x, y, theta]``, required: inside the bounds (theta wrapped, see ``[bounds]``).
   ``tolerance``       ``[tx, ty, ttheta]``, each > 0 (``inf`` frees the axis), required: the goal region is
                       (dx/tx)^2 + (dy/ty)^2 + (wrap(dtheta)/ttheta)^2 <= 1; it must hold a pose free of
                       penetration.
@@ -52,7 +53,9 @@ Top level
 
 ``[bounds]``          the sampling box; each is ``[min, max]`` with min < max.
   ``x``, ``y``        required.
-  ``theta``           optional (default [-pi, pi]); raw, unwrapped angles are compared with it.
+  ``theta``           optional (default [-pi, pi]). Where it spans a full turn (max - min >= 2 pi), a start or goal
+                      theta outside it is wrapped into it (3.1416 becomes -3.14159 under the default); otherwise
+                      the angle, as written, must lie inside it.
 
 ``[planner]``         optional: termination only.
   ``max_nodes``       integer >= 1, optional: the tree-size cap.
@@ -65,6 +68,7 @@ from __future__ import annotations
 
 import math
 import tomllib
+import warnings
 from dataclasses import dataclass, field
 from os import PathLike
 from pathlib import Path
@@ -74,7 +78,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from cmg_ompl import admissible, se2
-from cmg_ompl.errors import ProblemError
+from cmg_ompl.errors import ProblemError, ProblemWarning
 from cmg_ompl.contacts import Environment
 from cmg_ompl.polygons import Polygon, aabb_vertices, box_vertices, polygon_problems
 from cmg_ompl.keys import (Fault, as_bool, as_int, as_list, as_number, as_points, as_string, as_table, as_vector,
@@ -174,7 +178,8 @@ class Problem:
 
 
 def load_problem(path: str | PathLike[str]) -> Problem:
-    """Read and validate a TOML task file; raises ProblemError("<file>: <key>: <fault>")."""
+    """Read and validate a TOML task file; raises ProblemError("<file>: <key>: <fault>"), and warns (ProblemWarning,
+    "<file>: <key>: <note>") of what is valid but likely a slip."""
     source = str(path)
     try:
         with Path(path).open("rb") as stream:
@@ -185,7 +190,11 @@ def load_problem(path: str | PathLike[str]) -> Problem:
         raise ProblemError(f"{source}: (file): not UTF-8 text: {exc.reason}") from exc
     except tomllib.TOMLDecodeError as exc:
         raise ProblemError(f"{source}: (toml): {exc}") from exc
-    return parse_problem(data, source)
+    problem = parse_problem(data, source)
+    note = admissible.origin_note(problem)
+    if note is not None:
+        warnings.warn(ProblemWarning(f"{source}: object: {note}"), stacklevel=2)
+    return problem
 
 
 def parse_problem(data: dict, source: str) -> Problem:
@@ -235,8 +244,10 @@ def _check_start_clear(problem: Problem) -> None:
 
 
 def _check_ends(problem: Problem) -> None:
-    """Raise a fault when the object cannot rest at the start or the goal region holds no penetration-free pose."""
-    for key, fault in (("start.q", admissible.start_fault), ("goal.q", admissible.goal_fault)):
+    """Raise a fault when the object cannot rest at the start, the goal region holds no penetration-free pose, or a
+    goal at rest has no pose near the environment."""
+    for key, fault in (("start.q", admissible.start_fault), ("goal.q", admissible.goal_fault),
+                       ("goal.at_rest", admissible.rest_fault)):
         text = fault(problem)
         if text is not None:
             raise Fault(key, text)
@@ -412,12 +423,25 @@ def _parse_goal(table: dict, bounds: np.ndarray) -> tuple[np.ndarray, np.ndarray
     return goal, tolerance
 
 
+def spans_full_turn(bounds: np.ndarray) -> bool:
+    """Whether the theta bounds (row 2) span a full turn, so that every angle has a value inside them."""
+    low, high = bounds[2]
+    return high - low >= 2.0 * math.pi
+
+
 def _pose_in_bounds(value: Any, key: str, bounds: np.ndarray) -> np.ndarray:
-    """A pose [x, y, theta] whose raw components lie inside the bounds."""
-    pose = as_vector(value, key, 3)
+    """A pose [x, y, theta] inside the bounds: theta outside bounds that span a full turn is wrapped into them
+    (low + (theta - low) mod 2 pi); any other component must lie inside as written."""
+    pose = np.array(as_vector(value, key, 3), dtype=float)
+    low, high = bounds[2]
+    if spans_full_turn(bounds) and not low <= pose[2] <= high:
+        pose[2] = low + (pose[2] - low) % (2.0 * math.pi)
     for axis, component, (low, high) in zip(_AXES, pose, bounds):
-        if not low <= component <= high:
-            raise Fault(key, f"{axis} = {component:g} is outside the bounds [{low:g}, {high:g}]")
+        if low <= component <= high:
+            continue
+        widen = (f"; widen bounds.theta to include it (bounds of a full turn, such as the default [-pi, pi], wrap "
+                 f"every angle into them)" if axis == "theta" else "")
+        raise Fault(key, f"{axis} = {component:g} is outside bounds.{axis} = [{low:g}, {high:g}]{widen}")
     return pose
 
 

@@ -363,3 +363,26 @@ def test_a_signal_during_plan_writes_the_best_plan_so_far_and_exits_128_plus_it(
     trajectory = Trajectory.from_json(out.read_text(), source=str(out))
     assert not trajectory.solved and trajectory.planning_time_s < 60.0
     assert [p.name for p in tmp_path.iterdir()] == ["p3.json"]
+
+
+def test_plan_refuses_a_goal_at_rest_in_mid_air_before_planning(tmp_path, capsys):
+    task = Path(P1).read_text().replace("tolerance = [0.2, 0.2, 0.2]", "tolerance = [0.2, 0.2, 0.2]\nat_rest = true")
+    task = task.replace("q = [0.7071067811865476, 0.7071067811865476, -0.7853981633974483]", "q = [2.0, 3.0, 0.0]")
+    path, out = tmp_path / "mid_air.toml", tmp_path / "mid_air.json"
+    path.write_text(task)
+    assert main(["plan", str(path), "--out", str(out)]) == 2
+    line = error_line(capsys)
+    assert line.startswith(f"error: {path}: goal.at_rest: no pose of the goal region comes within contact distance")
+    assert not out.exists()
+
+
+def test_an_origin_far_from_the_centroid_is_a_warning_on_stderr_that_blocks_nothing(tmp_path, capsys):
+    task = Path(P1).read_text().replace("box = [1.0, 1.0]", "vertices = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], "
+                                        "[0.0, 1.0]]").replace("q = [3.0, 0.5, 0.0]", "q = [2.5, 0.0, 0.0]")
+    path, picture = tmp_path / "corner.toml", tmp_path / "corner.png"
+    path.write_text(task)
+    assert main(["show", str(path), "--plot", str(picture)]) == 0
+    captured = capsys.readouterr()
+    assert captured.err.startswith(f"warning: {path}: object: the object's origin, its centre of mass, is 0.707 ")
+    assert len(captured.err.splitlines()) == 1
+    assert picture.read_bytes().startswith(PNG_MAGIC)

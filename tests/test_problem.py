@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from cmg_ompl.errors import ProblemError
+from cmg_ompl.errors import ProblemError, ProblemWarning
 from cmg_ompl.fingers import allowed_edges
 from cmg_ompl.problem import load_problem, parse_problem
 from cmg_ompl.tolerances import PENETRATION
@@ -152,12 +153,23 @@ ERROR_CASES = [
     ("forbidden-float", edited(("count = 2", "count = 2\nforbidden_edges = [1.0]")),
      "fingers.forbidden_edges[0]", "expected an integer"),
     ("start-outside-x", edited(("q = [0.0, 0.5, 0.0]", "q = [2.5, 0.5, 0.0]")), "start.q",
-     "x = 2.5 is outside the bounds"),
-    ("start-outside-theta", edited(("q = [0.0, 0.5, 0.0]", "q = [0.0, 0.5, 4.0]")), "start.q",
-     "theta = 4 is outside the bounds"),
+     "x = 2.5 is outside bounds.x = [-2, 2]"),
+    ("start-outside-theta", edited(("y = [0.0, 2.0]", "y = [0.0, 2.0]\ntheta = [-1.0, 1.0]"),
+                                   ("q = [0.0, 0.5, 0.0]", "q = [0.0, 0.5, 4.0]")), "start.q",
+     "theta = 4 is outside bounds.theta = [-1, 1]; widen bounds.theta to include it"),
     ("goal-outside-y", edited(("q = [1.0, 0.5, 0.0]", "q = [1.0, 3.0, 0.0]")), "goal.q", "y = 3 is outside"),
-    ("goal-outside-theta", edited(("q = [1.0, 0.5, 0.0]", "q = [1.0, 0.5, -3.5]")), "goal.q",
-     "theta = -3.5 is outside"),
+    ("goal-outside-theta", edited(("y = [0.0, 2.0]", "y = [0.0, 2.0]\ntheta = [-3.1415, 3.1415]"),
+                                  ("q = [1.0, 0.5, 0.0]", "q = [1.0, 0.5, 3.1416]")), "goal.q",
+     "theta = 3.1416 is outside bounds.theta = [-3.1415, 3.1415]; widen"),
+    ("goal-at-rest-in-mid-air", edited(("q = [1.0, 0.5, 0.0]", "q = [1.0, 1.5, 0.0]"),
+                                       ("tolerance = [0.2, 0.2, 0.2]", "tolerance = [0.2, 0.2, 0.2]\nat_rest = true")),
+     "goal.at_rest", "no pose of the goal region comes within contact distance"),
+    ("goal-at-rest-without-obstacles", edited(("[[obstacles]]\nbox = [-2.0, -1.0, 2.0, 0.0]\n", ""),
+                                              ("q = [0.0, 0.5, 0.0]", "q = [0.0, 0.5, 0.0]\nfingers = [[-0.5, 0.0], "
+                                               "[0.5, 0.0]]"),
+                                              ("tolerance = [0.2, 0.2, 0.2]", "tolerance = [0.2, 0.2, 0.2]\n"
+                                               "at_rest = true")),
+     "goal.at_rest", "no obstacles for the object to rest on"),
     ("goal-outside-given-theta", edited(("y = [0.0, 2.0]", "y = [0.0, 2.0]\ntheta = [-1.0, 1.0]"),
                                         ("q = [1.0, 0.5, 0.0]", "q = [1.0, 0.5, 1.5]")), "goal.q", "theta = 1.5"),
     ("empty-theta", edited(("y = [0.0, 2.0]", "y = [0.0, 2.0]\ntheta = [1.0, 1.0]")), "bounds.theta",
@@ -444,3 +456,52 @@ def test_goal_at_rest_is_read(tmp_path):
     assert not load_text(tmp_path, BASE).goal_at_rest
     text = edited(("tolerance = [0.2, 0.2, 0.2]", "tolerance = [0.2, 0.2, 0.2]\nat_rest = true"))
     assert load_text(tmp_path, text).goal_at_rest
+
+
+@pytest.mark.parametrize("bounds, written, wrapped", [
+    ("", 3.1416, 3.1416 - 2.0 * math.pi),                          # the README's 3.1416 under the default bounds
+    ("", -7.0, -7.0 + 2.0 * math.pi),
+    ("theta = [0.0, 6.2832]", -1.0, 2.0 * math.pi - 1.0),
+    ("theta = [-3.1416, 3.1416]", 3.1416, 3.1416),                   # inside: as written
+])
+def test_an_angle_outside_bounds_of_a_full_turn_is_wrapped_into_them(tmp_path, bounds, written, wrapped):
+    text = edited(("y = [0.0, 2.0]", f"y = [0.0, 2.0]\n{bounds}"),
+                  ("q = [0.0, 0.5, 0.0]", f"q = [0.0, 0.5, {4.0 * math.pi!r}]"),
+                  ("q = [1.0, 0.5, 0.0]", f"q = [1.0, 0.5, {written!r}]"))
+    problem = load_text(tmp_path, text)
+    low, high = problem.bounds[2]
+    assert problem.goal[2] == pytest.approx(wrapped, abs=1e-12) and low <= problem.goal[2] <= high
+    assert low <= problem.start[2] <= high
+    assert math.cos(problem.start[2]) == pytest.approx(1.0)        # the start written as two full turns
+
+
+def test_the_readmes_task_example_writes_angles_the_schema_takes(tmp_path):
+    import re
+    import tomllib
+
+    readme = (Path(__file__).resolve().parent.parent / "README.md").read_text(encoding="utf-8")
+    example = tomllib.loads(re.search(r"```toml\n(.*?)```", readme, re.S).group(1))
+    theta_bounds = example["bounds"]["theta"]
+    assert theta_bounds[1] - theta_bounds[0] >= 2.0 * math.pi       # a full turn: every angle wraps into it
+    for angle in (*theta_bounds, example["goal"]["q"][2]):           # under the default bounds too
+        problem = load_text(tmp_path, edited(("q = [1.0, 0.5, 0.0]", f"q = [1.0, 0.5, {angle!r}]")))
+        assert -math.pi <= problem.goal[2] <= math.pi
+
+
+def test_a_goal_at_rest_that_can_touch_the_environment_is_accepted(tmp_path):
+    # the nominal goal floats 0.3 above the floor, but the y tolerance of 0.4 reaches down to it
+    text = edited(("q = [1.0, 0.5, 0.0]", "q = [1.0, 0.8, 0.0]"),
+                  ("tolerance = [0.2, 0.2, 0.2]", "tolerance = [0.2, 0.4, 0.2]\nat_rest = true"))
+    assert load_text(tmp_path, text).goal_at_rest
+
+
+def test_an_origin_far_from_the_centroid_warns_and_loads(tmp_path):
+    corner = edited(("box = [1.0, 1.0]", "vertices = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]"),
+                    ("q = [0.0, 0.5, 0.0]", "q = [0.0, 0.0, 0.0]"), ("q = [1.0, 0.5, 0.0]", "q = [0.5, 0.0, 0.0]"))
+    with pytest.warns(ProblemWarning, match=r"task\.toml: object: the object's origin, its centre of mass, is 0\.707 "
+                                            r"from the polygon's centroid \(0\.5, 0\.5\)"):
+        problem = load_text(tmp_path, corner)
+    assert problem.obj.vertices[0].tolist() == [0.0, 0.0]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        load_text(tmp_path, BASE)
