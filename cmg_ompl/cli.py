@@ -327,8 +327,9 @@ def _draw(problem, trajectory, args, result) -> list[str]:
     if args.gif:
         plot.animate(problem, trajectory, args.gif)
     if args.tree:
+        stats = trajectory.stats()
         plot.draw_tree(problem, result.poses, result.parents, result.path_indices, args.tree,
-                       waypoints=len(result.poses) - trajectory.stats()["tree_nodes"])
+                       waypoints=len(result.poses) - stats["tree_nodes"], plan_path_nodes=stats["path_nodes"])
     return [path for path in (args.plot, args.gif, args.tree) if path]
 
 

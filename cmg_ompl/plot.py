@@ -48,6 +48,7 @@ OBSTACLE_FACE = "#a8a8a8"
 OBSTACLE_EDGE = "#5a5a5a"
 START_COLOUR = "#1a9641"
 GOAL_COLOUR = "#d7191c"
+END_COLOUR = "#7b3294"
 PATH_COLOUR = "#2c5d9e"
 FINGER_COLOUR = "red"
 FORBIDDEN_COLOUR = "darkorange"
@@ -91,66 +92,88 @@ def draw_problem(problem: Problem, path: PathArg, size: Size | None = None, dpi:
 def draw_plan(problem: Problem, trajectory: Trajectory, path: PathArg,
               tree: tuple[np.ndarray, np.ndarray] | None = None, size: Size | None = None,
               dpi: int | None = None) -> None:
-    """Draw a plan like the paper's Fig. 4.
+    """Draw a plan like the paper's Fig. 4 (plan_figure)."""
+    fig = plan_figure(problem, trajectory, tree, size, dpi)
+    fig.savefig(path, dpi=fig.dpi)
 
-    The object is drawn solid where the fingers change (with the new finger contacts as red dots) and faint in
-    between; tree = (poses (N, 3), parents (N,), -1 for the root) adds the explored tree underneath.
-    """
+
+def plan_figure(problem: Problem, trajectory: Trajectory, tree: tuple[np.ndarray, np.ndarray] | None = None,
+                size: Size | None = None, dpi: int | None = None) -> Figure:
+    """The figure of draw_plan: the object solid where the fingers change (with the new finger contacts as red
+    dots) and faint in between, its last pose marked apart from the goal region; tree = (poses (N, 3), parents
+    (N,), -1 for the root) adds the explored tree underneath."""
     fig, ax = _new_figure(*canvas(FIGSIZE, DPI, size, dpi))
     steps = trajectory.steps
     _draw_obstacles(ax, problem)
     if tree is not None:
         _draw_tree(ax, *tree, alpha=0.35)
     _draw_path_outlines(ax, problem, steps)
-    _draw_start_goal(ax, problem, labels=False)
+    _draw_start_goal(ax, problem, labels=False, end=steps[-1].q)
     _draw_new_fingers(ax, steps)
     _set_view(ax, problem, _outline_points(problem, [s.q for s in steps]))
     status = "solved" if trajectory.solved else "unsolved"
     ax.set_title(f"{problem.name}: {status}, steps {len(steps)}, finger relocations {trajectory.finger_relocations}")
     _add_legend(ax)
-    fig.savefig(path, dpi=fig.dpi)
+    return fig
 
 
 def draw_tree(problem: Problem, poses: np.ndarray, parents: np.ndarray, path_indices: Sequence[int],
-              path: PathArg, waypoints: int = 0) -> None:
-    """Draw the explored tree in x-y: nodes as points, edges as lines, the solution path thick. Of the poses,
-    `waypoints` are waypoint nodes; the title counts the rest as tree nodes, as the trajectory's tree_nodes does,
-    and the path's poses as its path_nodes does (waypoints included)."""
+              path: PathArg, waypoints: int = 0, plan_path_nodes: int | None = None) -> None:
+    """Draw the explored tree (tree_figure)."""
+    fig = tree_figure(problem, poses, parents, path_indices, waypoints, plan_path_nodes)
+    fig.savefig(path, dpi=fig.dpi)
+
+
+def tree_figure(problem: Problem, poses: np.ndarray, parents: np.ndarray, path_indices: Sequence[int],
+                waypoints: int = 0, plan_path_nodes: int | None = None) -> Figure:
+    """The explored tree in x-y: nodes as points, edges as lines, the search's path to its best node thick. Of the
+    poses, `waypoints` are waypoint nodes; the title counts the rest as tree nodes, as the trajectory's tree_nodes
+    does, and the nodes of the path drawn (waypoints included), beside the plan's path_nodes when given (a
+    simplified plan has its own)."""
     fig, ax = _new_figure(FIGSIZE, DPI)
     poses = np.asarray(poses, dtype=float).reshape(-1, 3)
     on_path = poses[np.asarray(path_indices, dtype=int)]
     _draw_obstacles(ax, problem)
     _draw_tree(ax, poses, parents, alpha=0.8)
     ax.plot(on_path[:, 0], on_path[:, 1], color=PATH_COLOUR, linewidth=3.0, marker="o", markersize=4,
-            label="solution path", zorder=4)
+            label="search path", zorder=4)
     _draw_start_goal(ax, problem, labels=True)
     _set_view(ax, problem, poses[:, :2])
     extra = f" + {waypoints} waypoints" if waypoints else ""
-    ax.set_title(f"{problem.name}: tree nodes {len(poses) - waypoints}{extra}, path nodes {len(on_path)}")
+    plan = "" if plan_path_nodes in (None, len(on_path)) else f" (the plan's path nodes: {plan_path_nodes})"
+    ax.set_title(f"{problem.name}: tree nodes {len(poses) - waypoints}{extra}, search path nodes {len(on_path)}"
+                 f"{plan}")
     _add_legend(ax)
-    fig.savefig(path, dpi=fig.dpi)
+    return fig
 
 
 def animate(problem: Problem, trajectory: Trajectory, path: PathArg, fps: int = 10,
             max_frames: int = MAX_FRAMES, size: Size | None = None, dpi: int | None = None) -> None:
     """Write a GIF of the plan: the object, the fingers with their forces, the environment contacts coloured by
     mode and a caption with the step, the modes and the event; the frames are `frame_indices`."""
-    figsize, resolution = canvas(GIF_FIGSIZE, GIF_DPI, size, dpi)
-    fig, ax = _new_figure(figsize, resolution, GIF_AXES_RECT)
+    fig, frame = animation_figure(problem, trajectory, size, dpi)
+    steps = trajectory.steps
+    writer = PillowWriter(fps=fps)
+    with writer.saving(fig, str(path), dpi=fig.dpi):
+        for k in frame_indices(steps, max_frames):
+            frame.show(steps, k)
+            writer.grab_frame()
+
+
+def animation_figure(problem: Problem, trajectory: Trajectory, size: Size | None = None,
+                     dpi: int | None = None) -> tuple[Figure, _Frame]:
+    """The still part of the animation (the environment, start, goal region and the plan's last pose, a mode
+    legend) and its moving artists."""
+    fig, ax = _new_figure(*canvas(GIF_FIGSIZE, GIF_DPI, size, dpi), GIF_AXES_RECT)
     steps = trajectory.steps
     _draw_obstacles(ax, problem)
-    _draw_start_goal(ax, problem, labels=False, alpha=0.5)
+    _draw_start_goal(ax, problem, labels=False, alpha=0.5, end=steps[-1].q)
     _set_view(ax, problem, _outline_points(problem, [s.q for s in steps]))
     ax.set_title(problem.name, fontsize=9)
     ax.set_xticks([])
     ax.set_yticks([])
     _add_mode_legend(ax)
-    frame = _Frame(ax, problem)
-    writer = PillowWriter(fps=fps)
-    with writer.saving(fig, str(path), dpi=resolution):
-        for k in frame_indices(steps, max_frames):
-            frame.show(steps, k)
-            writer.grab_frame()
+    return fig, _Frame(ax, problem)
 
 
 def step_event(steps: Sequence[Step], k: int) -> str:
@@ -283,10 +306,16 @@ def _draw_bounds(ax: Axes, problem: Problem) -> None:
                            edgecolor="black", zorder=2, label="sampling bounds"))
 
 
-def _draw_start_goal(ax: Axes, problem: Problem, labels: bool, alpha: float = 1.0) -> None:
-    """The object at the start (green, solid) and the goal (red, dashed), labelled "S" and "G" if labels."""
-    for q, colour, style, name in ((problem.start, START_COLOUR, "-", "start"),
-                                   (problem.goal, GOAL_COLOUR, "--", "goal")):
+def _draw_start_goal(ax: Axes, problem: Problem, labels: bool, alpha: float = 1.0,
+                     end: Sequence[float] | None = None) -> None:
+    """The object at the start (green, solid) and the goal (red, dashed), labelled "S" and "G" if labels; given
+    a plan's last pose `end`, that pose too (purple, dash-dotted), and the goal where the goal region is nearest to
+    it along the free axes (goal_for: with a free axis the nominal goal is just one point of the region)."""
+    goal = problem.goal if end is None else problem.goal_for(end)
+    outlines = [(problem.start, START_COLOUR, "-", "start"), (goal, GOAL_COLOUR, "--", "goal")]
+    if end is not None:
+        outlines.append((end, END_COLOUR, "-.", "end of the plan"))
+    for q, colour, style, name in outlines:
         ax.add_patch(PolygonPatch(problem.obj.posed(q), closed=True, fill=False, edgecolor=colour, linestyle=style,
                                   linewidth=2.0, alpha=alpha, zorder=4, label=name))
     if labels:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -184,3 +185,32 @@ def test_show_draws_the_start_fingers(tmp_path, monkeypatch):
     plot.draw_problem(problem, tmp_path / "p6.png")
     assert {"0", "1"} <= {text.get_text() for text in axes[0].texts}
     assert "start fingers" in axes[0].get_legend_handles_labels()[1]
+
+
+def outlines(fig) -> dict[str, np.ndarray]:
+    """The object outlines of a figure's axes by label (start, goal, end of the plan)."""
+    return {patch.get_label(): patch.get_xy()[:-1] for patch in fig.axes[0].patches
+            if patch.get_label() in ("start", "goal", "end of the plan")}
+
+
+def test_the_plan_and_the_animation_mark_the_last_pose_apart_from_a_free_goal_axis(p1):
+    # with x free, the plan may end anywhere along x: the goal is drawn where the region meets the last pose
+    free_x = replace(p1, goal_tolerance=np.array([math.inf, 0.2, 0.2]))
+    trajectory = p1_trajectory(p1)
+    steps = trajectory.steps[:-4]                      # stop short of the nominal goal: x = 0.5 + ...
+    short = replace(trajectory, steps=steps)
+    end = np.array(steps[-1].q)
+    for fig in (plot.plan_figure(free_x, short), plot.animation_figure(free_x, short)[0]):
+        drawn = outlines(fig)
+        assert np.allclose(drawn["end of the plan"], p1.obj.posed(end))
+        assert np.allclose(drawn["goal"], p1.obj.posed([end[0], *p1.goal[1:]]))
+        assert not np.allclose(drawn["goal"], p1.obj.posed(p1.goal))
+    assert np.allclose(outlines(plot.plan_figure(p1, short))["goal"], p1.obj.posed(p1.goal))
+
+
+def test_the_tree_title_counts_the_path_it_draws_beside_the_plans(p1):
+    poses, parents = p1_tree(p1)
+    assert plot.tree_figure(p1, poses, parents, [0, 1, 3]).axes[0].get_title() == \
+        "p1_move_pivot: tree nodes 4, search path nodes 3"
+    title = plot.tree_figure(p1, poses, parents, [0, 1, 3], plan_path_nodes=2).axes[0].get_title()
+    assert title == "p1_move_pivot: tree nodes 4, search path nodes 3 (the plan's path nodes: 2)"
