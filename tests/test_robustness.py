@@ -31,6 +31,7 @@ from cmg_ompl.api import plan
 from cmg_ompl.cli import main
 from cmg_ompl.errors import ProblemError
 from cmg_ompl.problem import Problem, load_problem, parse_problem
+from cmg_ompl.trajectory import Trajectory
 from cmg_ompl.verifier import verify
 from conftest import PROBLEM_FILES, REPO, problem_file
 
@@ -76,6 +77,7 @@ def assert_clean_plan(problem: Problem, time_limit: float, **params):
 FUZZ_SEED = 20261214
 FUZZ_MUTANTS = 200          # parsed; the first FUZZ_PLANS that parse are also planned and verified
 FUZZ_PLANS = 15
+FUZZ_CLI_RUNS = 24          # the first mutants also go through `cmg-ompl plan` (benchmarks/soak.py --cli: all 200)
 
 EXTREMES = (1e300, -1e300, 0, 0.0, -0.0, 1e-300, -1e-300, math.nan, math.inf, -math.inf, 2**63, 10**400, -10**400)
 WRONG_TYPES = ("1.0", [1.0], {"x": 1.0}, True, False, [], {})
@@ -214,6 +216,57 @@ def test_fuzzed_task_files_that_parse_plan_and_verify_cleanly():
         if planned == FUZZ_PLANS:
             break
     assert planned == FUZZ_PLANS
+
+
+def toml_text(node: dict) -> str:
+    """A TOML document of a task dict, tables inline, whatever its mutation made of it: nan and inf as TOML writes
+    them, an integer beyond 64 bits as written (a TOML error for the reader, as in a real file)."""
+    def value(item) -> str:
+        if isinstance(item, bool):
+            return "true" if item else "false"
+        if isinstance(item, float):
+            return "nan" if math.isnan(item) else ("inf" if item > 0 else "-inf") if math.isinf(item) else repr(item)
+        if isinstance(item, int):
+            return str(item)
+        if isinstance(item, str):
+            return json.dumps(item)
+        if isinstance(item, list):
+            return "[" + ", ".join(map(value, item)) + "]"
+        return "{" + ", ".join(f"{json.dumps(key)} = {value(entry)}" for key, entry in item.items()) + "}"
+
+    return "".join(f"{json.dumps(key)} = {value(entry)}\n" for key, entry in node.items())
+
+
+def plan_from_the_command_line(path: Path, out: Path, run=None) -> tuple[int, str]:
+    """`cmg-ompl plan path --time-limit 1 --out out` (run(argv) -> (status, stderr): main() in this process by
+    default); AssertionError unless it ends in 0, 1 or 2 with no traceback, an exit 2 with one error line and no
+    file, and else a complete trajectory file, with nothing else in out's folder."""
+    argv = ["plan", str(path), "--time-limit", "1", "--out", str(out)]
+    status, err = run(argv) if run is not None else (main(argv), "")
+    assert status in (0, 1, 2) and "Traceback" not in err, (path, status, err)
+    if status == 2:
+        assert not out.exists(), path
+    else:
+        assert Trajectory.from_json(out.read_text(encoding="utf-8"), source=str(out)).steps, path
+    assert {p.name for p in out.parent.iterdir()} <= {path.name, out.name}, path
+    return status, err
+
+
+def test_fuzzed_task_files_through_the_command_line_end_in_0_1_or_2_with_whole_files(tmp_path, capsys):
+    statuses = []
+    for index, (label, data) in enumerate(fuzz_mutants()[:FUZZ_CLI_RUNS]):
+        folder = tmp_path / f"mutant{index}"
+        folder.mkdir()
+        path = folder / "task.toml"
+        path.write_text(toml_text(data), encoding="utf-8")
+        with deadline(30.0):
+            status, _ = plan_from_the_command_line(path, folder / "plan.json")
+        err = capsys.readouterr().err
+        assert "Traceback" not in err, (label, err)
+        if status == 2:
+            assert len(err.splitlines()) == 1 and err.startswith(f"error: {path}: "), (label, err)
+        statuses.append(status)
+    assert statuses.count(2) >= FUZZ_CLI_RUNS // 3 and len(statuses) - statuses.count(2) >= 3, statuses
 
 
 def _with(path: Path, key: tuple, value) -> dict:
