@@ -34,8 +34,9 @@ class UsageError(Exception):
     """A bad command-line argument."""
 
 
-class Interrupted(Exception):
-    """SIGINT or SIGTERM where the command cannot finish its work first: it ends with status 128 + signum."""
+class Interrupted(BaseException):
+    """SIGINT or SIGTERM where the command cannot finish its work first: it ends with status 128 + signum. A
+    BaseException, as KeyboardInterrupt is: no `except Exception` on the way (the planner's solve) may swallow it."""
 
     def __init__(self, signum: int) -> None:
         super().__init__(signal.Signals(signum).name)
@@ -373,8 +374,8 @@ def _sweep(args) -> int:
     except (Interrupted, KeyboardInterrupt) as stop:
         name = stop.args[0] if isinstance(stop, Interrupted) else "SIGINT"
         below_the_bar = "\n" if sys.stderr.isatty() else ""
-        print(f"{below_the_bar}interrupted by {name}: {finished[-1] if finished else 0} of {len(todo)} runs finished, kept in "
-              f"{out}; the same command resumes the rest", file=sys.stderr)
+        print(f"{below_the_bar}interrupted by {name}: {finished[-1] if finished else 0} of {len(todo)} runs finished, "
+              f"kept in {out}; the same command resumes the rest", file=sys.stderr)
         return 128 + (stop.signum if isinstance(stop, Interrupted) else signal.SIGINT)
     good = sum(1 for r in rows if str(r["solved"]) == "True" and str(r["valid"]) == "True")
     crashed = [r for r in rows if r["error"]]

@@ -96,7 +96,7 @@ def test_time_limit_is_honoured(p5):
 def test_plan_and_the_command_line_pick_the_planner_by_name(p1, capsys):
     result = plan(p1, seed=0, time_limit=SOLVE_TIME, max_nodes=3, planner="random-tree", restarts=False)
     assert result.trajectory.tree_nodes == 4
-    with pytest.raises(ValueError, match="unknown planner"):
+    with pytest.raises(ValueError, match="planner = 'prm' is out of its range"):
         plan(p1, planner="prm")
     assert main(["plan", str(problem_file("p1")), "--planner", "random-tree", "--max-nodes", "3", "--no-restarts"]
                 ) == 1

@@ -20,14 +20,16 @@ REPO = Path(__file__).resolve().parent.parent
 P1 = str(REPO / "problems" / "p1_move_pivot.toml")
 TABLE_HEADER = "| parameter | default | range | CLI flag | meaning |"
 
-GOOD = {"time_limit": "5", "planner": "random-tree", "seed": "7", "goal_bias": "0.5", "goal_expansion": "nearest", "w_r": "3", "h": "0.1", "max_nodes": "50",
+GOOD = {"time_limit": "5", "planner": "random-tree",
+        "seed": "7", "goal_bias": "0.5", "goal_expansion": "nearest", "w_r": "3", "h": "0.1", "max_nodes": "50",
         "max_steps_factor": "4", "relocation_attempts": "5", "waypoints": "0", "solver": "quadprog",
         "stability_margin_min": "0.2", "relocation_candidates": "3", "min_tracking": "-1", "restarts": None,
         "restart_schedule": "fixed", "simplify": None}
 """A valid value other than the default for every parameter, as typed on the command line (None: a switch, its
 flag alone)."""
 
-BAD = {"time_limit": "0", "planner": "rrt*", "seed": "-1", "goal_bias": "1.5", "goal_expansion": "random", "w_r": "50", "h": "0", "max_nodes": "2.5",
+BAD = {"time_limit": "0", "planner": "rrt*",
+       "seed": "-1", "goal_bias": "1.5", "goal_expansion": "random", "w_r": "50", "h": "0", "max_nodes": "2.5",
        "max_steps_factor": "0", "relocation_attempts": "x", "waypoints": "-1", "solver": "nosuchqp",
        "stability_margin_min": "inf", "relocation_candidates": "0", "min_tracking": "nan",
        "restart_schedule": "doubling"}
@@ -61,7 +63,8 @@ def test_every_field_declares_its_range_flag_and_meaning():
 
 def test_the_defaults_are_valid_and_unchanged():
     assert Settings().validated() == Settings()
-    assert DEFAULTS == {"time_limit": 60.0, "planner": "rrt", "seed": 0, "goal_bias": 0.75, "goal_expansion": "greedy", "w_r": 1.0, "h": 0.2,
+    assert DEFAULTS == {"time_limit": 60.0, "planner": "rrt",
+                        "seed": 0, "goal_bias": 0.75, "goal_expansion": "greedy", "w_r": 1.0, "h": 0.2,
                         "max_nodes": 200, "max_steps_factor": 10, "relocation_attempts": 10, "waypoints": 2,
                         "solver": "daqp", "stability_margin_min": None, "relocation_candidates": 1,
                         "min_tracking": 0.9, "restarts": True, "restart_schedule": "luby",
@@ -99,7 +102,8 @@ def test_every_parameter_is_settable_from_plan():
     flags = [word for name, text in GOOD.items() for word in (ALL_PARAMS[name].flag, text) if word is not None]
     args = build_parser().parse_args(["plan", P1, *flags])
     assert set(GOOD) == set(ALL_PARAMS)
-    assert given(args) == {"time_limit": 5.0, "planner": "random-tree", "seed": 7, "goal_bias": 0.5, "goal_expansion": "nearest", "w_r": 3.0, "h": 0.1,
+    assert given(args) == {"time_limit": 5.0, "planner": "random-tree",
+                           "seed": 7, "goal_bias": 0.5, "goal_expansion": "nearest", "w_r": 3.0, "h": 0.1,
                            "max_nodes": 50, "max_steps_factor": 4, "relocation_attempts": 5, "waypoints": 0,
                            "solver": "quadprog", "stability_margin_min": 0.2, "relocation_candidates": 3,
                            "min_tracking": -1.0, "restarts": False, "restart_schedule": "fixed",
