@@ -154,17 +154,13 @@ class Progress:
                 f"failed, {elapsed:.0f} s, {left_text}")
 
 
-def _distributed_loggers() -> list[logging.Logger]:
-    importlib.import_module("distributed")  # creates its loggers
-    return [logging.getLogger(name) for name in list(logging.root.manager.loggerDict)
-            if name == "distributed" or name.startswith("distributed.")]
-
-
 def quiet_dask(level: int = logging.ERROR) -> None:
     """Only messages of `level` and above from distributed's loggers (each has its own level, set from dask's
     config at import)."""
-    for logger in _distributed_loggers():
-        logger.setLevel(level)
+    importlib.import_module("distributed")  # creates its loggers
+    for name in list(logging.root.manager.loggerDict):
+        if name == "distributed" or name.startswith("distributed."):
+            logging.getLogger(name).setLevel(level)
 
 
 def dask_setup(worker: Any) -> None:
@@ -187,26 +183,9 @@ def _sigint_blocked() -> Iterator[None]:
 
 
 @contextmanager
-def _silent_if_aborted() -> Iterator[None]:
-    """When the block raises (an interrupted sweep), distributed logs nothing while the cluster shuts down."""
-    try:
-        yield
-    except BaseException:
-        loggers = _distributed_loggers()
-        levels = [logger.level for logger in loggers]
-        quiet_dask(logging.CRITICAL + 1)
-        try:
-            raise
-        finally:
-            for logger, level in zip(loggers, levels):
-                logger.setLevel(level)
-
-
-@contextmanager
 def _client(jobs: int | None, scheduler: str | None) -> Iterator[Any]:
     """A Dask client on the given scheduler, or on a new LocalCluster of `jobs` single-threaded processes set up by
-    dask_setup (its dashboard on a free port: None would still claim 8787,
-    dask/distributed#8136)."""
+    dask_setup (its dashboard on a free port: None would still claim 8787, dask/distributed#8136)."""
     from distributed import Client, LocalCluster
 
     if scheduler:
@@ -216,7 +195,7 @@ def _client(jobs: int | None, scheduler: str | None) -> Iterator[Any]:
     with _sigint_blocked():
         cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=":0",
                                preload=[__name__])
-    with _silent_if_aborted(), cluster, Client(cluster) as client:
+    with cluster, Client(cluster) as client:
         yield client
 
 
