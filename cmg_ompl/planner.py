@@ -27,7 +27,7 @@ from ompl import geometric as og
 
 from .restarts import Restarts
 from .search import RandomTreeSearch, Search
-from .settings import PARAMS, Settings
+from .settings import PARAMS, Settings, resolve
 from .shortcut import simplify
 from .problem import Problem
 from .setup import pose_of, planning_problem, set_pose
@@ -45,11 +45,10 @@ class CMGPlanner(ob.Planner):
         super().__init__(si, name)
         self.problem = problem
         self.planning_problem: Problem = problem
-        defaults = Settings(max_nodes=problem.max_nodes or Settings.max_nodes)
         unknown = sorted(set(params) - set(PARAMS))
         if unknown:
             raise ValueError(f"unknown planner parameter {unknown[0]!r}; known: {', '.join(PARAMS)}")
-        for key, value in replace(defaults, **params).__dict__.items():
+        for key, value in resolve(problem, params)[1].__dict__.items():
             setattr(self, key, value)
         self._settings()
         self.runner: Restarts | None = None

@@ -5,8 +5,10 @@ from __future__ import annotations
 import json
 import os
 import re
+import signal
 import subprocess
 import sys
+import threading
 import tomllib
 from importlib import metadata
 from pathlib import Path
@@ -175,7 +177,7 @@ def test_plan_node_cap_exits_one_and_still_writes(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("extra, words", [
-    (["--time-limit", "-1"], ["--time-limit", "> 0"]),
+    (["--time-limit", "-1"], ["--time-limit", "(0, 1e+06]"]),
     (["--time-limit", "abc"], ["--time-limit", "abc"]),
     (["--time-limit", "nan"], ["--time-limit"]),
     (["--max-nodes", "0"], ["--max-nodes", ">= 1"]),
@@ -316,3 +318,71 @@ def test_a_benchmark_runs_as_a_file():
                             capture_output=True, text=True, timeout=60)
     assert result.returncode == 0, result.stderr
     assert "usage:" in result.stdout
+
+
+# -- the edges: a closed stdout, interruption -------------------------------------------------------------------
+
+
+def run_with_stdout_closed(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    """`python -m cmg_ompl ARGS | head -0`: the reader of stdout is gone before the command writes to it."""
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    process = subprocess.Popen([sys.executable, "-m", "cmg_ompl", *args], cwd=cwd, env=env, stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True)
+    process.stdout.close()
+    stderr = process.stderr.read()
+    process.stderr.close()
+    return subprocess.CompletedProcess(process.args, process.wait(timeout=120), None, stderr)
+
+
+def test_a_closed_stdout_keeps_the_files_and_the_exit_status_of_every_verb(tmp_path):
+    out = tmp_path / "p1.json"
+    planned = run_with_stdout_closed("plan", P1, "--time-limit", "20", "--out", str(out), cwd=tmp_path)
+    assert (planned.returncode, planned.stderr) == (0, "")
+    assert Trajectory.from_json(out.read_text(), source=str(out)).solved
+    verified = run_with_stdout_closed("verify", P1, str(out), cwd=tmp_path)
+    assert (verified.returncode, verified.stderr) == (0, "")
+    helped = run_with_stdout_closed("plan", "--help", cwd=tmp_path)
+    assert (helped.returncode, helped.stderr) == (0, "")
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_signal_during_plan_writes_the_best_plan_so_far_and_exits_128_plus_it(tmp_path, capsys, signum):
+    # P3 with 2 nodes per tree: restarts go on until the 600 s limit, so only the signal ends the run
+    out = tmp_path / "p3.json"
+    out.write_text('{"previous": "plan"}\n')
+    timer = threading.Timer(2.0, os.kill, (os.getpid(), signum))
+    timer.start()
+    try:
+        status = main(["plan", P3, "--max-nodes", "2", "--time-limit", "600", "--out", str(out)])
+    finally:
+        timer.cancel()
+    assert status == 128 + signum
+    printed = capsys.readouterr().out
+    assert f"interrupted by {signal.Signals(signum).name}: the best plan so far, unsolved" in printed
+    assert "a larger one searches further" not in printed
+    trajectory = Trajectory.from_json(out.read_text(), source=str(out))
+    assert not trajectory.solved and trajectory.planning_time_s < 60.0
+    assert [p.name for p in tmp_path.iterdir()] == ["p3.json"]
+
+
+def test_plan_refuses_a_goal_at_rest_in_mid_air_before_planning(tmp_path, capsys):
+    task = Path(P1).read_text().replace("tolerance = [0.2, 0.2, 0.2]", "tolerance = [0.2, 0.2, 0.2]\nat_rest = true")
+    task = task.replace("q = [0.7071067811865476, 0.7071067811865476, -0.7853981633974483]", "q = [2.0, 3.0, 0.0]")
+    path, out = tmp_path / "mid_air.toml", tmp_path / "mid_air.json"
+    path.write_text(task)
+    assert main(["plan", str(path), "--out", str(out)]) == 2
+    line = error_line(capsys)
+    assert line.startswith(f"error: {path}: goal.at_rest: no pose of the goal region comes within contact distance")
+    assert not out.exists()
+
+
+def test_an_origin_far_from_the_centroid_is_a_warning_on_stderr_that_blocks_nothing(tmp_path, capsys):
+    task = Path(P1).read_text().replace("box = [1.0, 1.0]", "vertices = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], "
+                                        "[0.0, 1.0]]").replace("q = [3.0, 0.5, 0.0]", "q = [2.5, 0.0, 0.0]")
+    path, picture = tmp_path / "corner.toml", tmp_path / "corner.png"
+    path.write_text(task)
+    assert main(["show", str(path), "--plot", str(picture)]) == 0
+    captured = capsys.readouterr()
+    assert captured.err.startswith(f"warning: {path}: object: the object's origin, its centre of mass, is 0.707 ")
+    assert len(captured.err.splitlines()) == 1
+    assert picture.read_bytes().startswith(PNG_MAGIC)
