@@ -2,10 +2,14 @@
 squares.
 
 Run from the repository root: python -m benchmarks.bench_geometry
+Against other code (a checkout or `git worktree add --detach DIR COMMIT`), contacts and penetration at one pose,
+the two alternated in one process, median ratio of paired rounds: python -m benchmarks.bench_geometry --against DIR
 """
 
 from __future__ import annotations
 
+import argparse
+import importlib
 import math
 import sys
 import time
@@ -46,7 +50,47 @@ def median_us(call, poses) -> float:
     return float(np.median(runs)) * 1e6
 
 
+def _world(root: Path):
+    """The P7 environment and box of the cmg_ompl found under root, imported afresh."""
+    for name in [m for m in sys.modules if m == "cmg_ompl" or m.startswith("cmg_ompl.")]:
+        del sys.modules[name]
+    sys.path.insert(0, str(root))
+    try:
+        contacts, polygons = importlib.import_module("cmg_ompl.contacts"), importlib.import_module("cmg_ompl.polygons")
+    finally:
+        sys.path.pop(0)
+    return contacts.Environment([polygons.Polygon.aabb(*b) for b in P7_BOXES]), polygons.Polygon.box(1.0, 2.0)
+
+
+def paired(other: Path, rounds: int = 7, calls: int = 150) -> None:
+    """Per pose: the median µs of contacts + penetration at one pose for the other code and this checkout, and
+    the median of their paired ratios."""
+    worlds = {"other": _world(other), "this": _world(Path(__file__).resolve().parent.parent)}
+
+    def timed(world, q) -> float:
+        env, obj = world
+        poses = [np.array(q), np.array(q) + [1e-12, 0.0, 0.0]]
+        start = time.perf_counter()
+        for _ in range(calls):
+            for p in poses:
+                env.penetration(obj, p)
+                env.contacts(obj, p)
+        return (time.perf_counter() - start) / (2 * calls) * 1e6
+
+    print(f"{'pose':<22}{'other us':>10}{'this us':>10}{'ratio':>8}   (median of {rounds} paired rounds)")
+    for name, q in POSES.items():
+        times = np.array([[timed(worlds[k], q) for k in ("other", "this")] for _ in range(rounds)])
+        ratio = np.median(times[:, 1] / times[:, 0])
+        print(f"{name:<22}{np.median(times[:, 0]):>10.1f}{np.median(times[:, 1]):>10.1f}{ratio:>8.2f}")
+
+
 def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--against", type=Path, metavar="DIR", help="a checkout of the code to compare with")
+    args = parser.parse_args()
+    if args.against:
+        paired(args.against)
+        return
     env = Environment([Polygon.aabb(*b) for b in P7_BOXES])
     obj = Polygon.box(1.0, 2.0)
     small = np.ones((4, 2))
