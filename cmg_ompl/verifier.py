@@ -77,8 +77,8 @@ from typing import Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 
-from . import se2
-from .equilibrium import balance_residual, load_wrench, rest_residual, slack
+from . import se2, verifier_geometry
+from .equilibrium import balance_residual, load_wrench, slack
 from .mechanics import Physics
 from .modes import Mode
 from .problem import Problem
@@ -219,7 +219,7 @@ def _check_plan(problem: Problem, trajectory: Trajectory) -> list[Failure]:
 
 
 def _check_pose(problem: Problem, k: int, step: Step) -> list[Failure]:
-    depth = problem.environment.penetration(problem.obj, step.q)
+    depth = verifier_geometry.penetration(problem, step.q)
     if depth > PENETRATION:
         return [Failure(k, "penetration", f"the object at {_fmt(step.q)} penetrates the obstacles by {depth:.4g} "
                                           f"(> {PENETRATION:g})")]
@@ -247,7 +247,7 @@ def _check_fingers(problem: Problem, k: int, step: Step) -> list[Failure]:
                 failures.append(Failure(k, "finger-workspace", f"finger {finger.finger} at world {_fmt(point)} is "
                                                                f"outside its workspace "
                                                                f"{_fmt(spec.workspaces[finger.finger])}"))
-    clear = problem.environment.square_clear(world.tolist(), spec.size)
+    clear = verifier_geometry.square_clear(problem, world, spec.size)
     for finger, point, ok in zip(step.fingers, world, clear):
         if not ok:
             failures.append(Failure(k, "finger-clearance", f"finger {finger.finger}'s square of side {spec.size:g} "
@@ -281,11 +281,12 @@ def _check_placement(problem: Problem, k: int, index: int, p: np.ndarray, n: np.
     if not allowed:
         return [Failure(k, "finger-edge", f"finger {index} at {_fmt(p)} is on forbidden edge(s) "
                                           f"{', '.join(map(str, touched.tolist()))}")]
-    errors = [float(np.linalg.norm(n - problem.obj.inward_normals[e])) for e in allowed]
+    inward = verifier_geometry.object_inward_normals(problem)
+    errors = [float(np.linalg.norm(n - inward[e])) for e in allowed]
     if min(errors) > FINGER_ON_EDGE:
         best = allowed[int(np.argmin(errors))]
         return [Failure(k, "finger-normal", f"finger {index} has normal {_fmt(n)}, edge {best}'s inward normal is "
-                                            f"{_fmt(problem.obj.inward_normals[best])} (off by {min(errors):.3g})")]
+                                            f"{_fmt(inward[best])} (off by {min(errors):.3g})")]
     return []
 
 
@@ -341,7 +342,7 @@ def interpolation_times(xi: np.ndarray) -> np.ndarray:
 
 def _check_interpolation(problem: Problem, k: int, a: Step, b: Step, xi: np.ndarray) -> list[Failure]:
     times = interpolation_times(xi)
-    depths = [problem.environment.penetration(problem.obj, se2.interpolate(a.q, b.q, t)) for t in times]
+    depths = [verifier_geometry.penetration(problem, se2.interpolate(a.q, b.q, t)) for t in times]
     worst = int(np.argmax(depths))
     if depths[worst] > PENETRATION_INTERPOLATED:
         return [Failure(k, "interpolation", f"the motion to step {k + 1} penetrates the obstacles by "
@@ -392,10 +393,19 @@ def _mode_text(modes) -> str:
     return ", ".join(f"{n} {mode}" for mode, n in sorted(counts.items())) or "none"
 
 
+def _rest_residual(problem: Problem, physics: Physics, q: ArrayLike, finger_points: np.ndarray,
+                   finger_normals: np.ndarray) -> float:
+    """The best wrench residual of the object at rest at q under these fingers (object frame) and every environment
+    contact the verifier's geometry detects there, all sticking, against the load at rest."""
+    contacts = verifier_geometry.contacts(problem, q)
+    return balance_residual(physics, finger_points, finger_normals, contacts.points, contacts.normals,
+                            (Mode.FIXED,) * len(contacts), load_wrench(physics, float(q[2]), None))
+
+
 def _check_relocation(problem: Problem, physics: Physics, k: int, a: Step, b: Step) -> list[Failure]:
     """The fingers that stay and every detected contact, sticking, hold the object still while the others move."""
     kept = kept_fingers(a, b)
-    residual = rest_residual(problem, physics, a.q, *_finger_arrays(a, kept))
+    residual = _rest_residual(problem, physics, a.q, *_finger_arrays(a, kept))
     if residual > slack(physics):
         indices = ", ".join(str(a.fingers[i].finger) for i in kept) or "none"
         return [Failure(k, "relocation-equilibrium", f"while fingers relocate, the fingers that stay (index {indices}) "
@@ -417,7 +427,7 @@ def _check_ends(problem: Problem, physics: Physics, trajectory: Trajectory) -> l
     failures = []
     for k, check, which, step, with_fingers in ends:
         points, normals = _finger_arrays(step) if with_fingers else (np.zeros((0, 2)), np.zeros((0, 2)))
-        residual = rest_residual(problem, physics, step.q, points, normals)
+        residual = _rest_residual(problem, physics, step.q, points, normals)
         if residual > slack(physics):
             holders = f"its {len(step.fingers)} finger(s) and" if with_fingers else "the fingers let go:"
             failures.append(Failure(k, check, f"the object is not in static equilibrium at the {which} pose "
@@ -429,18 +439,18 @@ def _check_ends(problem: Problem, physics: Physics, trajectory: Trajectory) -> l
 def _check_motion(problem: Problem, physics: Physics, k: int, step: Step, xi: np.ndarray) -> list[Failure]:
     """The contacts at step k behave as the twist says, and forces exist for that behaviour (module docstring)."""
     q = np.asarray(step.q, dtype=float)
-    contacts = problem.environment.contacts(problem.obj, q).in_object_frame(q)
+    contacts = verifier_geometry.contacts(problem, q)
     env_points, env_normals = contacts.points, contacts.normals
     vn, vt = contact_velocities(env_points, env_normals, xi)
     tol = velocity_tolerance(xi)
     failures = []
-    bounds = -np.maximum(contacts.gaps, 0.0) - tol
+    bounds = -np.maximum(contacts.distances, 0.0) - tol
     for i in np.flatnonzero(vn < bounds).tolist():
         failures.append(Failure(k, "penetrating-motion",
                                 f"the contact at object point {_fmt(env_points[i])} (normal "
-                                f"{_fmt(env_normals[i])}, distance {contacts.gaps[i]:.3g}) moves into the "
+                                f"{_fmt(env_normals[i])}, distance {contacts.distances[i]:.3g}) moves into the "
                                 f"environment at vn = {vn[i]:.3g}, below -max(d, 0) - tol = {bounds[i]:.3g}"))
-    modes = infer_modes(vn, vt, contacts.gaps, tol)
+    modes = infer_modes(vn, vt, contacts.distances, tol)
     points, normals = _finger_arrays(step)
     wrench = load_wrench(physics, float(q[2]), xi)
     residual = balance_residual(physics, points, normals, env_points, env_normals, modes, wrench)
