@@ -1,10 +1,15 @@
 """An independent plan checker: does a trajectory obey the geometry and quasistatic mechanics of its problem?
 
-It reads only the Problem and the Trajectory (see cmg_ompl.trajectory for the step semantics), recomputes the
-environment contacts from the geometry and solves its own linear programs (cmg_ompl.equilibrium, scipy's HiGHS); it
-shares no code with the planner's integration or QP solvers, and ignores the forces and contact modes recorded in
-the file (they appear in failure messages only). The search's goal test uses the same equilibrium LP, so a plan the
-planner calls solved rests at its end by the verifier's own measure.
+It reads only the Problem and the Trajectory (see cmg_ompl.trajectory for the step semantics) and ignores the forces
+and contact modes recorded in the file (they appear in failure messages only). Its geometry is its own
+(cmg_ompl.verifier_geometry, on shapely): poses, twists and interpolation, penetration depth, environment contacts,
+finger clearance and the object's edge normals, computed from the raw vertices of the task; none of the planner's
+se2, polygons (beyond the vertices), contacts, mechanics QP, integration or search code runs in a check. It shares
+with the planner: the task parser (Problem: vertices, friction, fingers, goal ellipse, bounds), the constants of
+mechanics.Physics (weight, friction coefficients, finger force limit, the limit surface's f_max and m_max), the
+equilibrium LP (cmg_ompl.equilibrium: balance_residual, load_wrench, slack), which the search's goal test and task
+validation also call, so that a plan the planner calls solved rests at its end by the verifier's own measure, the
+Mode vocabulary and the tolerances (docs/design.md, "What the verifier shares").
 
 Checks, each failure named by a stable code:
 
@@ -13,7 +18,8 @@ Checks, each failure named by a stable code:
 - ``goal``: a plan marked solved ends inside the goal ellipse (Problem.in_goal). An unsolved plan, the path to the
   node closest to the goal, is checked in every other respect: valid, it is executable but stops short of the goal
   (Report.complete is False).
-- ``penetration``: every pose penetrates the obstacles by at most tolerances.PENETRATION.
+- ``penetration``: every pose penetrates the obstacles by at most tolerances.PENETRATION (verifier_geometry.penetration:
+  per obstacle the minimum translation distance, the largest over obstacles).
 - ``jump``: consecutive poses are one integration step apart: the body twist xi = log(q_k^-1 q_k+1) has Euclidean
   length |xi| <= max_step (MAX_STEP = 0.25: the planner's steered twist has length h = 0.2, plus the QP's depth
   correction of at most a few CONTACT_DISTANCE). A jump is not checked further.
@@ -27,12 +33,12 @@ Checks, each failure named by a stable code:
   ``finger-edge`` one of those edges is allowed (not forbidden); ``finger-normal`` the normal equals the inward
   normal of such an allowed edge within FINGER_ON_EDGE; ``finger-workspace`` the world point lies in the finger's
   workspace box (within GEOMETRY_EPS); ``finger-clearance`` the finger square is clear of the environment
-  (Environment.square_clear).
+  (verifier_geometry.square_clear).
 - ``finger-moved``: between two steps with different poses the fingers (index, point, normal) are the same, within
   SAME_POSE per coordinate: fingers stay fixed on the moving object.
 - ``start-equilibrium`` and ``final-equilibrium``: the object rests at the first and at the last pose: the fingers
   of that step and every environment contact detected there, all sticking, balance the load at rest
-  (equilibrium.rest_residual: gravity in the vertical plane; on the table the zero wrench, so any pose rests).
+  (equilibrium.balance_residual: gravity in the vertical plane; on the table the zero wrench, so any pose rests).
 - ``at-rest``: a solved plan whose goal says ``at_rest`` ends held by the environment alone, as if the fingers let
   go: the same balance at the last pose with no fingers.
 - ``relocation-equilibrium``: at a relocation (the same pose, different fingers) the fingers that stay (the same
@@ -41,8 +47,8 @@ Checks, each failure named by a stable code:
   surface, in particular the zero wrench of forces all zero, so a tabletop relocation always holds.
 - ``penetrating-motion`` and ``quasistatic``: every motion step (below).
 
-The motion k -> k + 1 with twist xi. The contacts detected at q_k (Environment.contacts, object frame: point p,
-inward normal n, signed distance d) behave as the motion says. The object's material point at p moves with
+The motion k -> k + 1 with twist xi. The contacts detected at q_k (verifier_geometry.contacts, object frame: point
+p, inward normal n, signed distance d) behave as the motion says. The object's material point at p moves with
 u = (vx - omega p_y, vy + omega p_x), normal velocity vn = u . n, tangential vt = u . t, t = (n_y, -n_x). With the
 velocity tolerance tol = VELOCITY_ABSOLUTE + VELOCITY_RELATIVE |xi| (1e-5 covers the planner QP's residual on its
 mode equalities; 1e-3 of the step is far below a real slide):
@@ -77,7 +83,7 @@ from typing import Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 
-from . import se2, verifier_geometry
+from . import verifier_geometry
 from .equilibrium import balance_residual, load_wrench, slack
 from .mechanics import Physics
 from .modes import Mode
@@ -196,7 +202,7 @@ def _fmt(values) -> str:
 def pose_gap(q1: ArrayLike, q2: ArrayLike) -> float:
     """max(|dx|, |dy|, |wrap(dtheta)|)."""
     delta = np.asarray(q2, dtype=float) - np.asarray(q1, dtype=float)
-    return float(max(abs(delta[0]), abs(delta[1]), abs(se2.wrap_angle(delta[2]))))
+    return float(max(abs(delta[0]), abs(delta[1]), abs(verifier_geometry.wrap(delta[2]))))
 
 
 def _check_plan(problem: Problem, trajectory: Trajectory) -> list[Failure]:
@@ -240,7 +246,7 @@ def _check_fingers(problem: Problem, k: int, step: Step) -> list[Failure]:
             failures.append(Failure(k, "finger-index", f"finger {finger.finger} is listed twice"))
         seen.add(finger.finger)
         failures.extend(_check_placement(problem, k, finger.finger, np.array(finger.p), np.array(finger.n)))
-    world = se2.to_world_arrays(step.q, np.array([f.p for f in step.fingers], dtype=float).reshape(-1, 2))
+    world = verifier_geometry.to_world(step.q, [f.p for f in step.fingers])
     if spec.workspaces is not None:
         for finger, point in zip(step.fingers, world):
             if 0 <= finger.finger < spec.count and not _in_box(point, spec.workspaces[finger.finger]):
@@ -317,7 +323,7 @@ def _check_transition(problem: Problem, physics: Physics, k: int, a: Step, b: St
     """The move from step k to step k + 1: a relocation, a jump, or a motion."""
     if pose_gap(a.q, b.q) <= SAME_POSE:
         return [] if same_fingers(a, b) else _check_relocation(problem, physics, k, a, b)
-    xi = se2.body_twist(a.q, b.q)
+    xi = verifier_geometry.body_twist(a.q, b.q)
     length = float(np.linalg.norm(xi))
     if length > max_step:
         return [Failure(k, "jump", f"poses {_fmt(a.q)} and {_fmt(b.q)} are a twist of length {length:.4g} apart "
@@ -342,7 +348,7 @@ def interpolation_times(xi: np.ndarray) -> np.ndarray:
 
 def _check_interpolation(problem: Problem, k: int, a: Step, b: Step, xi: np.ndarray) -> list[Failure]:
     times = interpolation_times(xi)
-    depths = [verifier_geometry.penetration(problem, se2.interpolate(a.q, b.q, t)) for t in times]
+    depths = [verifier_geometry.penetration(problem, verifier_geometry.interpolate(a.q, b.q, t)) for t in times]
     worst = int(np.argmax(depths))
     if depths[worst] > PENETRATION_INTERPOLATED:
         return [Failure(k, "interpolation", f"the motion to step {k + 1} penetrates the obstacles by "

@@ -11,6 +11,7 @@ Contacts follow the rules stated in cmg_ompl.contacts' module docstring, restate
 
 from __future__ import annotations
 
+import cmath
 import math
 import weakref
 from dataclasses import dataclass
@@ -113,6 +114,44 @@ def _scene(problem: Problem) -> _Scene:
                                           outlines, tuple(_triangles(o) for o in obstacles),
                                           _covered(obstacles, outlines), eroded)
     return scene
+
+
+# ---- poses, in complex numbers: the point (x, y) is z = x + iy, the pose q = (x, y, theta) maps z to e^(i theta) z + t
+def wrap(angle: float) -> float:
+    """The angle minus the nearest multiple of 2 pi, in [-pi, pi]."""
+    return math.remainder(float(angle), 2.0 * math.pi)
+
+
+def to_world(q: ArrayLike, points: ArrayLike) -> np.ndarray:
+    """The world points (k, 2) of the object-frame points: e^(i theta) p + t."""
+    x, y, theta = (float(v) for v in q)
+    z = np.asarray(points, dtype=float).reshape(-1, 2) @ np.array([1.0, 1j])
+    world = cmath.exp(1j * theta) * z + complex(x, y)
+    return np.column_stack([world.real, world.imag])
+
+
+def _arc(omega: float) -> complex:
+    """(e^(i omega) - 1) / (i omega), 1 at omega = 0: the displacement of a unit body velocity turning at omega."""
+    return (cmath.exp(1j * omega) - 1.0) / (1j * omega) if abs(omega) > 1e-12 else complex(1.0, omega / 2.0)
+
+
+def body_twist(a: ArrayLike, b: ArrayLike) -> np.ndarray:
+    """The body twist (vx, vy, omega) that moves pose a to pose b in unit time, turning the short way:
+    omega = wrap(theta_b - theta_a) and v = e^(-i theta_a) (t_b - t_a) / arc(omega)."""
+    xa, ya, ta = (float(v) for v in a)
+    xb, yb, tb = (float(v) for v in b)
+    omega = wrap(tb - ta)
+    v = cmath.exp(-1j * ta) * complex(xb - xa, yb - ya) / _arc(omega)
+    return np.array([v.real, v.imag, omega])
+
+
+def interpolate(a: ArrayLike, b: ArrayLike, t: float) -> np.ndarray:
+    """The pose a fraction t along the constant-twist motion from a to b: translation t_a + e^(i theta_a) arc(t
+    omega) t v, angle theta_a + t omega."""
+    xa, ya, ta = (float(v) for v in a)
+    vx, vy, omega = body_twist(a, b).tolist()
+    z = complex(xa, ya) + cmath.exp(1j * ta) * _arc(t * omega) * t * complex(vx, vy)
+    return np.array([z.real, z.imag, ta + t * omega])
 
 
 def _into_object_frame(q: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
@@ -221,10 +260,11 @@ def _vertex_edge(vertices: Outline, edges: Outline, usable: np.ndarray, threshol
     return rows, cols, distances[rows, cols]
 
 
-def _corner_corner(obj: Outline, obstacle: Outline, threshold: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _corner_corner(obj: Outline, obstacle: Outline, usable: np.ndarray, threshold: float
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Separated convex corner pairs (object vertex i, obstacle vertex j, gap) closer than threshold, each vertex
     past both edges at the other: before the start of the edge leaving that corner, after the end of the edge
-    arriving there."""
+    arriving there. An obstacle corner counts only when both its edges are usable (not covered)."""
     tol = GEOMETRY_EPS
 
     def past_both_edges(points: np.ndarray, corners: np.ndarray) -> np.ndarray:
@@ -238,7 +278,8 @@ def _corner_corner(obj: Outline, obstacle: Outline, threshold: float) -> tuple[n
         return before_start & after_end
 
     gaps = np.linalg.norm(obj.vertices[:, None] - obstacle.vertices[None], axis=2)
-    pairs = (gaps < threshold) & obj.convex[:, None] & obstacle.convex[None, :]
+    real = obstacle.convex & usable & np.roll(usable, 1)
+    pairs = (gaps < threshold) & obj.convex[:, None] & real[None, :]
     pairs &= past_both_edges(obj.vertices, obstacle.vertices) & past_both_edges(obstacle.vertices, obj.vertices).T
     rows, cols = np.nonzero(pairs)
     return rows, cols, gaps[rows, cols]
@@ -270,7 +311,8 @@ def contacts(problem: Problem, q: ArrayLike, threshold: float = CONTACT_DISTANCE
     - A vertex strictly inside the other polygon (shapely's interior, farther than GEOMETRY_EPS from its boundary)
       also touches that polygon's closest edges (ties within GEOMETRY_EPS all count), at minus its distance.
     - Two strict convex corners closer than threshold, each past both edges of the other's corner, touch at the
-      object's vertex along the line joining them (normal from the obstacle's vertex to the object's).
+      object's vertex along the line joining them (normal from the obstacle's vertex to the object's). An obstacle
+      corner with a covered edge is no corner of the environment (a wall's foot on a floor) and touches nothing so.
     - Duplicates (`_merge`) go.
     """
     scene = _scene(problem)
@@ -283,7 +325,8 @@ def contacts(problem: Problem, q: ArrayLike, threshold: float = CONTACT_DISTANCE
     found_points, found_normals, found_distances = [], [], []
     for i in np.flatnonzero(shapely.distance(scene.shape, moved) < threshold + GEOMETRY_EPS).tolist():
         obstacle = scene.obstacle_outlines[i].moved(rotation, shift)
-        rows, cols, distances = _vertex_edge(obj, obstacle, ~scene.covered[i][None, :], threshold)
+        usable = ~scene.covered[i]
+        rows, cols, distances = _vertex_edge(obj, obstacle, usable[None, :], threshold)
         found_points.append(obj.vertices[rows])
         found_normals.append(obstacle.outward[cols])
         found_distances.append(distances)
@@ -291,7 +334,7 @@ def contacts(problem: Problem, q: ArrayLike, threshold: float = CONTACT_DISTANCE
         found_points.append(obstacle.vertices[rows])
         found_normals.append(-obj.outward[cols])
         found_distances.append(distances)
-        rows, cols, gaps = _corner_corner(obj, obstacle, threshold)
+        rows, cols, gaps = _corner_corner(obj, obstacle, usable, threshold)
         found_points.append(obj.vertices[rows])
         found_normals.append((obj.vertices[rows] - obstacle.vertices[cols]) / gaps[:, None])
         found_distances.append(gaps)
