@@ -1,4 +1,5 @@
-"""The verifier's own geometry: penetration depth, environment contacts and finger clearance, built on shapely.
+"""The verifier's own geometry, built on shapely: penetration depth, environment contacts, finger clearance, and the
+SE(2) maths of poses, twists and interpolation (in complex numbers).
 
 Nothing here comes from the planner's geometry (cmg_ompl.contacts, cmg_ompl.polygons' derived arrays, cmg_ompl.se2):
 it reads the raw vertices of the task's object and obstacles and recomputes everything, slowly and plainly, so that
