@@ -81,7 +81,8 @@ _SCENES: weakref.WeakKeyDictionary[Problem, _Scene] = weakref.WeakKeyDictionary(
 
 
 def _triangles(shape: shapely.Polygon) -> np.ndarray:
-    """The triangles (k, 3, 2) of a constrained Delaunay triangulation of the polygon: they tile it exactly."""
+    """The triangles (k, 3, 2) of a constrained Delaunay triangulation of the polygon (shapely >= 2.1): they tile
+    it exactly."""
     parts = shapely.get_parts(shapely.constrained_delaunay_triangles(shape))
     return np.array([shapely.get_coordinates(t)[:3] for t in parts])
 
