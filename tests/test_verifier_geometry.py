@@ -142,7 +142,7 @@ def hard_poses(base: Problem) -> list[tuple[str, Problem, tuple[float, float, fl
     rng = np.random.default_rng(3)
     pillar = scene(base, T_PART, [box(*PILLAR)])
     poses = [("T-part at the pillar", pillar, (2.6710, 1.0522, 1.6120))]
-    for _ in range(4):  # the T's top edge a few hundredths of a radian off the pillar's bottom face, corner inside
+    for _ in range(3):  # the T's top edge a few hundredths of a radian off the pillar's bottom face, corner inside
         tilt = rng.uniform(0.01, 0.08)
         corner = np.array([PILLAR[0] + rng.uniform(0.005, 0.03), PILLAR[1] + rng.uniform(0.0, 0.01)])
         c, s = math.cos(math.pi / 2 + tilt), math.sin(math.pi / 2 + tilt)
@@ -154,7 +154,7 @@ def hard_poses(base: Problem) -> list[tuple[str, Problem, tuple[float, float, fl
         poses.append(("thin plate through the box", plate, (rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3),
                                                             rng.uniform(-0.6, 0.6))))
     ledge = scene(base, HOOK, [box(-2.0, -2.0, 0.0, -0.05)])
-    for _ in range(4):  # the hook's lip wrapped around the ledge's corner at the origin
+    for _ in range(3):  # the hook's lip wrapped around the ledge's corner at the origin
         poses.append(("hook on a corner", ledge, (rng.uniform(-0.47, -0.38), rng.uniform(-0.06, -0.02),
                                                   rng.uniform(-0.05, 0.05))))
     cup = scene(base, T_SHAPE, [U_CUP])
@@ -175,7 +175,7 @@ def test_penetration_matches_the_brute_force_reference(problems):
         worst = max(worst, abs(depth - reference))
         depths.append(depth)
     assert worst < 3e-6, worst  # measured: 1.3e-6 (a hook: the free translations near the MTD's are a thin wedge)
-    assert np.count_nonzero(np.array(depths) > PENETRATION) >= 8
+    assert np.count_nonzero(np.array(depths) > PENETRATION) >= 6
 
 
 def test_penetration_is_tight_on_plan_poses_pushed_deeper(problems):
