@@ -1,10 +1,15 @@
 """An independent plan checker: does a trajectory obey the geometry and quasistatic mechanics of its problem?
 
-It reads only the Problem and the Trajectory (see cmg_ompl.trajectory for the step semantics), recomputes the
-environment contacts from the geometry and solves its own linear programs (cmg_ompl.equilibrium, scipy's HiGHS); it
-shares no code with the planner's integration or QP solvers, and ignores the forces and contact modes recorded in
-the file (they appear in failure messages only). The search's goal test uses the same equilibrium LP, so a plan the
-planner calls solved rests at its end by the verifier's own measure.
+It reads only the Problem and the Trajectory (see cmg_ompl.trajectory for the step semantics) and ignores the forces
+and contact modes recorded in the file (they appear in failure messages only). Its geometry is its own
+(cmg_ompl.verifier_geometry, on shapely): poses, twists and interpolation, penetration depth, environment contacts,
+finger clearance and the object's edge normals, computed from the raw vertices of the task; none of the planner's
+se2, polygons (beyond the vertices), contacts, mechanics QP, integration or search code runs in a check. It shares
+with the planner: the task parser (Problem: vertices, friction, fingers, goal ellipse, bounds), the constants of
+mechanics.Physics (weight, friction coefficients, finger force limit, the limit surface's f_max and m_max), the
+equilibrium LP (cmg_ompl.equilibrium: balance_residual, load_wrench, slack), which the search's goal test and task
+validation also call, so that a plan the planner calls solved rests at its end by the verifier's own measure, the
+Mode vocabulary and the tolerances (docs/design.md, "What the verifier shares").
 
 Checks, each failure named by a stable code:
 
@@ -13,7 +18,8 @@ Checks, each failure named by a stable code:
 - ``goal``: a plan marked solved ends inside the goal ellipse (Problem.in_goal). An unsolved plan, the path to the
   node closest to the goal, is checked in every other respect: valid, it is executable but stops short of the goal
   (Report.complete is False).
-- ``penetration``: every pose penetrates the obstacles by at most tolerances.PENETRATION.
+- ``penetration``: every pose penetrates the obstacles by at most tolerances.PENETRATION (verifier_geometry.penetration:
+  per obstacle the minimum translation distance, the largest over obstacles).
 - ``jump``: consecutive poses are one integration step apart: the body twist xi = log(q_k^-1 q_k+1) has Euclidean
   length |xi| <= max_step = h + STEP_SLACK, where h is the plan's own step length (Trajectory.step_length, the
   default h when the file does not say): the planner's steered twist has length h, plus the QP's depth correction
@@ -28,12 +34,12 @@ Checks, each failure named by a stable code:
   ``finger-edge`` one of those edges is allowed (not forbidden); ``finger-normal`` the normal equals the inward
   normal of such an allowed edge within FINGER_ON_EDGE; ``finger-workspace`` the world point lies in the finger's
   workspace box (within GEOMETRY_EPS); ``finger-clearance`` the finger square is clear of the environment
-  (Environment.square_clear).
+  (verifier_geometry.square_clear).
 - ``finger-moved``: between two steps with different poses the fingers (index, point, normal) are the same, within
   SAME_POSE per coordinate: fingers stay fixed on the moving object.
 - ``start-equilibrium`` and ``final-equilibrium``: the object rests at the first and at the last pose: the fingers
   of that step and every environment contact detected there, all sticking, balance the load at rest
-  (equilibrium.rest_residual: gravity in the vertical plane; on the table the zero wrench, so any pose rests).
+  (equilibrium.balance_residual: gravity in the vertical plane; on the table the zero wrench, so any pose rests).
 - ``at-rest``: a solved plan whose goal says ``at_rest`` ends held by the environment alone, as if the fingers let
   go: the same balance at the last pose with no fingers.
 - ``relocation-equilibrium``: at a relocation (the same pose, different fingers) the fingers that stay (the same
@@ -42,8 +48,8 @@ Checks, each failure named by a stable code:
   surface, in particular the zero wrench of forces all zero, so a tabletop relocation always holds.
 - ``penetrating-motion`` and ``quasistatic``: every motion step (below).
 
-The motion k -> k + 1 with twist xi. The contacts detected at q_k (Environment.contacts, object frame: point p,
-inward normal n, signed distance d) behave as the motion says. The object's material point at p moves with
+The motion k -> k + 1 with twist xi. The contacts detected at q_k (verifier_geometry.contacts, object frame: point
+p, inward normal n, signed distance d) behave as the motion says. The object's material point at p moves with
 u = (vx - omega p_y, vy + omega p_x), normal velocity vn = u . n, tangential vt = u . t, t = (n_y, -n_x). With the
 velocity tolerance tol = VELOCITY_ABSOLUTE + VELOCITY_RELATIVE |xi| (1e-5 covers the planner QP's residual on its
 mode equalities; 1e-3 of the step is far below a real slide):
@@ -78,8 +84,8 @@ from typing import Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 
-from . import se2
-from .equilibrium import balance_residual, load_wrench, rest_residual, slack
+from . import verifier_geometry
+from .equilibrium import balance_residual, load_wrench, slack
 from .mechanics import Physics
 from .modes import Mode
 from .problem import Problem
@@ -202,7 +208,7 @@ def _fmt(values) -> str:
 def pose_gap(q1: ArrayLike, q2: ArrayLike) -> float:
     """max(|dx|, |dy|, |wrap(dtheta)|)."""
     delta = np.asarray(q2, dtype=float) - np.asarray(q1, dtype=float)
-    return float(max(abs(delta[0]), abs(delta[1]), abs(se2.wrap_angle(delta[2]))))
+    return float(max(abs(delta[0]), abs(delta[1]), abs(verifier_geometry.wrap(delta[2]))))
 
 
 def _check_plan(problem: Problem, trajectory: Trajectory) -> list[Failure]:
@@ -225,7 +231,7 @@ def _check_plan(problem: Problem, trajectory: Trajectory) -> list[Failure]:
 
 
 def _check_pose(problem: Problem, k: int, step: Step) -> list[Failure]:
-    depth = problem.environment.penetration(problem.obj, step.q)
+    depth = verifier_geometry.penetration(problem, step.q)
     if depth > PENETRATION:
         return [Failure(k, "penetration", f"the object at {_fmt(step.q)} penetrates the obstacles by {depth:.4g} "
                                           f"(> {PENETRATION:g})")]
@@ -246,14 +252,14 @@ def _check_fingers(problem: Problem, k: int, step: Step) -> list[Failure]:
             failures.append(Failure(k, "finger-index", f"finger {finger.finger} is listed twice"))
         seen.add(finger.finger)
         failures.extend(_check_placement(problem, k, finger.finger, np.array(finger.p), np.array(finger.n)))
-    world = se2.to_world_arrays(step.q, np.array([f.p for f in step.fingers], dtype=float).reshape(-1, 2))
+    world = verifier_geometry.to_world(step.q, [f.p for f in step.fingers])
     if spec.workspaces is not None:
         for finger, point in zip(step.fingers, world):
             if 0 <= finger.finger < spec.count and not _in_box(point, spec.workspaces[finger.finger]):
                 failures.append(Failure(k, "finger-workspace", f"finger {finger.finger} at world {_fmt(point)} is "
                                                                f"outside its workspace "
                                                                f"{_fmt(spec.workspaces[finger.finger])}"))
-    clear = problem.environment.square_clear(world.tolist(), spec.size)
+    clear = verifier_geometry.square_clear(problem, world, spec.size)
     for finger, point, ok in zip(step.fingers, world, clear):
         if not ok:
             failures.append(Failure(k, "finger-clearance", f"finger {finger.finger}'s square of side {spec.size:g} "
@@ -287,11 +293,12 @@ def _check_placement(problem: Problem, k: int, index: int, p: np.ndarray, n: np.
     if not allowed:
         return [Failure(k, "finger-edge", f"finger {index} at {_fmt(p)} is on forbidden edge(s) "
                                           f"{', '.join(map(str, touched.tolist()))}")]
-    errors = [float(np.linalg.norm(n - problem.obj.inward_normals[e])) for e in allowed]
+    inward = verifier_geometry.object_inward_normals(problem)
+    errors = [float(np.linalg.norm(n - inward[e])) for e in allowed]
     if min(errors) > FINGER_ON_EDGE:
         best = allowed[int(np.argmin(errors))]
         return [Failure(k, "finger-normal", f"finger {index} has normal {_fmt(n)}, edge {best}'s inward normal is "
-                                            f"{_fmt(problem.obj.inward_normals[best])} (off by {min(errors):.3g})")]
+                                            f"{_fmt(inward[best])} (off by {min(errors):.3g})")]
     return []
 
 
@@ -322,7 +329,7 @@ def _check_transition(problem: Problem, physics: Physics, k: int, a: Step, b: St
     """The move from step k to step k + 1: a relocation, a jump, or a motion."""
     if pose_gap(a.q, b.q) <= SAME_POSE:
         return [] if same_fingers(a, b) else _check_relocation(problem, physics, k, a, b)
-    xi = se2.body_twist(a.q, b.q)
+    xi = verifier_geometry.body_twist(a.q, b.q)
     length = float(np.linalg.norm(xi))
     if length > max_step:
         return [Failure(k, "jump", f"poses {_fmt(a.q)} and {_fmt(b.q)} are a twist of length {length:.4g} apart "
@@ -347,7 +354,7 @@ def interpolation_times(xi: np.ndarray) -> np.ndarray:
 
 def _check_interpolation(problem: Problem, k: int, a: Step, b: Step, xi: np.ndarray) -> list[Failure]:
     times = interpolation_times(xi)
-    depths = [problem.environment.penetration(problem.obj, se2.interpolate(a.q, b.q, t)) for t in times]
+    depths = [verifier_geometry.penetration(problem, verifier_geometry.interpolate(a.q, b.q, t)) for t in times]
     worst = int(np.argmax(depths))
     if depths[worst] > PENETRATION_INTERPOLATED:
         return [Failure(k, "interpolation", f"the motion to step {k + 1} penetrates the obstacles by "
@@ -398,10 +405,19 @@ def _mode_text(modes) -> str:
     return ", ".join(f"{n} {mode}" for mode, n in sorted(counts.items())) or "none"
 
 
+def _rest_residual(problem: Problem, physics: Physics, q: ArrayLike, finger_points: np.ndarray,
+                   finger_normals: np.ndarray) -> float:
+    """The best wrench residual of the object at rest at q under these fingers (object frame) and every environment
+    contact the verifier's geometry detects there, all sticking, against the load at rest."""
+    contacts = verifier_geometry.contacts(problem, q)
+    return balance_residual(physics, finger_points, finger_normals, contacts.points, contacts.normals,
+                            (Mode.FIXED,) * len(contacts), load_wrench(physics, float(q[2]), None))
+
+
 def _check_relocation(problem: Problem, physics: Physics, k: int, a: Step, b: Step) -> list[Failure]:
     """The fingers that stay and every detected contact, sticking, hold the object still while the others move."""
     kept = kept_fingers(a, b)
-    residual = rest_residual(problem, physics, a.q, *_finger_arrays(a, kept))
+    residual = _rest_residual(problem, physics, a.q, *_finger_arrays(a, kept))
     if residual > slack(physics):
         indices = ", ".join(str(a.fingers[i].finger) for i in kept) or "none"
         return [Failure(k, "relocation-equilibrium", f"while fingers relocate, the fingers that stay (index {indices}) "
@@ -423,7 +439,7 @@ def _check_ends(problem: Problem, physics: Physics, trajectory: Trajectory) -> l
     failures = []
     for k, check, which, step, with_fingers in ends:
         points, normals = _finger_arrays(step) if with_fingers else (np.zeros((0, 2)), np.zeros((0, 2)))
-        residual = rest_residual(problem, physics, step.q, points, normals)
+        residual = _rest_residual(problem, physics, step.q, points, normals)
         if residual > slack(physics):
             holders = f"its {len(step.fingers)} finger(s) and" if with_fingers else "the fingers let go:"
             failures.append(Failure(k, check, f"the object is not in static equilibrium at the {which} pose "
@@ -435,18 +451,18 @@ def _check_ends(problem: Problem, physics: Physics, trajectory: Trajectory) -> l
 def _check_motion(problem: Problem, physics: Physics, k: int, step: Step, xi: np.ndarray) -> list[Failure]:
     """The contacts at step k behave as the twist says, and forces exist for that behaviour (module docstring)."""
     q = np.asarray(step.q, dtype=float)
-    contacts = problem.environment.contacts(problem.obj, q).in_object_frame(q)
+    contacts = verifier_geometry.contacts(problem, q)
     env_points, env_normals = contacts.points, contacts.normals
     vn, vt = contact_velocities(env_points, env_normals, xi)
     tol = velocity_tolerance(xi)
     failures = []
-    bounds = -np.maximum(contacts.gaps, 0.0) - tol
+    bounds = -np.maximum(contacts.distances, 0.0) - tol
     for i in np.flatnonzero(vn < bounds).tolist():
         failures.append(Failure(k, "penetrating-motion",
                                 f"the contact at object point {_fmt(env_points[i])} (normal "
-                                f"{_fmt(env_normals[i])}, distance {contacts.gaps[i]:.3g}) moves into the "
+                                f"{_fmt(env_normals[i])}, distance {contacts.distances[i]:.3g}) moves into the "
                                 f"environment at vn = {vn[i]:.3g}, below -max(d, 0) - tol = {bounds[i]:.3g}"))
-    modes = infer_modes(vn, vt, contacts.gaps, tol)
+    modes = infer_modes(vn, vt, contacts.distances, tol)
     points, normals = _finger_arrays(step)
     wrench = load_wrench(physics, float(q[2]), xi)
     residual = balance_residual(physics, points, normals, env_points, env_normals, modes, wrench)
