@@ -137,9 +137,9 @@ def _results(specs: list[RunSpec], jobs: int | None, scheduler: str | None) -> I
         return
     from distributed import as_completed
 
-    from .sweep import _client
+    from .sweep import dask_client
 
-    with _client(jobs, scheduler) as client:
+    with dask_client(jobs, scheduler) as client:
         pending = dict(zip(client.map(execute, specs, pure=False), specs))
         for future in as_completed(list(pending)):
             spec = pending.pop(future)

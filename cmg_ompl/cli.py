@@ -547,7 +547,7 @@ def _benchmark(args) -> int:
     try:
         rows = benchmark(tasks, configs, runs=args.runs, time_limit=args.time_limit, memory_limit=args.memory_limit,
                          out=args.out, logs=args.logs, jobs=args.jobs, scheduler=args.scheduler,
-                         on_progress=_progress_printer())
+                         on_progress=_progress_printer([]))
     except ResultsError as error:
         raise UsageError(f"--out {error}") from None
     print(_benchmark_summary(rows))

@@ -164,7 +164,7 @@ def quiet_dask(level: int = logging.ERROR) -> None:
 
 
 def dask_setup(worker: Any) -> None:
-    """Dask's preload hook, run as each worker of _client's LocalCluster starts: the worker ignores SIGINT (a
+    """Dask's preload hook, run as each worker of dask_client's LocalCluster starts: the worker ignores SIGINT (a
     terminal's Ctrl-C reaches the whole process group, and only the client is to shut the cluster down) and logs
     nothing (a run's error reaches its summary row; the messages of an interrupted sweep's shutdown, cancelled
     runs and closed connections, are no news)."""
@@ -183,7 +183,7 @@ def _sigint_blocked() -> Iterator[None]:
 
 
 @contextmanager
-def _client(jobs: int | None, scheduler: str | None) -> Iterator[Any]:
+def dask_client(jobs: int | None, scheduler: str | None) -> Iterator[Any]:
     """A Dask client on the given scheduler, or on a new LocalCluster of `jobs` single-threaded processes set up by
     dask_setup (its dashboard on a free port: None would still claim 8787, dask/distributed#8136)."""
     from distributed import Client, LocalCluster
@@ -205,7 +205,7 @@ def stream(runs: list[Run], *, jobs: int | None = None, scheduler: str | None = 
         return
     from distributed import as_completed
 
-    with _client(jobs, scheduler) as client:
+    with dask_client(jobs, scheduler) as client:
         pending = dict(zip(client.map(execute, runs, pure=False), runs))
         for future in as_completed(list(pending)):
             run = pending.pop(future)
