@@ -5,7 +5,7 @@ Measured (wall time per call, median over --repeat timed calls after a warm-up c
   * closest_feasible_velocity per QP backend (daqp, proxqp, quadprog) on the cases of bench_qp: vertical plane with
     2 fingers and 2 or 4 environment contacts, tabletop with 1 finger (on the block's right side) and 2 contacts;
     the samples cycle over every enumerated mode and 3 desired twists of length 0.2;
-  * static_equilibrium per backend on the two vertical cases;
+  * static equilibrium (the LP of equilibrium, solver-independent) on the two vertical cases;
   * one forward-integration step: forward_integrate on problem 1, the block pushed along the floor toward the wall
     by a finger on its right side under mode ('left', 'left') (the floor contacts slide along -x), from the start
     to x = 1.2; the total time of a run divided by its number of motion steps;
@@ -33,8 +33,8 @@ import numpy as np  # noqa: E402
 
 from benchmarks.bench_geometry import POSES  # noqa: E402
 from benchmarks.bench_modes import REALISTIC  # noqa: E402
-from benchmarks.bench_qp import BACKENDS, ENV, FINGER_NORMALS, FINGER_POINTS, TABLETOP, VERTICAL  # noqa: E402
-from cmg_ompl import mechanics  # noqa: E402
+from benchmarks.bench_qp import (BACKENDS, ENV, FINGER_NORMALS, FINGER_POINTS, TABLETOP, VERTICAL,  # noqa: E402
+                                  closest_feasible_velocity, rest_residual)
 from cmg_ompl.fingers import Finger  # noqa: E402
 from cmg_ompl.integrate import World, forward_integrate  # noqa: E402
 from cmg_ompl.mechanics import Physics  # noqa: E402
@@ -78,18 +78,15 @@ def qp_rows(repeat: int) -> list[tuple]:
     for solver in BACKENDS:
         for plane, physics, f_points, f_normals, points, normals, label in cases:
             modes = enumerate_modes(points, normals)
-            calls = [lambda mode=mode, v=v: mechanics.closest_feasible_velocity_arrays(
-                physics, 0.0, f_points, f_normals, points, normals, np.zeros(len(points)), mode, v, solver=solver)
-                for mode in modes for v in desired]
+            calls = [lambda mode=mode, v=v: closest_feasible_velocity(physics, f_points, f_normals, points, normals,
+                                                                      mode, v, solver)
+                     for mode in modes for v in desired]
             rows.append((f"closest_feasible_velocity, {solver}", f"{plane}, {label}, {len(modes)} modes x 3 twists",
                          cycled_median_us(calls, repeat), QP_TARGET))
-    for solver in BACKENDS:
-        for n_env in (2, 4):
-            points, normals = ENV[n_env]
-            call = lambda: mechanics.static_equilibrium_arrays(VERTICAL, 0.0, FINGER_POINTS, FINGER_NORMALS, points,
-                                                               normals, solver=solver)
-            rows.append((f"static_equilibrium, {solver}", f"vertical, 2 fingers + {n_env} env",
-                         cycled_median_us([call], repeat), None))
+    for n_env in (2, 4):
+        points, normals = ENV[n_env]
+        rows.append(("static equilibrium, LP", f"vertical, 2 fingers + {n_env} env",
+                     cycled_median_us([lambda: rest_residual(VERTICAL, points, normals)], repeat), None))
     return rows
 
 

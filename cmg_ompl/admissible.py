@@ -1,7 +1,7 @@
 """Tasks that cannot start or cannot end: the physical checks a task file must pass after its schema.
 
-- The start must be at rest: the start fingers and the environment hold the object (equilibrium.held). On the
-  table every pose is at rest.
+- The start must be at rest: the start fingers and the environment hold the object against the plane's load at
+  rest (equilibrium.rest_residual). On the table that load is zero, so every pose is at rest.
 - The goal region must hold a pose free of penetration: the nominal goal, then a grid over the ellipse (GRID values
   per bounded axis, FREE_GRID over the sampling bounds on each free axis), within the bounds (goal_poses).
 """
@@ -29,9 +29,8 @@ FREE_GRID = 24
 
 
 def start_fault(problem: Problem) -> str | None:
-    """Why the object cannot rest at the start under its start fingers, or None when it can."""
-    if problem.plane == "tabletop":
-        return None
+    """Why the object cannot rest at the start under its start fingers, or None when it can (always on the table,
+    whose load at rest is zero)."""
     physics = Physics.from_problem(problem)
     points, directions = finger_arrays(initial_fingers(problem))
     residual = rest_residual(problem, physics, problem.start, points, directions)

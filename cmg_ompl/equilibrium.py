@@ -16,6 +16,7 @@ import highspy
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .contact_models import coulomb_generators
 from .mechanics import Physics
 from .modes import Mode
 
@@ -28,33 +29,20 @@ residuals of 1e-6 relative to 1 + its largest bound (up to 1e-4 with a finger li
 are rescaled after the solve, which scales the residual too; a real violation (a finger pulling, a force limit or
 friction cone exceeded by 1 %) leaves a residual of 1e-2 of the load or more."""
 
-_GENERATOR_SIGNS = {Mode.FIXED: (1.0, -1.0), Mode.RIGHT: (-1.0,), Mode.LEFT: (1.0,), Mode.SEPARATE: ()}
-"""The friction-cone edges n + s mu t a contact's force may combine, by mode: sliding right (+t) pushes back along
--t, so its force lies on the edge n - mu t."""
-
-
 def load_wrench(physics: Physics, theta: float, xi: np.ndarray | None) -> np.ndarray:
-    """The body-frame wrench the contacts must supply: vertical, (R(theta)^T (0, weight), 0); tabletop at twist xi,
-    A^-1 xi / sqrt(xi^T A^-1 xi) with A^-1 = diag(f_max^2, f_max^2, m_max^2); tabletop at rest (xi None) or on a
-    frictionless table, zero."""
-    if physics.plane == "vertical":
-        return np.array([physics.weight * math.sin(theta), physics.weight * math.cos(theta), 0.0])
-    if xi is None:
-        return np.zeros(3)
-    scaled = np.array([physics.ls_force ** 2, physics.ls_force ** 2, physics.ls_moment ** 2]) * xi
-    norm = math.sqrt(float(xi @ scaled))
-    return scaled / norm if norm > 0.0 else np.zeros(3)
+    """The body-frame wrench the contacts must supply at angle theta and twist xi (None: at rest), as the plane
+    model gives it (planes.Plane.load_wrench)."""
+    return physics.plane.load_wrench(physics, theta, xi)
 
 
-def _force_directions(normals: np.ndarray, mu: float, modes: tuple[Mode, ...]) -> tuple[list[int], np.ndarray]:
-    """The cone generators each contact's force is a nonnegative combination of (_GENERATOR_SIGNS), and the contact
-    each belongs to."""
+def _force_directions(normals: np.ndarray, generators) -> tuple[list[int], np.ndarray]:
+    """The cone generators each contact's force is a nonnegative combination of (generators(i, n) for contact i with
+    normal n), and the contact each belongs to."""
     owners, directions = [], []
-    for i, (n, mode) in enumerate(zip(np.asarray(normals, dtype=float).reshape(-1, 2), modes)):
-        t = np.array([n[1], -n[0]])
-        for sign in _GENERATOR_SIGNS[mode]:
+    for i, n in enumerate(np.asarray(normals, dtype=float).reshape(-1, 2)):
+        for direction in generators(i, n):
             owners.append(i)
-            directions.append(n + sign * mu * t)
+            directions.append(direction)
     return owners, np.array(directions).reshape(-1, 2)
 
 
@@ -69,26 +57,28 @@ def balance_residual(physics: Physics, finger_points: ArrayLike, finger_normals:
     """min ||sum of contact wrenches - wrench||_inf over admissible forces, by linear programming (inf if HiGHS
     fails).
 
-    Forces are nonnegative amounts of cone generators (_force_directions): fingers sticking with mu_finger and
-    f_n (the sum of a finger's two amounts) <= finger_fn_max, environment contacts by env_modes with mu_env.
+    Forces are nonnegative amounts of cone generators (_force_directions): the finger model's (today sticking with
+    mu_finger, f_n = the sum of a finger's amounts <= its limit), environment contacts Coulomb by env_modes with
+    mu_env.
     Object frame; wrenches about the object's origin.
     """
     finger_points = np.asarray(finger_points, dtype=float).reshape(-1, 2)
     env_points = np.asarray(env_points, dtype=float).reshape(-1, 2)
-    finger_owners, finger_dirs = _force_directions(finger_normals, physics.mu_finger,
-                                                   (Mode.FIXED,) * len(finger_points))
-    env_owners, env_dirs = _force_directions(env_normals, physics.mu_env, env_modes)
+    finger = physics.finger
+    finger_owners, finger_dirs = _force_directions(finger_normals, lambda i, n: finger.generators(n))
+    env_owners, env_dirs = _force_directions(env_normals,
+                                             lambda i, n: coulomb_generators(n, env_modes[i], physics.mu_env))
     columns = np.hstack([_wrench_columns(finger_points[finger_owners], finger_dirs),
                          _wrench_columns(env_points[env_owners], env_dirs)])
     m = columns.shape[1]
     residual = -np.ones((3, 1))
     a_ub = [np.hstack([columns, residual]), np.hstack([-columns, residual])]
     b_ub = [wrench, -wrench]
-    if math.isfinite(physics.finger_fn_max):
+    if math.isfinite(finger.normal_limit):
         limits = np.zeros((len(finger_points), m + 1))
         limits[finger_owners, np.arange(len(finger_owners))] = 1.0
         a_ub.append(limits)
-        b_ub.append(np.full(len(finger_points), physics.finger_fn_max))
+        b_ub.append(np.full(len(finger_points), finger.normal_limit))
     cost = np.zeros(m + 1)
     cost[-1] = 1.0
     return _least_cost(cost, np.vstack(a_ub), np.concatenate(b_ub))

@@ -83,8 +83,9 @@ class World:
                      min_tracking: float) -> bool:
         """cos(v, p) >= min_tracking, p = mode_velocity(v_desired): the twist v follows the motion the mode allows
         toward the target; false when that motion is shorter than ZERO_VELOCITY (its direction is then noise).
-        Always true with min_tracking -1, and in the vertical plane, where eq. 5's twist is p whatever the fingers."""
-        if min_tracking <= -1.0 or self.physics.plane == "vertical":
+        Always true with min_tracking -1, and in a separable plane (the vertical), where eq. 5's twist is p whatever
+        the fingers."""
+        if min_tracking <= -1.0 or self.physics.plane.separable:
             return True
         p = self.mode_velocity(q, contacts, modes, v_desired)
         if p is None:

@@ -70,14 +70,18 @@ def _normalized(x: np.ndarray) -> np.ndarray:
     return x / np.sqrt(np.einsum("...i,...i->...", x, x))[..., None]
 
 
+def contact_rows(point, normal) -> tuple[list[float], list[float]]:
+    """The rows a, b of one contact (plain floats): a . v its normal, b . v its tangential velocity."""
+    (px, py), (nx, ny) = point, normal
+    return [nx, ny, px * ny - py * nx], [ny, -nx, px * -nx - py * ny]  # t = (n_y, -n_x)
+
+
 def velocity_rows(points: ArrayLike, normals: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
-    """Rows A, B (n, 3) with a_i . v the normal and b_i . v the tangential velocity of contact i."""
-    p = np.asarray(points, dtype=float).reshape(-1, 2)
-    n = np.asarray(normals, dtype=float).reshape(-1, 2)
-    t = np.column_stack([n[:, 1], -n[:, 0]])
-    a = np.column_stack([n, p[:, 0] * n[:, 1] - p[:, 1] * n[:, 0]])
-    b = np.column_stack([t, p[:, 0] * t[:, 1] - p[:, 1] * t[:, 0]])
-    return a, b
+    """Rows A, B (n, 3) with a_i . v the normal and b_i . v the tangential velocity of contact i (contact_rows)."""
+    rows = [contact_rows(p, n) for p, n in zip(np.asarray(points, dtype=float).reshape(-1, 2).tolist(),
+                                                np.asarray(normals, dtype=float).reshape(-1, 2).tolist())]
+    return (np.array([a for a, _ in rows], dtype=float).reshape(-1, 3),
+            np.array([b for _, b in rows], dtype=float).reshape(-1, 3))
 
 
 def distinct_circles(planes: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

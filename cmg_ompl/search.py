@@ -261,7 +261,7 @@ class Search:
         the twist of eq. 5 is the desired twist projected on the mode's velocity constraints, whatever the fingers,
         and on the table with min_tracking a motion must follow that projection (World.follows_mode), so either way
         a projection shorter than ZERO_VELOCITY toward every target makes relocating them futile."""
-        if self.world.physics.plane != "vertical" and self.settings.min_tracking <= -1.0:
+        if not self.world.physics.plane.separable and self.settings.min_tracking <= -1.0:
             return True
         for target in targets:
             v = self.world.mode_velocity(node.q, node.contacts, mode, steered_twist(node.q, target, self.settings.h))

@@ -3,7 +3,8 @@
 The margin rho is the half-side of the largest cube of disturbance wrenches the contacts can take on top of their
 load, with the same contacts, modes, friction cones and finger force limits (docs/design.md, "Stability margin"):
 every world-axis force with |f_x|, |f_y| <= rho weight and every moment with |m| <= rho weight length. The load is
-the wrench the contacts supply in the undisturbed motion (mechanics: gravity's opposite, or the table's friction).
+the wrench the contacts supply in the undisturbed motion, the plane model's load (planes: gravity's opposite, or the
+table's friction).
 """
 
 from __future__ import annotations
@@ -14,12 +15,15 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 
+from cmg_ompl.contact_qp import Forces, check_modes, force_model, least_forces
 from cmg_ompl.contacts import LocalContacts, Pair
-from cmg_ompl.mechanics import (Forces, Physics, check_modes, force_model, gravity_wrench, least_forces,
-                                limit_surface_gradient)
+from cmg_ompl.mechanics import Physics
 from cmg_ompl.modes import Mode
 from cmg_ompl.qp import DEFAULT_SOLVER
 
+_OPTIMAL, _UNBOUNDED = 0, 3
+"""scipy.optimize.linprog's statuses for an optimum and for an unbounded problem (no disturbance of the cube breaks
+the contacts)."""
 
 _CUBE = np.array([[sx, sy, sm] for sx in (-1.0, 1.0) for sy in (-1.0, 1.0) for sm in (-1.0, 1.0)])
 """The 8 vertices of the unit cube |f_x|, |f_y|, |m| <= 1: the L-infinity ball of disturbances."""
@@ -33,20 +37,12 @@ def _disturbances(physics: Physics, theta: float, length: float) -> np.ndarray:
     return physics.weight * np.column_stack([c * sx + s * sy, c * sy - s * sx, length * sm])
 
 
-def _supplied_wrench(physics: Physics, theta: float, v) -> np.ndarray:
-    """The wrench the contacts supply in the undisturbed motion: (R^T (0, weight), 0) against gravity in the vertical
-    plane; A^-1 v / |v|_A^-1 against the table's friction at twist v in the tabletop plane (zero at rest)."""
-    if physics.plane == "tabletop":
-        return limit_surface_gradient(physics, np.asarray(v, dtype=float))
-    return np.array(gravity_wrench(physics, theta))
-
-
 def _margin_problem(physics: Physics, theta: float, fingers: Sequence[Pair], env: LocalContacts,
                     modes: Sequence[Mode], v, length: float) -> tuple[Forces, np.ndarray, np.ndarray]:
     """The force columns of the mode, the supplied wrench w and the 8 disturbance vertices d_k."""
     check_modes(env.pairs, modes)
-    forces = force_model(physics, fingers, env.pairs, tuple(modes))
-    return forces, _supplied_wrench(physics, theta, v), _disturbances(physics, theta, length)
+    forces = force_model(physics.finger, physics.mu_env, fingers, env.pairs, tuple(modes))
+    return forces, physics.plane.load_wrench(physics, theta, v), _disturbances(physics, theta, length)
 
 
 def stability_margin(physics: Physics, theta: float, fingers: Sequence[Pair], env: LocalContacts,
@@ -70,9 +66,9 @@ def stability_margin(physics: Physics, theta: float, fingers: Sequence[Pair], en
     result = linprog(cost, A_ub=G if len(G) else None, b_ub=np.tile(forces.h, n) if len(G) else None,
                      A_eq=A, b_eq=np.tile(w, n), bounds=(0.0, None), method="highs",
                      options={"presolve": False})  # HiGHS's presolve may leave "unbounded or infeasible" open
-    if result.status == 3:
+    if result.status == _UNBOUNDED:
         return math.inf
-    return max(0.0, float(result.x[-1])) if result.status == 0 else None
+    return max(0.0, float(result.x[-1])) if result.status == _OPTIMAL else None
 
 
 def margin_reaches(physics: Physics, theta: float, fingers: Sequence[Pair], env: LocalContacts, modes: Sequence[Mode],

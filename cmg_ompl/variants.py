@@ -29,6 +29,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .errors import ProblemError
+from .planes import PLANES
 from .problem import Problem, parse_problem
 
 Task = dict[str, Any]
@@ -58,7 +59,8 @@ def _object_vertices(task: Task) -> np.ndarray:
 def _depth(task: Task, theta: float) -> float:
     """How far the object's lowest vertex lies below its origin at orientation theta; 0 on the table plane, where
     nothing rests on anything below it."""
-    if task["plane"] != "vertical":
+    plane = PLANES.get(task.get("plane"))
+    if plane is None or not plane.gravity_in_plane:
         return 0.0
     vertices = _object_vertices(task)
     return float(-(math.sin(theta) * vertices[:, 0] + math.cos(theta) * vertices[:, 1]).min())

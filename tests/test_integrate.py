@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from cmg_ompl import se2
+from cmg_ompl.contact_models import PointFinger
 from cmg_ompl.fingers import Finger, fingers_ok
 from cmg_ompl.contacts import Contacts
 from cmg_ompl.integrate import Stepping, Stop, World, forward_integrate, match_contacts
@@ -74,7 +75,8 @@ def fig2():
     problem = load_benchmark("p2_pick_blade")
     # The Fig. 2 run had no finger force limit (docs/original_code.md §3.4: f_max None). P2's forbidden edges do not
     # matter: the fingers are given.
-    world = world_of(problem, dataclasses.replace(Physics.from_problem(problem), finger_fn_max=math.inf))
+    physics = Physics.from_problem(problem)
+    world = world_of(problem, dataclasses.replace(physics, finger=PointFinger(physics.finger.mu, math.inf)))
     q = np.array([-2.3, 2.2, 0.0])
     fingers = (Finger(0, 2, (-0.8, 0.2), (0.0, -1.0)), Finger(1, 0, (-0.8, -0.2), (0.0, 1.0)))
     return world, q, fingers

@@ -1,4 +1,5 @@
-"""Quasistatic mechanics: the eq. 5 QP, static equilibrium, the limit surface, and solver-failure handling.
+"""Quasistatic mechanics: the eq. 5 QP, the limit surface, and solver-failure handling (static equilibrium, the
+LP: test_equilibrium.py).
 
 Reference values are docs/original_code.md §3.3 (the original mechanics.py run unchanged). Where the original returned
 v = 0 because its QP failed, we expect Solution(feasible=False). Tabletop rows are checked for the physics of OUR
@@ -21,10 +22,12 @@ from scipy.integrate import dblquad
 
 from cmg_ompl import mechanics as m
 from cmg_ompl import qp
+from cmg_ompl.contact_models import PointFinger
+from cmg_ompl.contact_qp import force_model, least_forces
 from cmg_ompl.contacts import LocalContacts
-from cmg_ompl.mechanics import (EPS, Physics, closest_feasible_velocity_arrays, mean_distance,
-                                static_equilibrium_arrays)
+from cmg_ompl.mechanics import Physics, closest_feasible_velocity, mean_distance
 from cmg_ompl.modes import enumerate_modes
+from cmg_ompl.planes import EPS, TABLETOP, VERTICAL
 from cmg_ompl.qp import qpsolvers_
 
 from conftest import load_benchmark
@@ -36,35 +39,28 @@ UNIT_SQUARE_MEAN = (math.sqrt(2.0) + math.asinh(1.0)) / 6.0  # mean distance fro
 
 def vertical(f_max=math.inf, mu_env=0.3, mu_finger=0.8) -> Physics:
     """The original's vertical-plane constants (docs/original_code.md §1.0): weight 10, mu_env 0.3, mu_finger 0.8."""
-    return Physics("vertical", 10.0, mu_env, mu_finger, f_max, 0.0, 0.0)
+    return Physics(VERTICAL, 10.0, mu_env, PointFinger(mu_finger, f_max), 0.0, 0.0)
 
 
 def tabletop(f_max=math.inf, support_mu=0.3, r=UNIT_SQUARE_MEAN) -> Physics:
     """A weight-10 object on a table: f_max = support_mu * 10, m_max = f_max * r."""
-    return Physics("tabletop", 10.0, 0.3, 0.8, f_max, 10.0 * support_mu, 10.0 * support_mu * r)
+    return Physics(TABLETOP, 10.0, 0.3, PointFinger(0.8, f_max), 10.0 * support_mu, 10.0 * support_mu * r)
 
 
 def solve(physics, fingers, env, modes, v, solver="proxqp", theta=0.0) -> m.Solution:
     """closest_feasible_velocity with fingers [(point, normal)] and env [(point, normal, distance)]."""
-    return closest_feasible_velocity_arrays(
-        physics, theta,
-        np.array([p for p, _ in fingers], dtype=float).reshape(-1, 2),
-        np.array([n for _, n in fingers], dtype=float).reshape(-1, 2),
-        np.array([p for p, _, _ in env], dtype=float).reshape(-1, 2),
-        np.array([n for _, n, _ in env], dtype=float).reshape(-1, 2),
-        np.array([d for _, _, d in env], dtype=float), tuple(modes), np.asarray(v, dtype=float), solver=solver,
-    )
+    return closest_feasible_velocity(physics, theta, pairs(fingers), local(env), tuple(modes),
+                                     np.asarray(v, dtype=float), solver=solver)
 
 
-def holds(physics, fingers, env, solver="proxqp", theta=0.0) -> bool:
-    """static_equilibrium with fingers [(point, normal)] and env [(point, normal)]."""
-    return static_equilibrium_arrays(
-        physics, theta,
-        np.array([p for p, _ in fingers], dtype=float).reshape(-1, 2),
-        np.array([n for _, n in fingers], dtype=float).reshape(-1, 2),
-        np.array([p for p, _ in env], dtype=float).reshape(-1, 2),
-        np.array([n for _, n in env], dtype=float).reshape(-1, 2), solver=solver,
-    )
+def pairs(contacts) -> list:
+    """(point, normal) pairs of plain floats from [(point, normal, ...)]."""
+    return [(tuple(map(float, c[0])), tuple(map(float, c[1]))) for c in contacts]
+
+
+def local(env) -> LocalContacts:
+    """LocalContacts from [(point, normal, distance)]."""
+    return LocalContacts(pairs(env), [float(d) for _, _, d in env])
 
 
 def wrench(point, normal, force) -> np.ndarray:
@@ -120,13 +116,14 @@ def test_physics_from_problem_reads_every_constant():
         obj=SimpleNamespace(vertices=np.array([(-0.5, -0.5), (0.5, -0.5), (0.5, 0.5), (-0.5, 0.5)])),
     )
     physics = Physics.from_problem(problem)
-    assert physics == Physics("tabletop", 10.0, 0.3, 0.8, math.inf, 5.0, pytest.approx(5.0 * UNIT_SQUARE_MEAN))
+    assert physics == Physics(TABLETOP, 10.0, 0.3, PointFinger(0.8, math.inf), 5.0,
+                              pytest.approx(5.0 * UNIT_SQUARE_MEAN))
 
 
 def test_physics_from_the_tabletop_task_file():
     problem = load_benchmark("p7_planar_passage")
     physics = Physics.from_problem(problem)
-    assert physics.plane == "tabletop" and physics.weight == problem.gravity
+    assert physics.plane is TABLETOP and physics.weight == problem.gravity
     assert physics.ls_force == pytest.approx(problem.support_mu * problem.gravity)
     assert physics.ls_moment == pytest.approx(physics.ls_force * mean_distance(problem.obj.vertices))
 
@@ -137,6 +134,7 @@ BLADE_FINGERS = [((-0.942, 0.2), FROM_ABOVE), ((-0.852, 0.2), FROM_ABOVE)]
 BLADE_ON_TABLE = [((-1.0, -0.2), FLOOR, 0.0), ((1.0, -0.2), FLOOR, 0.0)]
 BLOCK_ON_FLOOR = [((-0.5, -0.2), FLOOR, 0.0), ((0.5, -0.2), FLOOR, 0.0)]
 PUSHER_RIGHT = [((0.5, 0.0), FROM_RIGHT)]
+PINCH = [((0.5, 0.0), FROM_RIGHT), ((-0.5, 0.0), FROM_LEFT)]
 BLOCK_IN_CORNER = [((-0.5, 0.2), LEFT_WALL, 0.0), ((-0.5, -0.2), LEFT_WALL, 0.0), ((-0.5, -0.2), FLOOR, 0.0),
                    ((0.5, -0.2), FLOOR, 0.0)]
 
@@ -183,7 +181,7 @@ def test_facts_qp_rows_forces_balance_gravity(row, solver):
     total = total + sum(wrench(p, n, f) for (p, n, _), f in zip(env, result.env_forces))
     np.testing.assert_allclose(total, [10 * np.sin(theta), 10 * np.cos(theta), 0.0], atol=1e-5)
     fn, ft = result.finger_forces.T
-    assert np.all(fn >= -1e-6) and np.all(np.abs(ft) <= 0.8 * fn + 1e-6) and np.all(fn <= physics.finger_fn_max + 1e-5)
+    assert np.all(fn >= -1e-6) and np.all(np.abs(ft) <= 0.8 * fn + 1e-6) and np.all(fn <= physics.finger.fn_max + 1e-5)
     for mode, (normal, tangential) in zip(modes, result.env_forces):
         if mode == "separate":
             assert normal == pytest.approx(0.0, abs=1e-9) and tangential == pytest.approx(0.0, abs=1e-9)
@@ -194,53 +192,6 @@ def test_facts_qp_rows_forces_balance_gravity(row, solver):
                 assert abs(tangential) <= 0.3 * normal + 1e-6
             else:
                 assert tangential == pytest.approx(friction, abs=1e-6)
-
-
-# ---------------------------------------------------------------- docs/original_code.md §3.3, static equilibrium
-
-PINCH = [((0.5, 0.0), FROM_RIGHT), ((-0.5, 0.0), FROM_LEFT)]
-WALL = [((-0.5, 0.2), LEFT_WALL), ((-0.5, -0.2), LEFT_WALL)]
-BLADE_FLOOR = [((-1.0, -0.2), FLOOR), ((1.0, -0.2), FLOOR)]
-
-FACTS_EQUILIBRIUM_ROWS = {
-    "blade on table": (math.inf, [], BLADE_FLOOR, True),
-    "blade on table, finger on top": (15, [((-0.9, 0.2), FROM_ABOVE)], BLADE_FLOOR, True),
-    "pinch f_max 6": (6, PINCH, [], False),
-    "pinch f_max 6.25 (boundary)": (6.25, PINCH, [], True),
-    "pinch f_max 6.3": (6.3, PINCH, [], True),
-    "pinch f_max 10": (10, PINCH, [], True),
-    "against wall, no fingers": (math.inf, [], WALL, False),
-    "against wall, finger f_max 100": (100, [((0.5, 0.0), FROM_RIGHT)], WALL, True),
-    "against wall, finger f_max 10 (boundary)": (10, [((0.5, 0.0), FROM_RIGHT)], WALL, True),
-    "against wall, finger f_max 9": (9, [((0.5, 0.0), FROM_RIGHT)], WALL, False),
-}
-
-
-@pytest.mark.parametrize("solver", BACKENDS)
-@pytest.mark.parametrize("row", FACTS_EQUILIBRIUM_ROWS)
-def test_facts_static_equilibrium_rows(row, solver):
-    f_max, fingers, env, expected = FACTS_EQUILIBRIUM_ROWS[row]
-    assert holds(vertical(f_max), fingers, env, solver) is expected
-
-
-@pytest.mark.parametrize("solver", BACKENDS)
-@pytest.mark.parametrize(("fingers", "env", "boundary"), [
-    (PINCH, [], 6.25),                          # 2 * 0.8 * f_max = 10
-    ([((0.5, 0.0), FROM_RIGHT)], WALL, 10.0),   # moment balance: (a - 5) = 0.2 (N1 - N2) <= 0.2 f_max, 10 - a <= 3
-])
-def test_equilibrium_boundaries_are_sharp(fingers, env, boundary, solver):
-    """Exactly at the boundary a solution within QP_RESIDUAL counts (True); 1e-4 relative either side decides."""
-    assert holds(vertical(boundary * (1 + 1e-4)), fingers, env, solver)
-    assert not holds(vertical(boundary * (1 - 1e-4)), fingers, env, solver)
-
-
-def test_equilibrium_in_the_tabletop_plane_is_always_true():
-    assert holds(tabletop(f_max=1e-3), [], [])
-    assert holds(tabletop(), [((0.5, 0.0), FROM_RIGHT)], [((-0.5, 0.0), LEFT_WALL)])
-
-
-def test_equilibrium_of_a_free_block_is_false():
-    assert not holds(vertical(), [], [])
 
 
 # ---------------------------------------------------------------- hand-derived vertical cases
@@ -272,10 +223,7 @@ def test_block_on_a_30_degree_slope(mode, finger, force, solver):
 
 
 @pytest.mark.parametrize("solver", BACKENDS)
-def test_block_on_a_slope_sticks_only_above_tan_30(solver):
-    floor = [(p, n) for p, n, _ in BLOCK_ON_FLOOR]
-    assert holds(vertical(mu_env=0.58), [], floor, solver, theta=math.pi / 6)
-    assert not holds(vertical(mu_env=0.57), [], floor, solver, theta=math.pi / 6)
+def test_block_on_a_slope_slides_down_unbalanced(solver):
     slides_down = solve(vertical(mu_env=0.3), [], BLOCK_ON_FLOOR, ["left", "left"], (-0.1, 0, 0), solver,
                         theta=math.pi / 6)
     assert not slides_down.feasible  # quasistatic: unbalanced sliding has no equilibrium
@@ -306,8 +254,8 @@ def test_mode_velocity_is_the_vertical_twist_whatever_the_fingers(solver):
             v_d = rng.normal(size=3) * 0.2
             result = solve(vertical(100), fingers, [(p, n, d) for (p, n, _), d in zip(env, distances)], mode, v_d,
                            solver)
-            local = LocalContacts(m.contact_pairs(points, normals), distances.tolist())
-            alone = m.mode_velocity(local, mode, v_d, solver)
+            contacts = LocalContacts(pairs(env), distances.tolist())
+            alone = m.mode_velocity(contacts, mode, v_d, solver)
             if result.feasible:
                 compared += 1
                 np.testing.assert_array_equal(result.v, alone)
@@ -465,9 +413,9 @@ def test_backends_agree_on_random_cases():
     outcomes = set()
     for physics, fingers, env, modes, v_desired in random_cases(160):
         results = [solve(physics, fingers, env, modes, v_desired, solver) for solver in BACKENDS]
-        assert len({r.feasible for r in results}) == 1, (physics.plane, modes, v_desired)
+        assert len({r.feasible for r in results}) == 1, (physics.plane.name, modes, v_desired)
         moving = results[0].feasible and np.linalg.norm(results[0].v) > 1e-3
-        outcomes.add((physics.plane, results[0].feasible, moving))
+        outcomes.add((physics.plane.name, results[0].feasible, moving))
         if results[0].feasible:
             for other in results[1:]:
                 np.testing.assert_allclose(other.v, results[0].v, atol=1e-4)
@@ -505,7 +453,10 @@ def test_bad_backend_answers_are_infeasible(solver, answer, monkeypatch):
 
     monkeypatch.setitem(qp._BACKENDS, solver, fake)
     assert not solve(*PUSH_LEFT, solver=solver).feasible
-    assert not holds(vertical(100), [((0.5, 0.0), FROM_RIGHT)], [(p, n) for p, n, _ in BLOCK_ON_FLOOR], solver)
+    physics = vertical(100)
+    forces = force_model(physics.finger, physics.mu_env, pairs([((0.5, 0.0), FROM_RIGHT)]), pairs(BLOCK_ON_FLOOR),
+                         ("fixed", "fixed"))
+    assert least_forces(forces, VERTICAL.load_wrench(physics, 0.0).tolist(), solver) is None
 
 
 def test_daqp_failure_flag_is_infeasible(monkeypatch):

@@ -1,9 +1,11 @@
-"""closest_feasible_velocity and static_equilibrium against stored outputs, on many random cases and every backend.
+"""closest_feasible_velocity and static equilibrium against stored outputs, on many random cases and every backend.
 
 tests/data/mechanics_reference.json.gz holds seeded random inputs (contacts, modes from enumerate_modes, distances,
 desired twists, both planes, with and without finger force limits) and what the mechanics gave for them when it
-was recorded (commit 04894d8, before the QP assembly was made faster). A change to the mechanics that should not
-change its results must keep matching them. To record again (only for an intended change of results):
+was recorded (commit 04894d8, before the QP assembly was made faster). Its static-equilibrium verdicts came from a
+least-force QP; the product decides equilibrium by the LP (equilibrium.held), which must give the same verdicts. A
+change to the mechanics that should not change its results must keep matching them. To record again (only for an
+intended change of results):
 python -m tests.test_mechanics_reference
 """
 
@@ -17,10 +19,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from cmg_ompl.contact_models import PointFinger
+from cmg_ompl.contacts import LocalContacts
+from cmg_ompl.equilibrium import balance_residual, load_wrench, slack
 from cmg_ompl.mechanics import Physics, feasibility_depends_on_twist
-from cmg_ompl.mechanics import closest_feasible_velocity_arrays as closest_feasible_velocity
-from cmg_ompl.mechanics import static_equilibrium_arrays as static_equilibrium
-from cmg_ompl.modes import enumerate_modes
+from cmg_ompl.mechanics import closest_feasible_velocity as local_closest_feasible_velocity
+from cmg_ompl.modes import Mode, enumerate_modes
+from cmg_ompl.planes import PLANES, TABLETOP
 
 BACKENDS = ("proxqp", "daqp", "quadprog")
 REFERENCE = Path(__file__).parent / "data" / "mechanics_reference.json.gz"
@@ -75,19 +80,44 @@ def reference_cases(count: int = 1200, seed: int = 2024) -> list[dict]:
     return cases
 
 
+def _physics_of(values: dict) -> Physics:
+    """The Physics of a recorded case (plane by name, the finger's mu and limit as a PointFinger)."""
+    return Physics(PLANES[values["plane"]], values["weight"], values["mu_env"],
+                   PointFinger(values["mu_finger"], values["finger_fn_max"]), values["ls_force"], values["ls_moment"])
+
+
 def _arrays(case: dict) -> tuple:
     """Physics and the positional arguments (theta, finger points and normals, env points and normals)."""
-    return (Physics(**case["physics"]), case["theta"], np.array(case["finger_points"]).reshape(-1, 2),
+    return (_physics_of(case["physics"]), case["theta"], np.array(case["finger_points"]).reshape(-1, 2),
             np.array(case["finger_normals"]).reshape(-1, 2), np.array(case["env_points"]).reshape(-1, 2),
             np.array(case["env_normals"]).reshape(-1, 2))
 
 
+def _pairs(points: np.ndarray, normals: np.ndarray) -> list:
+    return list(zip(points.tolist(), normals.tolist()))
+
+
+def closest_feasible_velocity(physics, theta, finger_points, finger_normals, env_points, env_normals, distances,
+                              modes, v_desired, solver):
+    """mechanics.closest_feasible_velocity with the contacts as arrays."""
+    env = LocalContacts(_pairs(env_points, env_normals), np.asarray(distances, dtype=float).tolist())
+    return local_closest_feasible_velocity(physics, theta, _pairs(finger_points, finger_normals), env, modes,
+                                           v_desired, solver)
+
+
+def holds(physics, theta, finger_points, finger_normals, env_points, env_normals) -> bool:
+    """The static-equilibrium verdict at rest, env contacts sticking (the LP, as equilibrium.held decides)."""
+    residual = balance_residual(physics, finger_points, finger_normals, env_points, env_normals,
+                                (Mode.FIXED,) * len(env_points), load_wrench(physics, theta, None))
+    return residual <= slack(physics)
+
+
 def outputs(case: dict, solver: str) -> dict:
-    """closest_feasible_velocity (feasible, v, forces) and static_equilibrium for one case and backend."""
+    """closest_feasible_velocity (feasible, v, forces) and the static-equilibrium verdict for one case and backend."""
     physics, *contacts = _arrays(case)
     result = closest_feasible_velocity(physics, *contacts, np.array(case["env_distances"]), tuple(case["modes"]),
                                        np.array(case["v_desired"]), solver=solver)
-    recorded = dict(feasible=result.feasible, equilibrium=static_equilibrium(physics, *contacts, solver=solver))
+    recorded = dict(feasible=result.feasible, equilibrium=holds(physics, *contacts))
     if result.feasible:
         recorded.update(v=result.v.tolist(), finger_forces=result.finger_forces.tolist(),
                         env_forces=result.env_forces.tolist())
@@ -139,7 +169,7 @@ def test_vertical_feasibility_does_not_depend_on_the_desired_twist(solver):
         assert len(verdicts) == 1, case
         checked[verdicts.pop()] += 1
     assert min(checked.values()) > 20
-    assert feasibility_depends_on_twist(Physics("tabletop", 10.0, 0.3, 0.8, math.inf, 5.0, 3.0), solver)
+    assert feasibility_depends_on_twist(Physics(TABLETOP, 10.0, 0.3, PointFinger(0.8, math.inf), 5.0, 3.0), solver)
 
 
 def main() -> None:

@@ -16,8 +16,10 @@ import numpy as np
 import pytest
 
 from cmg_ompl.cli import main
+from cmg_ompl.contact_models import PointFinger
 from cmg_ompl.contacts import LocalContacts
 from cmg_ompl.mechanics import Physics
+from cmg_ompl.planes import TABLETOP, VERTICAL
 from cmg_ompl.search import Search
 from cmg_ompl.settings import Settings
 from cmg_ompl.stability import margin_reaches, stability_margin
@@ -33,7 +35,7 @@ SIDES = [(1.0, 0.0), (-1.0, 0.0)]
 
 
 def vertical(mu_env: float = 0.3, mu_finger: float = 0.8, finger_fn_max: float = 10.0) -> Physics:
-    return Physics("vertical", 10.0, mu_env, mu_finger, finger_fn_max, 0.0, 0.0)
+    return Physics(VERTICAL, 10.0, mu_env, PointFinger(mu_finger, finger_fn_max), 0.0, 0.0)
 
 
 def resting_margin(physics: Physics, theta: float) -> float | None:
@@ -95,7 +97,7 @@ def test_caged_object_has_unbounded_margin_and_an_unbalanced_one_none():
 
 
 def test_tabletop_push_uses_capacity_that_rest_leaves_free():
-    physics = Physics("tabletop", 10.0, 0.3, 0.8, 10.0, 5.0, 5.0 * 0.38)
+    physics = Physics(TABLETOP, 10.0, 0.3, PointFinger(0.8, 10.0), 5.0, 5.0 * 0.38)
     fingers = list(zip([(-0.5, 0.0), (0.5, 0.0)], SIDES))
     at_rest = stability_margin(physics, 0.0, fingers, NO_CONTACTS, (), REST, length=LENGTH)
     pushed = stability_margin(physics, 0.0, fingers, NO_CONTACTS, (), np.array([0.0, 0.1, 0.0]), length=LENGTH)
