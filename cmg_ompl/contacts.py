@@ -146,6 +146,11 @@ class _Scene:
     corner_before_start: np.ndarray
 
 
+COVER_PROBE = 1e-7
+"""How far outside an obstacle's edge covered_edges probes for other obstacles: off the edge's own line by far more
+than shapely's rounding, and by far less than CONTACT_DISTANCE, so that only an edge buried in a neighbour counts."""
+
+
 def covered_edges(obstacles: Sequence[Polygon]) -> list[np.ndarray]:
     """Per obstacle, a mask of the edges buried in the other obstacles: points just outside along the whole edge
     lie inside another obstacle (a wall's foot standing on a floor). Nothing can touch such an edge."""
@@ -160,7 +165,7 @@ def covered_edges(obstacles: Sequence[Polygon]) -> list[np.ndarray]:
         starts, directions = obstacle.edge_starts, obstacle.edge_directions
         lengths = obstacle.edge_lengths
         points = (starts[:, None, :] + fractions[None, :, None] * (lengths[:, None, None] * directions[:, None, :])
-                  + 1e-7 * obstacle.outward_normals[:, None, :])
+                  + COVER_PROBE * obstacle.outward_normals[:, None, :])
         masks.append(shapely.contains_xy(union, points[..., 0], points[..., 1]).all(axis=1))
     return masks
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+import shapely
 from numpy.typing import ArrayLike
 
 from cmg_ompl import se2
@@ -33,23 +34,8 @@ def _signed_area(vertices: np.ndarray) -> float:
 
 
 def _is_simple(vertices: np.ndarray) -> bool:
-    """True when no edge touches a non-adjacent edge and adjacent edges meet only at their shared vertex."""
-    n = len(vertices)
-    vectors = np.roll(vertices, -1, axis=0) - vertices
-    lengths = np.hypot(vectors[:, 0], vectors[:, 1])
-    if np.any(lengths <= GEOMETRY_EPS):
-        return False
-    directions = vectors / lengths[:, None]
-    relative = vertices[:, None, :] - vertices[None, :, :]  # vertex i relative to the start of edge j
-    along = np.einsum("ijk,jk->ij", relative, directions)
-    offset = cross(directions[None, :, :], relative)
-    gap = np.hypot(offset, along - np.clip(along, 0.0, lengths))
-    index = np.arange(n)
-    endpoint = (index[:, None] == index[None, :]) | (index[:, None] == (index[None, :] + 1) % n)
-    touches = (gap <= GEOMETRY_EPS) & ~endpoint
-    side = np.where(np.abs(offset) <= GEOMETRY_EPS, 0.0, np.sign(offset))
-    straddles = side * np.roll(side, -1, axis=0) < 0  # edge i's ends lie strictly on both sides of edge j's line
-    return not (touches.any() or (straddles & straddles.T).any())
+    """True when the closed outline touches or crosses itself nowhere but at consecutive edges' shared vertices."""
+    return bool(shapely.is_simple(shapely.LinearRing(vertices)))
 
 
 def polygon_problems(vertices: ArrayLike) -> str | None:

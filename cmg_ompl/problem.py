@@ -79,7 +79,7 @@ from cmg_ompl.contacts import Environment
 from cmg_ompl.polygons import Polygon, aabb_vertices, box_vertices, polygon_problems
 from cmg_ompl.keys import (Fault, as_bool, as_int, as_list, as_number, as_points, as_string, as_table, as_vector,
                            check_keys, require)
-from cmg_ompl.tolerances import PENETRATION
+from cmg_ompl.tolerances import GEOMETRY_EPS, PENETRATION
 
 PLANES = ("vertical", "tabletop")
 MAX_FRICTION = 100.0
@@ -388,7 +388,7 @@ def _finger_edge(obj: Polygon, fingers: FingerSpec, point: np.ndarray, key: str)
     offsets = point - obj.edge_starts
     along = np.einsum("ij,ij->i", offsets, obj.edge_directions)
     across = np.abs(offsets[:, 0] * obj.edge_directions[:, 1] - offsets[:, 1] * obj.edge_directions[:, 0])
-    tol = 1e-9 * max(1.0, float(np.abs(obj.vertices).max()))
+    tol = GEOMETRY_EPS * max(1.0, float(np.abs(obj.vertices).max()))  # on the edge, relative to the object's size
     on = np.flatnonzero((across <= tol) & (along >= -tol) & (along <= obj.edge_lengths + tol))
     if len(on) == 0:
         raise Fault(key, f"point ({point[0]:g}, {point[1]:g}) is not on the object's boundary")

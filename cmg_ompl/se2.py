@@ -2,7 +2,8 @@
 
 A pose maps object-frame points p to world points R(theta) p + (x, y). A body twist integrated for unit
 time from q reaches q * exp(xi) (paper eq. 7). Points and vectors go in and out as (x, y) rows of plain floats,
-which beat numpy on the handful of contacts and fingers of a step; to_world_arrays is the numpy variant.
+which beat numpy on the handful of contacts and fingers of a step; to_world_arrays gives to_world's points as an
+array.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 _SMALL_ANGLE = 1e-9
+"""Below this |omega| (radians) exp and log use their series: sin(w) / w and (1 - cos w) / w lose their digits."""
 
 
 def floats(q: ArrayLike) -> list[float]:
@@ -32,18 +34,16 @@ def rotation(theta: float) -> np.ndarray:
 
 
 def to_world(q: ArrayLike, rows: ArrayLike) -> list[tuple[float, float]]:
-    """World coordinates R(theta) p + t of the object-frame points p, given and returned as (x, y) rows.
-
-    See also to_world_arrays, the same for an array of points."""
+    """World coordinates R(theta) p + t of the object-frame points p, given and returned as (x, y) rows."""
     x, y, t = floats(q)
     c, s = math.cos(t), math.sin(t)
     return [(x + c * px - s * py, y + s * px + c * py) for px, py in rows]
 
 
 def to_world_arrays(q: ArrayLike, points: ArrayLike) -> np.ndarray:
-    """to_world for an array of points of shape (..., 2), by one matrix product: p R(theta)^T + t."""
-    x, y, t = floats(q)
-    return np.asarray(points, dtype=float) @ rotation(t).T + (x, y)
+    """to_world's points as an array of the shape (..., 2) of `points`."""
+    points = np.asarray(points, dtype=float)
+    return np.reshape(to_world(q, points.reshape(-1, 2).tolist()), points.shape)
 
 
 def _turned_rows(rows, c: float, s: float, dx: float = 0.0, dy: float = 0.0) -> list[tuple[float, float]]:

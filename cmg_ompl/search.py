@@ -40,11 +40,15 @@ moves would otherwise spend the node budget where the tree is stuck (with 1e-3, 
 7; with 0.05, 6)."""
 
 
+NO_TURN = 1e-6
+"""A turn toward q_rand below this (radians) is none: there is no short and long way round, only the one target."""
+
+
 def turn_targets(q_near: ArrayLike, q_rand: ArrayLike) -> tuple[np.ndarray, ...]:
     """q_rand with its angle unwrapped to turn the short way from q_near, then the long way round."""
     turn = float(se2.wrap_angle(q_rand[2] - q_near[2]))
     short = np.array([q_rand[0], q_rand[1], q_near[2] + turn])
-    if abs(turn) < 1e-6:
+    if abs(turn) < NO_TURN:
         return (short,)
     return short, short - np.array([0.0, 0.0, math.copysign(2.0 * math.pi, turn)])
 

@@ -20,7 +20,9 @@ GOAL_TRIES = 100
 """Poses drawn from the goal ellipse per goal sample before the least violating one is taken instead of a valid one."""
 
 _CELL_SIZE = 0.2
+"""The projection's cell side, one step h of the planner (in x, y and w_r theta)."""
 _GOAL_EPS = 1e-12
+"""OMPL's goal threshold on distanceGoal, which is 0 inside the ellipse: any pose in the region satisfies it."""
 
 
 def pose_of(state: ob.State) -> np.ndarray:

@@ -1,4 +1,5 @@
-"""Every numerical tolerance of cmg_ompl, in one place.
+"""The numerical tolerances that more than one module relies on. A tolerance that belongs to one computation is
+named in its module with its reason (docs/design.md, "Tolerances").
 
 Lengths are in the task file's units, angles in radians, twists per integration step.
 """
