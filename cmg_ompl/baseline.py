@@ -36,6 +36,7 @@ including the free relocations.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -69,8 +70,12 @@ PENETRATING = "penetration"
 NOT_QUASISTATIC = "quasistatic"
 """Rejection reason: no sampled finger placement makes every sub-step quasistatically feasible."""
 
-Motion = tuple[float, float, float, float, float, float]
-"""A motion's key: the poses (x1, y1, theta1, x2, y2, theta2) of its two states, as OMPL passed them."""
+class Motion(NamedTuple):
+    """A motion's key in `QuasistaticMotionValidator.carriers`: the poses (x, y, theta) of its two states, as OMPL
+    passed them."""
+
+    start: tuple[float, float, float]
+    end: tuple[float, float, float]
 
 
 class QuasistaticMotionValidator(ob.MotionValidator):
@@ -203,7 +208,7 @@ class _SubStep:
 
 def motion_key(q1: ArrayLike, q2: ArrayLike) -> Motion:
     """The key of the motion from pose q1 to q2 in `QuasistaticMotionValidator.carriers`."""
-    return (*(float(x) for x in q1), *(float(x) for x in q2))
+    return Motion(tuple(float(x) for x in q1), tuple(float(x) for x in q2))
 
 
 def _motion_seed(seed: int, q1, q2) -> list[int]:
