@@ -70,12 +70,11 @@ def force_model(finger: FingerModel, mu_env: float, fingers: Sequence[Pair], env
                 modes: Sequence[Mode]) -> Forces:
     """The force columns of the fingers (the finger model's) then of the environment contacts (Coulomb, in their
     modes): column (c_n, c_t, c_m) applies the wrench (u, p x u + c_m) with u = c_n n + c_t t, t = (n_y, -n_x)."""
-    finger_columns, finger_rows = finger.columns, finger.rows
+    finger_columns, finger_rows, cone = finger.columns, finger.rows, (coulomb_row(mu_env),)
     contacts = ([(p, n, finger_columns, finger_rows) for p, n in fingers]
-                + [(p, n, coulomb_columns(m, mu_env), (coulomb_row(mu_env),) if m == _FIXED else ())
-                   for (p, n), m in zip(env, modes)])
+                + [(p, n, coulomb_columns(m, mu_env), cone if m == _FIXED else ()) for (p, n), m in zip(env, modes)])
     wx, wy, wm, weight, owners = [], [], [], [], []
-    entries, bounds, limits = [], [], []  # G's rows as (column, coefficient) pairs, h, and the finger limits
+    entries, bounds, limits = [], [], []  # G's rows as (first column, (column, coefficient) pairs), h, limits
     for i, ((px, py), (nx, ny), columns, rows) in enumerate(contacts):
         first = len(weight)
         for cn, ct, cm in columns:
@@ -86,15 +85,16 @@ def force_model(finger: FingerModel, mu_env: float, fingers: Sequence[Pair], env
             weight.append(cn * cn + ct * ct + cm * cm)
             owners.append((2 * i, cn, ct))
         for row in rows:
-            entries.append(tuple((first + column, value) for column, value in row.entries))
+            entries.append((first, row.entries))
             bounds.append(row.bound)
             if row.limit:
                 limits.append((first, row.bound))
     k = len(weight)
     matrix = wx + wy + wm + [0.0] * (len(bounds) * k)
-    for row, row_entries in enumerate(entries, start=3):
+    for row, (first, row_entries) in enumerate(entries, start=3):
+        start = row * k + first
         for column, value in row_entries:
-            matrix[row * k + column] = value
+            matrix[start + column] = value
     return Forces(matrix, weight, bounds, owners, len(contacts), limits)
 
 
