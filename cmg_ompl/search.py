@@ -40,11 +40,15 @@ moves would otherwise spend the node budget where the tree is stuck (with 1e-3, 
 7; with 0.05, 6)."""
 
 
+NO_TURN = 1e-6
+"""A turn toward q_rand below this (radians) is none: there is no short and long way round, only the one target."""
+
+
 def turn_targets(q_near: ArrayLike, q_rand: ArrayLike) -> tuple[np.ndarray, ...]:
     """q_rand with its angle unwrapped to turn the short way from q_near, then the long way round."""
     turn = float(se2.wrap_angle(q_rand[2] - q_near[2]))
     short = np.array([q_rand[0], q_rand[1], q_near[2] + turn])
-    if abs(turn) < 1e-6:
+    if abs(turn) < NO_TURN:
         return (short,)
     return short, short - np.array([0.0, 0.0, math.copysign(2.0 * math.pi, turn)])
 
@@ -261,7 +265,7 @@ class Search:
         the twist of eq. 5 is the desired twist projected on the mode's velocity constraints, whatever the fingers,
         and on the table with min_tracking a motion must follow that projection (World.follows_mode), so either way
         a projection shorter than ZERO_VELOCITY toward every target makes relocating them futile."""
-        if self.world.physics.plane != "vertical" and self.settings.min_tracking <= -1.0:
+        if not self.world.physics.plane.separable and self.settings.min_tracking <= -1.0:
             return True
         for target in targets:
             v = self.world.mode_velocity(node.q, node.contacts, mode, steered_twist(node.q, target, self.settings.h))
