@@ -28,7 +28,7 @@ if __package__ in (None, ""):
 from cmg_ompl import load_problem, plan  # noqa: E402
 from cmg_ompl.sweep import parse_seeds  # noqa: E402
 
-ADDED_STATS = ("distinct_contact_states",)
+ADDED_STATS = ("distinct_contact_states", "motion_states", "finger_states", "total_turn")
 """Stats left out of the hash, so that lines taken before they existed still compare."""
 
 DEFAULT_TASKS = sorted((ROOT / "problems").glob("p*.toml")) + sorted((ROOT / "examples").glob("*.toml"))

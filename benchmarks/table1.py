@@ -6,7 +6,9 @@ tree per run (restarts off), so a run ends at the node cap; --restarts plans wit
 run succeeds when it is solved AND its plan verifies; a solved plan that fails verification is a failure and is
 listed with its first failure reason. Time is the planner's own planning time (without the simplification,
 which is on by default); nodes in path count the raw path's tree nodes, as the paper's; runs and distinct contact
-states are given for the raw paths and the simplified plans. --rate-seeds adds a column: the
+states are given for the raw paths and the simplified plans, and next to the paper's "contact modes in path" the
+motion states (stats.motion_states: the steps that move the object, rests left out; for P6 the finger placements
+of those steps, stats.finger_states, the paper's count there). --rate-seeds adds a column: the
 success rate over more seeds with its 95 % Wilson interval. A Markdown table puts our numbers next to the paper's,
 followed by the machine, the command line and the failed runs; --out writes every run's record as JSON.
 
@@ -111,8 +113,8 @@ def table(records: list[dict], names: list[str], seeds: list[int], rate_seeds: l
              "only, as in the paper.", "",
              f"| Problem | Success | paper | Time min/med/max (s) | paper | Nodes in tree | paper "
              f"| Nodes in path (raw) | paper | Runs in path, raw → simplified | Distinct contact states, raw → simplified "
-             f"| Contact modes in path, paper |{rate_head}",
-             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|" + ("---:|" if rate_seeds else "")]
+             f"| Motion states, raw → simplified | Contact modes in path, paper |{rate_head}",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|" + ("---:|" if rate_seeds else "")]
     for name in names:
         runs = [r for r in records if r["task"] == name and r["seed"] in seeds]
         good = [r for r in runs if succeeded(r)]
@@ -132,7 +134,9 @@ def table(records: list[dict], names: list[str], seeds: list[int], rate_seeds: l
                      f"| {median([r['tree_nodes'] for r in good])} | {p_tree} "
                      f"| {median([r.get('unsimplified', r)['path_nodes'] for r in good])} | {p_path} "
                      f"| {raw_and_simplified(good, 'contact_modes_in_path')} "
-                     f"| {raw_and_simplified(good, 'distinct_contact_states')} | {p_modes} |{rate}")
+                     f"| {raw_and_simplified(good, 'distinct_contact_states')} "
+                     f"| {raw_and_simplified(good, 'finger_states' if name.startswith('p6') else 'motion_states')} "
+                     f"| {p_modes} |{rate}")
     return lines
 
 

@@ -1,8 +1,9 @@
 """cmg_ompl: contact-mode guided sampling-based planning for quasistatic dexterous manipulation in 2D.
 
-The physics (polygons, contacts, modes, mechanics, qp, stability, integrate, search, shortcut) imports no OMPL; the OMPL
-pieces and the verifier load on first use, and so does anything slow to import that a command may not need (matplotlib,
-scipy, qpsolvers).
+The physics (polygons, contacts, modes, mechanics, qp, stability, integrate, search, simplification) imports no OMPL;
+the OMPL pieces and the verifier load on first use, and so does anything slow to import that a command may not need
+(matplotlib, scipy, qpsolvers). The simplifier's module is `simplification`, not `simplify`: importing a submodule of
+that name would replace the function `cmg_ompl.simplify` with the module.
 """
 
 from pathlib import Path
@@ -25,7 +26,7 @@ def _version() -> str:
 
 
 _LAZY = {"CMGPlanner": "planner", "CMGRandomTree": "planner", "make_setup": "setup", "plan": "api", "PlanResult": "api",
-         "verify": "verifier", "Report": "verifier", "simplify": "shortcut"}
+         "verify": "verifier", "Report": "verifier", "simplify": "simplification"}
 
 __all__ = ["ProblemError", "Problem", "load_problem", "Trajectory", "TrajectoryError", *_LAZY]
 

@@ -373,7 +373,7 @@ def _add_simplify(commands) -> None:
 
 def _simplify(args) -> int:
     from .problem import load_problem
-    from .shortcut import simplify
+    from .simplification import simplify
     from .verifier import verify
 
     _output_ok(args.out, "--out")

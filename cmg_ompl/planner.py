@@ -22,7 +22,7 @@ from ompl import geometric as og
 from .restarts import Restarts
 from .search import RandomTreeSearch, Search
 from .settings import PARAMS, Settings
-from .shortcut import simplify
+from .simplification import simplify
 from .setup import pose_of, set_pose
 from .trajectory import Trajectory
 

@@ -7,7 +7,7 @@ that hold the object while the released fingers are lifted (zero on those).
 
 File format "cmg-ompl-trajectory/1" (JSON): {"format", "problem", "solved", "seed", "planning_time_s",
 "stats": {"trees", "tree_nodes", "path_nodes", "contact_modes_in_path", "distinct_contact_states",
-"finger_relocations"}, "steps": [{"q",
+"motion_states", "finger_states", "finger_relocations", "total_turn"}, "steps": [{"q",
 "fingers": [{"finger", "p", "n", "force"}], "env_contacts": [{"p", "n", "mode", "force"}]}]}. Finger p and n are
 in the object frame, contact p and n in the world frame; a force is (normal, tangential) with the tangent
 t = (n_y, -n_x). Optional, when the planner computed stability margins: each motion step's "margin" (in units of
@@ -16,7 +16,8 @@ minimum. "trees" counts the trees the run grew (restarts); "tree_nodes" describe
 A file without "trees" reads as one tree.
 Optional, when the path was simplified (cmg_ompl.simplify): a top-level "simplification_time_s" (not part of
 planning_time_s) and stats "unsimplified": {"path_nodes", "contact_modes_in_path", "distinct_contact_states",
-"finger_relocations", "steps"} of the raw path.
+"finger_relocations", "steps", "motion_states", "finger_states"} of the raw path (files written before the last two
+existed read without them).
 """
 
 from __future__ import annotations
@@ -35,8 +36,11 @@ if TYPE_CHECKING:
     from .fingers import Finger
 
 FORMAT = "cmg-ompl-trajectory/1"
-UNSIMPLIFIED_KEYS = ("path_nodes", "contact_modes_in_path", "distinct_contact_states", "finger_relocations", "steps")
+UNSIMPLIFIED_KEYS = ("path_nodes", "contact_modes_in_path", "distinct_contact_states", "finger_relocations", "steps",
+                     "motion_states", "finger_states")
 """The counts of stats.unsimplified, in the order of Trajectory.path_stats."""
+_LATER_KEYS = ("motion_states", "finger_states")
+"""Counts of stats.unsimplified that older files lack."""
 _DIGITS = 12
 
 
@@ -108,14 +112,36 @@ class Trajectory:
 
     @property
     def distinct_contact_states(self) -> int:
-        """Distinct pairs (touching-contact modes, finger placements) over the steps."""
+        """Distinct pairs (touching-contact modes, finger placements) over all the steps, the rests included (the
+        start, the rest before each relocation, the final rest)."""
         return len({s.mode_key() for s in self.steps})
+
+    def motion_keys(self) -> set[tuple]:
+        """The contact states (Step.mode_key) of the steps that move the object: whose next pose differs."""
+        return {a.mode_key() for a, b in zip(self.steps, self.steps[1:]) if a.q != b.q}
+
+    @property
+    def motion_states(self) -> int:
+        """Distinct pairs (touching-contact modes, finger placements) over the steps that move the object: the count
+        the paper's Table I column "contact modes in path" compares with."""
+        return len(self.motion_keys())
+
+    @property
+    def finger_states(self) -> int:
+        """Distinct finger placements over the steps that move the object (the paper's count for P6)."""
+        return len({fingers for _, fingers in self.motion_keys()})
+
+    @property
+    def total_turn(self) -> float:
+        """The sum of |dtheta| over consecutive steps, each wrapped to [-pi, pi], in radians."""
+        return sum(abs(math.remainder(b.q[2] - a.q[2], 2.0 * math.pi)) for a, b in zip(self.steps, self.steps[1:]))
 
     def path_stats(self) -> dict:
         """The counts that describe the path itself, as stats.unsimplified records them for a raw path."""
         return {"path_nodes": self.path_nodes, "contact_modes_in_path": self.contact_modes_in_path,
                 "distinct_contact_states": self.distinct_contact_states,
-                "finger_relocations": self.finger_relocations, "steps": len(self.steps)}
+                "finger_relocations": self.finger_relocations, "steps": len(self.steps),
+                "motion_states": self.motion_states, "finger_states": self.finger_states}
 
     @property
     def min_stability_margin(self) -> float | None:
@@ -130,7 +156,8 @@ class Trajectory:
         return {"trees": self.trees, "tree_nodes": self.tree_nodes, "path_nodes": self.path_nodes,
                 "contact_modes_in_path": self.contact_modes_in_path,
                 "distinct_contact_states": self.distinct_contact_states,
-                "finger_relocations": self.finger_relocations,
+                "motion_states": self.motion_states, "finger_states": self.finger_states,
+                "finger_relocations": self.finger_relocations, "total_turn": round(self.total_turn, 4),
                 **({} if margin is None else {"min_stability_margin": _margin_value(margin)}),
                 **({} if self.unsimplified is None else {"unsimplified": dict(self.unsimplified)}), **self.extra}
 
@@ -248,7 +275,8 @@ def _parse(data, source: str) -> Trajectory:
         steps.append(Step(_vector(s, "q", 3, where, source), tuple(fingers), tuple(contacts),
                           _margin(s, where, source)))
     known = {"trees", "tree_nodes", "path_nodes", "contact_modes_in_path", "distinct_contact_states",
-             "finger_relocations", "min_stability_margin", "unsimplified"}
+             "motion_states", "finger_states", "finger_relocations", "total_turn", "min_stability_margin",
+             "unsimplified"}
     for key in ("tree_nodes", "path_nodes"):
         _require(stats, key, int, "stats.", source)
     trees = _require(stats, "trees", int, "stats.", source) if "trees" in stats else 1
@@ -264,11 +292,13 @@ def _parse(data, source: str) -> Trajectory:
 
 
 def _unsimplified(stats: dict, source: str) -> dict | None:
-    """stats.unsimplified, when present: an object of the raw path's counts (UNSIMPLIFIED_KEYS), each an int."""
+    """stats.unsimplified, when present: an object of the raw path's counts (UNSIMPLIFIED_KEYS, those of _LATER_KEYS
+    optional), each an int."""
     if "unsimplified" not in stats:
         return None
     raw = _require(stats, "unsimplified", dict, "stats.", source)
-    return {key: _require(raw, key, int, "stats.unsimplified.", source) for key in UNSIMPLIFIED_KEYS}
+    return {key: _require(raw, key, int, "stats.unsimplified.", source) for key in UNSIMPLIFIED_KEYS
+            if key in raw or key not in _LATER_KEYS}
 
 
 def fingers_at(fingers: tuple[Finger, ...], forces: np.ndarray | None) -> tuple[FingerContact, ...]:

@@ -11,7 +11,8 @@ import pytest
 
 from cmg_ompl import load_problem, plan, simplify, verify
 from cmg_ompl.cli import main
-from cmg_ompl.trajectory import Trajectory
+from cmg_ompl.modes import Mode
+from cmg_ompl.trajectory import EnvContact, FingerContact, Step, Trajectory
 
 REPO = Path(__file__).resolve().parent.parent
 PROBLEMS = sorted((REPO / "problems").glob("p*.toml"))
@@ -20,6 +21,25 @@ P1 = REPO / "problems" / "p1_move_pivot.toml"
 
 def counts(t: Trajectory) -> tuple[int, int, int]:
     return t.contact_modes_in_path, t.finger_relocations, t.distinct_contact_states
+
+
+def test_motion_states_leave_the_rests_out_and_total_turn_sums_each_steps_turn():
+    floor = (EnvContact((0.0, 0.0), (0.0, 1.0), Mode.FIXED, (1.0, 0.0)),)
+    sliding = (EnvContact((0.0, 0.0), (0.0, 1.0), Mode.LEFT, (1.0, 0.0)),)
+    a = (FingerContact(0, (0.1, 0.0), (1.0, 0.0), (0.0, 0.0)),)
+    b = (FingerContact(0, (0.2, 0.0), (1.0, 0.0), (0.0, 0.0)),)
+    steps = (Step((0.0, 0.0, 0.0), (), floor),                  # start: rest, no fingers
+             Step((0.0, 0.0, 0.0), a, sliding),                  # fingers on: slide
+             Step((1.0, 0.0, 3.1), a, sliding),                  # slide with a turn
+             Step((2.0, 0.0, -3.1), a, floor),                   # rest before the relocation (turned across pi)
+             Step((2.0, 0.0, -3.1), b, sliding),                 # new fingers: slide
+             Step((3.0, 0.0, -3.1), b, floor))                   # final rest
+    t = Trajectory("toy", True, 0, 0.0, steps, tree_nodes=1, path_nodes=1)
+    assert (t.distinct_contact_states, t.motion_states, t.finger_states) == (5, 2, 2)
+    assert t.total_turn == pytest.approx(3.1 + (2 * 3.141592653589793 - 6.2))
+    stats = json.loads(t.to_json())["stats"]
+    assert (stats["motion_states"], stats["finger_states"]) == (2, 2)
+    assert Trajectory.from_json(t.to_json()).stats() == t.stats()
 
 
 @pytest.fixture(scope="module")
@@ -79,7 +99,7 @@ def test_plan_simplifies_on_request_and_the_file_round_trips():
     assert data["simplification_time_s"] >= 0.0
     assert data["stats"]["distinct_contact_states"] == trajectory.distinct_contact_states
     assert set(data["stats"]["unsimplified"]) == {"path_nodes", "contact_modes_in_path", "distinct_contact_states",
-                                                  "finger_relocations", "steps"}
+                                                  "finger_relocations", "steps", "motion_states", "finger_states"}
     again = Trajectory.from_json(trajectory.to_json())
     assert again.to_json() == trajectory.to_json()
     assert again.unsimplified == trajectory.unsimplified
