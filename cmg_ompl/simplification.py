@@ -30,6 +30,7 @@ from . import se2
 from .export import motion_steps, relocation_step, rest_step
 from .fingers import Finger, finger_on, fingers_ok
 from .integrate import REACHED_DISTANCE, Segment, Stop, desired_twist, match_contacts
+from .modes import Mode
 from .search import Search, node_modes, turn_targets
 from .settings import Settings
 from .trajectory import Step, Trajectory
@@ -93,6 +94,8 @@ class Simplifier:
         self.world = self.search.world
         self.should_stop = should_stop
         self.margins = settings.stability_margin_min is not None or trajectory.min_stability_margin is not None
+        self.segments: dict[tuple, Segment | None] = {}
+        self.movable: dict[tuple, bool] = {}
 
     def trajectory(self, steps: list[Step]) -> Trajectory:
         """The input trajectory with these steps, its path_nodes their node count, and stats.unsimplified the raw
@@ -156,12 +159,8 @@ class Simplifier:
             for mode in node_modes(node):
                 if self.should_stop():
                     return pieces
-                motion = self.search.first_motion(node, fingers, mode, targets)
-                if motion is None:
-                    continue
-                segment = self.search.integrate(node, fingers, mode, *motion, self.should_stop)
-                if not segment.moved or (self.search.settings.stability_margin_min is not None
-                                         and not self.search.stable_segment(fingers, segment)):
+                segment = self.segment(node, fingers, mode, targets)
+                if segment is None:
                     continue
                 ending = self.ending(segment, fingers, steps, i, to_goal)
                 if ending is not None:
@@ -175,6 +174,32 @@ class Simplifier:
             motions = motions + self.motions(nearest, fingers)
             node = Node(nearest.poses[-1], fingers, nearest.end_contacts)
         return []
+
+    def segment(self, node: Node, fingers: tuple[Finger, ...], mode: tuple[Mode, ...],
+                targets: tuple[np.ndarray, ...]) -> Segment | None:
+        """The search's FORWARD-INTEGRATE from the node with the fingers under the mode toward the first target
+        CLOSEST-FEASIBLE-VEL moves it to, if it moves and (with stability_margin_min) every step is stable enough;
+        remembered per (pose, fingers, mode, targets), the pose fixing the contacts; None when interrupted. Modes under
+        which no fingers can move the object toward a target (Search.fingers_can_move) are skipped, remembered
+        without fingers."""
+        pose, aims = node.q.tobytes(), b"".join(t.tobytes() for t in targets)
+        movable = self.movable.get((pose, mode, aims))
+        if movable is None:
+            movable = self.movable[pose, mode, aims] = self.search.fingers_can_move(node, mode, targets)
+        if not movable:
+            return None
+        key = (pose, node_key(fingers), mode, aims)
+        if key in self.segments:
+            return self.segments[key]
+        motion = self.search.first_motion(node, fingers, mode, targets)
+        segment = None if motion is None else self.search.integrate(node, fingers, mode, *motion, self.should_stop)
+        if segment is not None and segment.stop is Stop.INTERRUPTED:
+            return None
+        if segment is not None and (not segment.moved or (self.search.settings.stability_margin_min is not None
+                                                          and not self.search.stable_segment(fingers, segment))):
+            segment = None
+        self.segments[key] = segment
+        return segment
 
     def ending(self, segment: Segment, fingers: tuple[Finger, ...], steps: list[Step], i: int, to_goal: bool
                ) -> list[Step] | None:
