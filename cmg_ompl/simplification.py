@@ -136,8 +136,8 @@ class Simplifier:
         goal = None if not (self.input.solved and j == len(steps) - 1) else self.problem.goal_for
         aim = goal or (lambda _q: np.array(steps[j].q, dtype=float))
         best, best_rank = None, None
-        for fingers, head in self.finger_options(node, steps, i, j, goal is not None):
-            for piece in self.chains(node, fingers, aim, steps, i, goal is not None):
+        for fingers, head, modes in self.finger_options(node, steps, i, j, goal is not None):
+            for piece in self.chains(node, fingers, aim, steps, i, goal is not None, modes):
                 candidate = self.merged(steps[:i] + head + piece, i)
                 rank = (self.counts(candidate), len(candidate))
                 if best_rank is None or rank < best_rank:
@@ -147,7 +147,8 @@ class Simplifier:
         return best if self.new_steps_valid(best, steps, i) else None
 
     def chains(self, node: Node, fingers: tuple[Finger, ...], aim: Callable[[np.ndarray], np.ndarray],
-               steps: list[Step], i: int, to_goal: bool) -> list[list[Step]]:
+               steps: list[Step], i: int, to_goal: bool, modes: list[tuple[Mode, ...]] | None = None
+               ) -> list[list[Step]]:
         """Pieces from the node with these fingers: up to MAX_LINKS integrations toward aim(q), each under every
         mode of the pose it starts from; the pieces of the first link that ends one (see ending) are the answer,
         else the link that gets nearest the aim continues the chain while it gets nearer."""
@@ -156,7 +157,7 @@ class Simplifier:
             targets = turn_targets(node.q, aim(node.q))
             gap = float(np.linalg.norm(desired_twist(node.q, targets[0])))
             pieces, nearest, nearest_gap = [], None, gap - REACHED_DISTANCE
-            for mode in node_modes(node):
+            for mode in modes or node_modes(node):
                 if self.should_stop():
                     return pieces
                 segment = self.segment(node, fingers, mode, targets)
@@ -172,7 +173,7 @@ class Simplifier:
             if pieces or nearest is None:
                 return pieces
             motions = motions + self.motions(nearest, fingers)
-            node = Node(nearest.poses[-1], fingers, nearest.end_contacts)
+            node, modes = Node(nearest.poses[-1], fingers, nearest.end_contacts), None
         return []
 
     def segment(self, node: Node, fingers: tuple[Finger, ...], mode: tuple[Mode, ...],
@@ -220,15 +221,16 @@ class Simplifier:
         return None
 
     def finger_options(self, node: Node, steps: list[Step], i: int, j: int, to_goal: bool
-                       ) -> Iterator[tuple[tuple[Finger, ...], list[Step]]]:
+                       ) -> Iterator[tuple[tuple[Finger, ...], list[Step], list[tuple[Mode, ...]] | None]]:
         """The fingers an attempt from node i may use, each with the relocation step that puts them on (none for the
-        node's own): the node's fingers, then node j's, then those the plan uses between them, latest first (a
-        placement counts when its fingers are clear of the environment at node i and the fingers they keep hold the
-        object there with the environment); toward the goal, then, for each mode, fingers CHANGE-MANIP-CONTACT
-        samples to move the object under it."""
+        node's own) and the modes its first link tries (None: all): the node's fingers, then node j's, then those the
+        plan uses between them, latest first (a placement counts when its fingers are clear of the environment at
+        node i and the fingers they keep hold the object there with the environment); toward the goal, then, for
+        each mode, fingers CHANGE-MANIP-CONTACT samples to move the object under it, tried under that mode only (as
+        EXTEND does)."""
         seen = {node_key(node.fingers)} if node.fingers else set()
         if node.fingers:
-            yield node.fingers, []
+            yield node.fingers, [], None
         for k in [j, *range(j - 1, i, -1)]:
             key = steps[k].finger_key()
             if not key or key in seen:
@@ -239,7 +241,7 @@ class Simplifier:
                 continue
             relocation = self.relocation(node.q, node.fingers, steps[k])
             if relocation is not None:
-                yield fingers, [relocation]
+                yield fingers, [relocation], None
         if not to_goal:
             return
         targets = turn_targets(node.q, self.problem.goal_for(node.q))
@@ -247,7 +249,7 @@ class Simplifier:
             change = None if self.should_stop() else self.search.change_fingers(node, mode, targets)
             if change is not None and node_key(change[0]) not in seen:
                 seen.add(node_key(change[0]))
-                yield change[0], [relocation_step(node.q, node.fingers, node.contacts, change[1])]
+                yield change[0], [relocation_step(node.q, node.fingers, node.contacts, change[1])], [mode]
 
     def better(self, new: list[Step], old: list[Step]) -> bool:
         """No count worse and one better, or all equal and fewer steps."""
