@@ -227,10 +227,13 @@ class Simplifier:
         plan uses between them, latest first (a placement counts when its fingers are clear of the environment at
         node i and the fingers they keep hold the object there with the environment); toward the goal, then, for
         each mode, fingers CHANGE-MANIP-CONTACT samples to move the object under it, tried under that mode only (as
-        EXTEND does)."""
+        EXTEND does). Only the node's own fingers when another placement could only add a relocation (see
+        may_relocate)."""
         seen = {node_key(node.fingers)} if node.fingers else set()
         if node.fingers:
             yield node.fingers, [], None
+        if not may_relocate(steps, i):
+            return
         for k in [j, *range(j - 1, i, -1)]:
             key = steps[k].finger_key()
             if not key or key in seen:
@@ -353,6 +356,16 @@ def _key(finger: Finger) -> tuple:
 def node_key(fingers: tuple[Finger, ...]) -> tuple:
     """The fingers' placements as Step.finger_key lists them."""
     return tuple(_key(f) for f in fingers)
+
+
+def may_relocate(steps: Sequence[Step], i: int) -> bool:
+    """Whether a shortcut from step i may put other fingers on without adding a relocation: the plan relocates
+    after step i (the shortcut may drop that one), or just before it (merged may fold the two into one). A plan's
+    runs, relocations and distinct contact states only grow as steps are appended, so otherwise the relocations of
+    steps[:i], one more, and whatever follows exceed the plan's and better() rejects the shortcut."""
+    if i > 0 and steps[i - 1].q == steps[i].q:
+        return True
+    return any(a.q == b.q and a.finger_key() != b.finger_key() for a, b in zip(steps[i:], steps[i + 1:]))
 
 
 def prefix(segment: Segment, m: int) -> Segment:
