@@ -73,15 +73,33 @@ def simplify(problem: Problem, trajectory: Trajectory, *, seed: int = 0, time_li
     Deterministic for a seed unless time_limit (seconds) or should_stop() cuts it short."""
     started = time.perf_counter()
     deadline = math.inf if time_limit is None else started + time_limit
-    settings = replace(settings or Settings(), seed=seed).validated()
-    simplifier = Simplifier(problem, trajectory, settings, lambda: time.perf_counter() > deadline or bool(
-        should_stop is not None and should_stop()))
-    steps = simplifier.run()
-    result = simplifier.trajectory(steps)
-    if steps != list(trajectory.steps) and check_plan(problem, result):
-        result = simplifier.trajectory(list(trajectory.steps))
+    if at_floor(trajectory):
+        result = with_steps(trajectory, list(trajectory.steps))
+    else:
+        settings = replace(settings or Settings(), seed=seed).validated()
+        simplifier = Simplifier(problem, trajectory, settings, lambda: time.perf_counter() > deadline or bool(
+            should_stop is not None and should_stop()))
+        steps = simplifier.run()
+        result = with_steps(trajectory, steps)
+        if steps != list(trajectory.steps) and check_plan(problem, result):
+            result = with_steps(trajectory, list(trajectory.steps))
     previous = trajectory.simplification_time_s or 0.0
     return replace(result, simplification_time_s=previous + time.perf_counter() - started)
+
+
+def at_floor(trajectory: Trajectory) -> bool:
+    """Whether the plan is already as compact as the counts the paper compares allow: one motion state, and no
+    relocation but the one that puts the fingers on at the start. No shortcut can lower those; it could at most
+    merge the final rest into the motion's run, so such a plan is returned as it is."""
+    put_on = 0 if trajectory.steps[0].fingers else 1
+    return trajectory.motion_states <= 1 and trajectory.finger_relocations <= put_on
+
+
+def with_steps(trajectory: Trajectory, steps: list[Step]) -> Trajectory:
+    """The trajectory with these steps, its path_nodes their node count, and stats.unsimplified the raw path's
+    counts (kept from the input when it was simplified before)."""
+    raw = trajectory.unsimplified or trajectory.path_stats()
+    return replace(trajectory, steps=tuple(steps), path_nodes=len(node_indices(steps)), unsimplified=raw)
 
 
 class Simplifier:
@@ -96,12 +114,6 @@ class Simplifier:
         self.margins = settings.stability_margin_min is not None or trajectory.min_stability_margin is not None
         self.segments: dict[tuple, Segment | None] = {}
         self.movable: dict[tuple, bool] = {}
-
-    def trajectory(self, steps: list[Step]) -> Trajectory:
-        """The input trajectory with these steps, its path_nodes their node count, and stats.unsimplified the raw
-        path's counts (kept from the input when it was simplified before)."""
-        raw = self.input.unsimplified or self.input.path_stats()
-        return replace(self.input, steps=tuple(steps), path_nodes=len(node_indices(steps)), unsimplified=raw)
 
     def counts(self, steps: list[Step]) -> Counts:
         """The counts a shortcut must not worsen."""
