@@ -114,6 +114,7 @@ class Simplifier:
         self.margins = settings.stability_margin_min is not None or trajectory.min_stability_margin is not None
         self.segments: dict[tuple, Segment | None] = {}
         self.movable: dict[tuple, bool] = {}
+        self.nodes: dict[tuple, Node] = {}
 
     def counts(self, steps: list[Step]) -> Counts:
         """The counts a shortcut must not worsen."""
@@ -129,8 +130,7 @@ class Simplifier:
             later = [k for k in node_indices(steps) if k > i]
             if not later:
                 break
-            q = np.array(steps[i].q, dtype=float)
-            node = Node(q, self.fingers(steps[i]), self.world.contacts(q))
+            node = self.node(steps, i)
             for j in dict.fromkeys([later[-1], *reversed(later[:REACH])]):
                 shorter = self.shortcut(steps, node, i, j)
                 if shorter is not None:
@@ -140,6 +140,14 @@ class Simplifier:
                     break
             i = next((k for k in node_indices(steps) if k > i), len(steps))
         return steps
+
+    def node(self, steps: list[Step], i: int) -> Node:
+        """Step i as a search node (its pose, fingers and contacts), one per pose and placement."""
+        key = (steps[i].q, steps[i].finger_key())
+        if key not in self.nodes:
+            q = np.array(steps[i].q, dtype=float)
+            self.nodes[key] = Node(q, self.fingers(steps[i]), self.world.contacts(q))
+        return self.nodes[key]
 
     def shortcut(self, steps: list[Step], node: Node, i: int, j: int) -> list[Step] | None:
         """The steps with the piece from node i (the node: its pose, fingers and contacts) onward replaced by the
