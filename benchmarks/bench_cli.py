@@ -8,7 +8,8 @@ B and C run this checkout's package (PYTHONPATH is set to it). Interleaving keep
 from favouring one side. Every side runs with its bytecode cached, as after `pip install` (which compiles it):
 PYTHONDONTWRITEBYTECODE is dropped from the children's environment, so the warm-up run writes the package's
 __pycache__ (an environment that sets it would otherwise recompile every module on every run, about 0.1 s).
-Prints the medians, the ratios B/A and C/A (issue 19 asks for at most 2) and the machine.
+Prints the medians, the ratios B/A and C/A (issue 24 asks for B/A at most 2.5: the defaults, simplification
+included) and the machine.
 
   python benchmarks/bench_cli.py [--rounds 10] [PROBLEM.toml]
 """
@@ -62,7 +63,7 @@ def main() -> None:
     for side, command in sides.items():
         print(f"{side}  {' '.join(command[1:])!s:<70} median {medians[side]:.3f} s")
     for side in "BC":
-        print(f"ratio {side}/A {medians[side] / medians['A']:.2f} over {args.rounds} rounds (target <= 2)")
+        print(f"ratio {side}/A {medians[side] / medians['A']:.2f} over {args.rounds} rounds (target <= 2.5 for B)")
     print(f"machine: {machine()}; load average {' '.join(f'{x:.2f}' for x in os.getloadavg())}; "
           f"Python {sys.version.split()[0]}")
 

@@ -14,6 +14,12 @@ that differ from that step's hand over by a relocation there. Of the pieces an a
 wins (then relocations, distinct contact states, steps); it replaces the plan from node i if the plan gets no worse in
 runs, relocations and distinct contact states and better in one of them or in steps, and the verifier passes its new
 steps. Simplification thus adds no failure to a plan: a plan that passes the verifier still does.
+
+What keeps it cheap: each integration is remembered per (pose, fingers, mode, targets), so aims and finger options
+that repeat one cost nothing; a mode under which no fingers can move the object (Search.fingers_can_move) is skipped
+for every placement; sampled fingers start their chain under the mode they were sampled for; other placements are
+not tried where they could only add a relocation (may_relocate); and a plan already at the floor of the counts the
+paper compares (at_floor) is returned at once. Measurements: docs/simplify.md.
 """
 
 from __future__ import annotations

@@ -70,6 +70,16 @@ def test_p1_loses_its_needless_relocation():
     assert simplified.steps[0].q == raw.steps[0].q
 
 
+def test_a_plan_at_the_floor_is_returned_as_it_is_without_a_search():
+    problem = load_problem(REPO / "examples" / "l_bracket_flip.toml")
+    raw = plan(problem, seed=0, time_limit=60, simplify=False).trajectory
+    assert (raw.motion_states, raw.finger_relocations) == (1, 1) and not raw.steps[0].fingers
+    simplified = simplify(problem, raw, seed=0)
+    assert simplified.steps == raw.steps and simplified.unsimplified == raw.path_stats()
+    again = simplify(problem, simplified, seed=0)
+    assert again.steps == raw.steps and again.unsimplified == raw.path_stats()
+
+
 def test_simplify_is_deterministic_for_a_seed(p1_raw):
     problem, raw = p1_raw
     assert simplify(problem, raw, seed=3).steps == simplify(problem, raw, seed=3).steps
