@@ -225,7 +225,7 @@ class Search:
         Within relocation_attempts tries, the first candidate, or of the first relocation_candidates candidates the
         one whose first motion step has the largest stability margin (the earliest among equals). Returns the
         fingers, the forces holding the object while they change, the target and the first step's solution."""
-        if not self.fingers_can_move(node, mode, targets):
+        if not self._fingers_can_move(node, mode, targets):
             return None
         count = self.problem.fingers.count
         candidates = []
@@ -256,7 +256,7 @@ class Search:
             return candidates[0]
         return max(candidates, key=lambda c: self.step_margin(node.q, c[0], node.contacts, mode, c[3].v))
 
-    def fingers_can_move(self, node: Node, mode, targets) -> bool:
+    def _fingers_can_move(self, node: Node, mode, targets) -> bool:
         """False when no finger placement can move the object under the mode toward a target: in the vertical plane
         the twist of eq. 5 is the desired twist projected on the mode's velocity constraints, whatever the fingers,
         and on the table with min_tracking a motion must follow that projection (World.follows_mode), so either way

@@ -16,8 +16,7 @@ runs, relocations and distinct contact states and better in one of them or in st
 steps. Simplification thus adds no failure to a plan: a plan that passes the verifier still does.
 
 What keeps it cheap: each integration is remembered per (pose, fingers, mode, targets), so aims and finger options
-that repeat one cost nothing; a mode under which no fingers can move the object (Search.fingers_can_move) is skipped
-for every placement; sampled fingers start their chain under the mode they were sampled for; other placements are
+that repeat one cost nothing; sampled fingers start their chain under the mode they were sampled for; other placements are
 not tried where they could only add a relocation (may_relocate); and a plan already at the floor of the counts the
 paper compares (at_floor) is returned at once. Measurements: docs/simplify.md.
 """
@@ -119,7 +118,6 @@ class Simplifier:
         self.should_stop = should_stop
         self.margins = settings.stability_margin_min is not None or trajectory.min_stability_margin is not None
         self.segments: dict[tuple, Segment | None] = {}
-        self.movable: dict[tuple, bool] = {}
         self.nodes: dict[tuple, Node] = {}
 
     def counts(self, steps: list[Step]) -> Counts:
@@ -206,16 +204,8 @@ class Simplifier:
                 targets: tuple[np.ndarray, ...]) -> Segment | None:
         """The search's FORWARD-INTEGRATE from the node with the fingers under the mode toward the first target
         CLOSEST-FEASIBLE-VEL moves it to, if it moves and (with stability_margin_min) every step is stable enough;
-        remembered per (pose, fingers, mode, targets), the pose fixing the contacts; None when interrupted. Modes under
-        which no fingers can move the object toward a target (Search.fingers_can_move) are skipped, remembered
-        without fingers."""
-        pose, aims = node.q.tobytes(), b"".join(t.tobytes() for t in targets)
-        movable = self.movable.get((pose, mode, aims))
-        if movable is None:
-            movable = self.movable[pose, mode, aims] = self.search.fingers_can_move(node, mode, targets)
-        if not movable:
-            return None
-        key = (pose, node_key(fingers), mode, aims)
+        remembered per (pose, fingers, mode, targets), the pose fixing the contacts; None when interrupted."""
+        key = (node.q.tobytes(), node_key(fingers), mode, b"".join(t.tobytes() for t in targets))
         if key in self.segments:
             return self.segments[key]
         motion = self.search.first_motion(node, fingers, mode, targets)
