@@ -11,14 +11,15 @@ FORWARD-INTEGRATE), the link that gets nearest the aim continuing the chain. A l
 goal test cuts it (the object rests in the goal), or when it passes within REACHED_DISTANCE of a later step's pose and
 one more step under its mode lands on that pose exactly (its twist within LANDING of what the mode allows); fingers
 that differ from that step's hand over by a relocation there. Of the pieces an aim yields the one with the fewest runs
-wins (then relocations, distinct contact states, steps); it replaces the plan from node i if the plan gets no worse in
-runs, relocations and distinct contact states and better in one of them or in steps, and the verifier passes its new
-steps. Simplification thus adds no failure to a plan: a plan that passes the verifier still does.
+wins (then relocations, motion states, distinct contact states, steps); it replaces the plan from node i if the plan
+gets no worse in runs, relocations and distinct contact states and better in one of them or in steps, and the
+verifier passes its new steps. Simplification thus adds no failure to a plan: a plan that passes the verifier
+still does.
 
 What keeps it cheap: each integration is remembered per (pose, fingers, mode, targets), so aims and finger options
-that repeat one cost nothing; sampled fingers start their chain under the mode they were sampled for; other placements are
-not tried where they could only add a relocation (may_relocate); and a plan already at the floor of the counts the
-paper compares (at_floor) is returned at once. Measurements: docs/simplify.md.
+that repeat one cost nothing; sampled fingers start their chain under the mode they were sampled for; other
+placements are not tried where they could only add a relocation (may_relocate); and a plan already at the floor of
+the counts the paper compares (at_floor) is returned at once. Measurements: docs/simplify.md.
 """
 
 from __future__ import annotations
@@ -125,6 +126,12 @@ class Simplifier:
         t = replace(self.input, steps=tuple(steps))
         return t.contact_modes_in_path, t.finger_relocations, t.distinct_contact_states
 
+    def rank(self, steps: list[Step]) -> tuple[int, ...]:
+        """The order of the pieces an aim yields, fewest first: runs, relocations, motion states, distinct contact
+        states, steps."""
+        runs, relocations, distinct = self.counts(steps)
+        return runs, relocations, replace(self.input, steps=tuple(steps)).motion_states, distinct, len(steps)
+
     def run(self) -> list[Step]:
         """Shortcut from each node in turn to the furthest node it reaches: the last one, else one of the REACH
         nodes after it."""
@@ -163,7 +170,7 @@ class Simplifier:
         for fingers, head, modes in self.finger_options(node, steps, i, j, goal is not None):
             for piece in self.chains(node, fingers, aim, steps, i, goal is not None, modes):
                 candidate = self.merged(steps[:i] + head + piece, i)
-                rank = (self.counts(candidate), len(candidate))
+                rank = self.rank(candidate)
                 if best_rank is None or rank < best_rank:
                     best, best_rank = candidate, rank
         if best is None or not self.better(best, steps):
@@ -377,8 +384,8 @@ def node_key(fingers: tuple[Finger, ...]) -> tuple:
 def may_relocate(steps: Sequence[Step], i: int) -> bool:
     """Whether a shortcut from step i may put other fingers on without adding a relocation: the plan relocates
     after step i (the shortcut may drop that one), or just before it (merged may fold the two into one). A plan's
-    runs, relocations and distinct contact states only grow as steps are appended, so otherwise the relocations of
-    steps[:i], one more, and whatever follows exceed the plan's and better() rejects the shortcut."""
+    counts (Counts) only grow as steps are appended, so otherwise the relocations of steps[:i], one more, and
+    whatever follows exceed the plan's and better() rejects the shortcut."""
     if i > 0 and steps[i - 1].q == steps[i].q:
         return True
     return any(a.q == b.q and a.finger_key() != b.finger_key() for a, b in zip(steps[i:], steps[i + 1:]))
