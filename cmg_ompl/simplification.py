@@ -181,8 +181,9 @@ class Simplifier:
                steps: list[Step], i: int, to_goal: bool, modes: list[tuple[Mode, ...]] | None = None
                ) -> list[list[Step]]:
         """Pieces from the node with these fingers: up to MAX_LINKS integrations toward aim(q), each under every
-        mode of the pose it starts from; the pieces of the first link that ends one (see ending) are the answer,
-        else the link that gets nearest the aim continues the chain while it gets nearer."""
+        mode of the pose it starts from (the first under `modes` when given); the pieces of the first link that ends
+        one (see ending) are the answer, else the link that gets nearest the aim continues the chain while it gets
+        nearer."""
         motions: list[Step] = []
         for _ in range(MAX_LINKS):
             targets = turn_targets(node.q, aim(node.q))
