@@ -28,7 +28,7 @@ from ompl import geometric as og
 from .restarts import Restarts
 from .search import RandomTreeSearch, Search
 from .settings import PARAMS, Settings, resolve
-from .shortcut import simplify
+from .simplification import simplify
 from .problem import Problem
 from .setup import pose_of, planning_problem, set_pose
 from .trajectory import Trajectory

@@ -11,9 +11,15 @@ FORWARD-INTEGRATE), the link that gets nearest the aim continuing the chain. A l
 goal test cuts it (the object rests in the goal), or when it passes within REACHED_DISTANCE of a later step's pose and
 one more step under its mode lands on that pose exactly (its twist within LANDING of what the mode allows); fingers
 that differ from that step's hand over by a relocation there. Of the pieces an aim yields the one with the fewest runs
-wins (then relocations, distinct contact states, steps); it replaces the plan from node i if the plan gets no worse in
-runs, relocations and distinct contact states and better in one of them or in steps, and the verifier passes its new
-steps. Simplification thus adds no failure to a plan: a plan that passes the verifier still does.
+wins (then relocations, motion states, distinct contact states, steps); it replaces the plan from node i if the plan
+gets no worse in runs, relocations and distinct contact states and better in one of them or in steps, and the
+verifier passes its new steps. Simplification thus adds no failure to a plan: a plan that passes the verifier
+still does.
+
+What keeps it cheap: each integration is remembered per (pose, fingers, mode, targets), so aims and finger options
+that repeat one cost nothing; sampled fingers start their chain under the mode they were sampled for; other
+placements are not tried where they could only add a relocation (may_relocate); and a plan already at the floor of
+the counts the paper compares (at_floor) is returned at once. Measurements: docs/simplify.md.
 """
 
 from __future__ import annotations
@@ -30,6 +36,7 @@ from . import se2
 from .export import motion_steps, relocation_step, rest_step
 from .fingers import Finger, finger_on, fingers_ok
 from .integrate import REACHED_DISTANCE, Segment, Stop, desired_twist, match_contacts
+from .modes import Mode
 from .search import Search, node_modes, turn_targets
 from .settings import Settings
 from .trajectory import Step, Trajectory
@@ -72,15 +79,33 @@ def simplify(problem: Problem, trajectory: Trajectory, *, seed: int = 0, time_li
     Deterministic for a seed unless time_limit (seconds) or should_stop() cuts it short."""
     started = time.perf_counter()
     deadline = math.inf if time_limit is None else started + time_limit
-    settings = replace(settings or Settings(), seed=seed).validated()
-    simplifier = Simplifier(problem, trajectory, settings, lambda: time.perf_counter() > deadline or bool(
-        should_stop is not None and should_stop()))
-    steps = simplifier.run()
-    result = simplifier.trajectory(steps)
-    if steps != list(trajectory.steps) and check_plan(problem, result):
-        result = simplifier.trajectory(list(trajectory.steps))
+    if at_floor(trajectory):
+        result = with_steps(trajectory, list(trajectory.steps))
+    else:
+        settings = replace(settings or Settings(), seed=seed).validated()
+        simplifier = Simplifier(problem, trajectory, settings, lambda: time.perf_counter() > deadline or bool(
+            should_stop is not None and should_stop()))
+        steps = simplifier.run()
+        result = with_steps(trajectory, steps)
+        if steps != list(trajectory.steps) and check_plan(problem, result):
+            result = with_steps(trajectory, list(trajectory.steps))
     previous = trajectory.simplification_time_s or 0.0
     return replace(result, simplification_time_s=previous + time.perf_counter() - started)
+
+
+def at_floor(trajectory: Trajectory) -> bool:
+    """Whether the plan is already as compact as the counts the paper compares allow: one motion state, and no
+    relocation but the one that puts the fingers on at the start. No shortcut can lower those; it could at most
+    merge the final rest into the motion's run, so such a plan is returned as it is."""
+    put_on = 0 if trajectory.steps[0].fingers else 1
+    return trajectory.motion_states <= 1 and trajectory.finger_relocations <= put_on
+
+
+def with_steps(trajectory: Trajectory, steps: list[Step]) -> Trajectory:
+    """The trajectory with these steps, its path_nodes their node count, and stats.unsimplified the raw path's
+    counts (kept from the input when it was simplified before)."""
+    raw = trajectory.unsimplified or trajectory.path_stats()
+    return replace(trajectory, steps=tuple(steps), path_nodes=len(node_indices(steps)), unsimplified=raw)
 
 
 class Simplifier:
@@ -93,17 +118,19 @@ class Simplifier:
         self.world = self.search.world
         self.should_stop = should_stop
         self.margins = settings.stability_margin_min is not None or trajectory.min_stability_margin is not None
-
-    def trajectory(self, steps: list[Step]) -> Trajectory:
-        """The input trajectory with these steps, its path_nodes their node count, and stats.unsimplified the raw
-        path's counts (kept from the input when it was simplified before)."""
-        raw = self.input.unsimplified or self.input.path_stats()
-        return replace(self.input, steps=tuple(steps), path_nodes=len(node_indices(steps)), unsimplified=raw)
+        self.segments: dict[tuple, Segment | None] = {}
+        self.nodes: dict[tuple, Node] = {}
 
     def counts(self, steps: list[Step]) -> Counts:
         """The counts a shortcut must not worsen."""
         t = replace(self.input, steps=tuple(steps))
         return t.contact_modes_in_path, t.finger_relocations, t.distinct_contact_states
+
+    def rank(self, steps: list[Step]) -> tuple[int, ...]:
+        """The order of the pieces an aim yields, fewest first: runs, relocations, motion states, distinct contact
+        states, steps."""
+        runs, relocations, distinct = self.counts(steps)
+        return runs, relocations, replace(self.input, steps=tuple(steps)).motion_states, distinct, len(steps)
 
     def run(self) -> list[Step]:
         """Shortcut from each node in turn to the furthest node it reaches: the last one, else one of the REACH
@@ -114,8 +141,7 @@ class Simplifier:
             later = [k for k in node_indices(steps) if k > i]
             if not later:
                 break
-            q = np.array(steps[i].q, dtype=float)
-            node = Node(q, self.fingers(steps[i]), self.world.contacts(q))
+            node = self.node(steps, i)
             for j in dict.fromkeys([later[-1], *reversed(later[:REACH])]):
                 shorter = self.shortcut(steps, node, i, j)
                 if shorter is not None:
@@ -126,6 +152,14 @@ class Simplifier:
             i = next((k for k in node_indices(steps) if k > i), len(steps))
         return steps
 
+    def node(self, steps: list[Step], i: int) -> Node:
+        """Step i as a search node (its pose, fingers and contacts), one per pose and placement."""
+        key = (steps[i].q, steps[i].finger_key())
+        if key not in self.nodes:
+            q = np.array(steps[i].q, dtype=float)
+            self.nodes[key] = Node(q, self.fingers(steps[i]), self.world.contacts(q))
+        return self.nodes[key]
+
     def shortcut(self, steps: list[Step], node: Node, i: int, j: int) -> list[Step] | None:
         """The steps with the piece from node i (the node: its pose, fingers and contacts) onward replaced by the
         best chain toward node j's pose (for the last step of a solved plan: the goal) that lands on a later step
@@ -133,10 +167,10 @@ class Simplifier:
         goal = None if not (self.input.solved and j == len(steps) - 1) else self.problem.goal_for
         aim = goal or (lambda _q: np.array(steps[j].q, dtype=float))
         best, best_rank = None, None
-        for fingers, head in self.finger_options(node, steps, i, j, goal is not None):
-            for piece in self.chains(node, fingers, aim, steps, i, goal is not None):
+        for fingers, head, modes in self.finger_options(node, steps, i, j, goal is not None):
+            for piece in self.chains(node, fingers, aim, steps, i, goal is not None, modes):
                 candidate = self.merged(steps[:i] + head + piece, i)
-                rank = (self.counts(candidate), len(candidate))
+                rank = self.rank(candidate)
                 if best_rank is None or rank < best_rank:
                     best, best_rank = candidate, rank
         if best is None or not self.better(best, steps):
@@ -144,24 +178,22 @@ class Simplifier:
         return best if self.new_steps_valid(best, steps, i) else None
 
     def chains(self, node: Node, fingers: tuple[Finger, ...], aim: Callable[[np.ndarray], np.ndarray],
-               steps: list[Step], i: int, to_goal: bool) -> list[list[Step]]:
+               steps: list[Step], i: int, to_goal: bool, modes: list[tuple[Mode, ...]] | None = None
+               ) -> list[list[Step]]:
         """Pieces from the node with these fingers: up to MAX_LINKS integrations toward aim(q), each under every
-        mode of the pose it starts from; the pieces of the first link that ends one (see ending) are the answer,
-        else the link that gets nearest the aim continues the chain while it gets nearer."""
+        mode of the pose it starts from (the first under `modes` when given); the pieces of the first link that ends
+        one (see ending) are the answer, else the link that gets nearest the aim continues the chain while it gets
+        nearer."""
         motions: list[Step] = []
         for _ in range(MAX_LINKS):
             targets = turn_targets(node.q, aim(node.q))
             gap = float(np.linalg.norm(desired_twist(node.q, targets[0])))
             pieces, nearest, nearest_gap = [], None, gap - REACHED_DISTANCE
-            for mode in node_modes(node):
+            for mode in modes or node_modes(node):
                 if self.should_stop():
                     return pieces
-                motion = self.search.first_motion(node, fingers, mode, targets)
-                if motion is None:
-                    continue
-                segment = self.search.integrate(node, fingers, mode, *motion, self.should_stop)
-                if not segment.moved or (self.search.settings.stability_margin_min is not None
-                                         and not self.search.stable_segment(fingers, segment)):
+                segment = self.segment(node, fingers, mode, targets)
+                if segment is None:
                     continue
                 ending = self.ending(segment, fingers, steps, i, to_goal)
                 if ending is not None:
@@ -173,8 +205,26 @@ class Simplifier:
             if pieces or nearest is None:
                 return pieces
             motions = motions + self.motions(nearest, fingers)
-            node = Node(nearest.poses[-1], fingers, nearest.end_contacts)
+            node, modes = Node(nearest.poses[-1], fingers, nearest.end_contacts), None
         return []
+
+    def segment(self, node: Node, fingers: tuple[Finger, ...], mode: tuple[Mode, ...],
+                targets: tuple[np.ndarray, ...]) -> Segment | None:
+        """The search's FORWARD-INTEGRATE from the node with the fingers under the mode toward the first target
+        CLOSEST-FEASIBLE-VEL moves it to, if it moves and (with stability_margin_min) every step is stable enough;
+        remembered per (pose, fingers, mode, targets), the pose fixing the contacts; None when interrupted."""
+        key = (node.q.tobytes(), node_key(fingers), mode, b"".join(t.tobytes() for t in targets))
+        if key in self.segments:
+            return self.segments[key]
+        motion = self.search.first_motion(node, fingers, mode, targets)
+        segment = None if motion is None else self.search.integrate(node, fingers, mode, *motion, self.should_stop)
+        if segment is not None and segment.stop is Stop.INTERRUPTED:
+            return None
+        if segment is not None and (not segment.moved or (self.search.settings.stability_margin_min is not None
+                                                          and not self.search.stable_segment(fingers, segment))):
+            segment = None
+        self.segments[key] = segment
+        return segment
 
     def ending(self, segment: Segment, fingers: tuple[Finger, ...], steps: list[Step], i: int, to_goal: bool
                ) -> list[Step] | None:
@@ -195,15 +245,19 @@ class Simplifier:
         return None
 
     def finger_options(self, node: Node, steps: list[Step], i: int, j: int, to_goal: bool
-                       ) -> Iterator[tuple[tuple[Finger, ...], list[Step]]]:
+                       ) -> Iterator[tuple[tuple[Finger, ...], list[Step], list[tuple[Mode, ...]] | None]]:
         """The fingers an attempt from node i may use, each with the relocation step that puts them on (none for the
-        node's own): the node's fingers, then node j's, then those the plan uses between them, latest first (a
-        placement counts when its fingers are clear of the environment at node i and the fingers they keep hold the
-        object there with the environment); toward the goal, then, for each mode, fingers CHANGE-MANIP-CONTACT
-        samples to move the object under it."""
+        node's own) and the modes its first link tries (None: all): the node's fingers, then node j's, then those the
+        plan uses between them, latest first (a placement counts when its fingers are clear of the environment at
+        node i and the fingers they keep hold the object there with the environment); toward the goal, then, for
+        each mode, fingers CHANGE-MANIP-CONTACT samples to move the object under it, tried under that mode only (as
+        EXTEND does). Only the node's own fingers when another placement could only add a relocation (see
+        may_relocate)."""
         seen = {node_key(node.fingers)} if node.fingers else set()
         if node.fingers:
-            yield node.fingers, []
+            yield node.fingers, [], None
+        if not may_relocate(steps, i):
+            return
         for k in [j, *range(j - 1, i, -1)]:
             key = steps[k].finger_key()
             if not key or key in seen:
@@ -214,7 +268,7 @@ class Simplifier:
                 continue
             relocation = self.relocation(node.q, node.fingers, steps[k])
             if relocation is not None:
-                yield fingers, [relocation]
+                yield fingers, [relocation], None
         if not to_goal:
             return
         targets = turn_targets(node.q, self.problem.goal_for(node.q))
@@ -222,7 +276,7 @@ class Simplifier:
             change = None if self.should_stop() else self.search.change_fingers(node, mode, targets)
             if change is not None and node_key(change[0]) not in seen:
                 seen.add(node_key(change[0]))
-                yield change[0], [relocation_step(node.q, node.fingers, node.contacts, change[1])]
+                yield change[0], [relocation_step(node.q, node.fingers, node.contacts, change[1])], [mode]
 
     def better(self, new: list[Step], old: list[Step]) -> bool:
         """No count worse and one better, or all equal and fewer steps."""
@@ -326,6 +380,16 @@ def _key(finger: Finger) -> tuple:
 def node_key(fingers: tuple[Finger, ...]) -> tuple:
     """The fingers' placements as Step.finger_key lists them."""
     return tuple(_key(f) for f in fingers)
+
+
+def may_relocate(steps: Sequence[Step], i: int) -> bool:
+    """Whether a shortcut from step i may put other fingers on without adding a relocation: the plan relocates
+    after step i (the shortcut may drop that one), or just before it (merged may fold the two into one). A plan's
+    counts (Counts) only grow as steps are appended, so otherwise the relocations of steps[:i], one more, and
+    whatever follows exceed the plan's and better() rejects the shortcut."""
+    if i > 0 and steps[i - 1].q == steps[i].q:
+        return True
+    return any(a.q == b.q and a.finger_key() != b.finger_key() for a, b in zip(steps[i:], steps[i + 1:]))
 
 
 def prefix(segment: Segment, m: int) -> Segment:
