@@ -588,6 +588,9 @@ def _benchmark_plot(args) -> int:
     except (sqlite3.DatabaseError, ValueError) as error:
         raise UsageError(f"--plot {args.plot}: {error}") from None
     print(f"wrote {args.picture} ({count} experiment(s))")
+    return 0
+
+
 HTML_SUFFIXES = (".html", ".htm")
 
 
