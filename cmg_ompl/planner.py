@@ -19,7 +19,8 @@ from typing import Callable
 from ompl import base as ob
 from ompl import geometric as og
 
-from .restarts import Restarts
+from .geodesic import geodesic_for
+from .restarts import Budget, Restarts, by_geodesic
 from .search import RandomTreeSearch, Search
 from .settings import PARAMS, Settings
 from .shortcut import simplify
@@ -96,14 +97,16 @@ class CMGPlanner(ob.Planner):
             if start is None:
                 return ob.PlannerStatus(ob.PlannerStatus.INVALID_START)
             q0 = pose_of(start)
+            detour = float(geodesic_for(self.problem).ratios(q0)[0])
 
-            def new_tree(k: int, cap: int) -> Search:
-                return self.search_type(self.problem, replace(self._settings(), max_nodes=cap), start=q0, stream=k)
+            def new_tree(k: int, budget: Budget) -> Search:
+                return self.search_type(self.problem, budget.applied(self._settings()), start=q0, stream=k,
+                                        geodesic=by_geodesic(k, detour))
 
-            self.runner = Restarts(new_tree, settings.max_nodes, settings.restart_schedule, settings.restarts)
-        self.runner.configure(settings.max_nodes, settings.restart_schedule, settings.restarts)
+            self.runner = Restarts(new_tree, settings)
+        self.runner.configure(settings)
         if self.runner.current is not None:
-            self.runner.current.configure(replace(settings, max_nodes=self.runner.current_cap()))
+            self.runner.current.configure(self.runner.current_budget().applied(settings))
         self._trajectory = None
         solved = self.runner.run(should_stop=lambda: bool(ptc()))
         self.search = self.runner.best

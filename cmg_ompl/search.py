@@ -23,6 +23,7 @@ from . import se2
 from .contacts import Contacts, LocalContacts, Pair
 from .fingers import Finger, FingerSampler, finger_arrays, finger_pairs, fingers_ok, initial_fingers
 from .equilibrium import held
+from .geodesic import geodesic_for
 from .export import path_trajectory
 from .integrate import Segment, Stepping, Stop, World, desired_twist, forward_integrate, steered_twist
 from .mechanics import Physics, Solution, feasibility_depends_on_twist, mean_distance
@@ -63,9 +64,10 @@ def _object_frame(q, fingers: tuple[Finger, ...], contacts: Contacts) -> tuple[f
 
 class Search:
     """Algorithm 1 over one problem; `run` may be called again to grow the same tree. Tree `stream` k > 0 of a run
-    with restarts draws from the random stream (seed, k); stream 0 from the seed alone."""
+    with restarts draws from the random stream (seed, k); stream 0 from the seed alone. With `geodesic`, goal-directed
+    choices and targets follow the grid geodesic around obstacles (geodesic.Geodesic) instead of the straight line."""
 
-    def __init__(self, problem, settings: Settings, start=None, stream: int = 0):
+    def __init__(self, problem, settings: Settings, start=None, stream: int = 0, geodesic: bool = False):
         self.problem = problem
         self.settings = settings.validated()
         self.sampler = FingerSampler(problem)
@@ -75,7 +77,10 @@ class Search:
         self.tree = Tree(problem, Node(q0, initial_fingers(problem), self.world.contacts(q0)), settings.w_r,
                          self.holds_at)
         self.extensions = 0
+        self.failed_attempts = 0
         self.margin_length = mean_distance(problem.obj.vertices)
+        self.geodesic = geodesic_for(problem) if geodesic else None
+        self._ratios = np.ones(0)
 
     def holds_at(self, q: ArrayLike, fingers: tuple[Finger, ...]) -> bool:
         """Whether the object can stay at q: the fingers and the environment contacts, all sticking, hold it
@@ -97,7 +102,9 @@ class Search:
 
     @property
     def exhausted(self) -> bool:
-        return self.extensions >= self.settings.max_nodes
+        """The node cap reached, or stalled: stall_attempts EXTEND attempts in a row added no node."""
+        stall = self.settings.stall_attempts
+        return self.extensions >= self.settings.max_nodes or stall is not None and self.failed_attempts >= stall
 
     def best_goal_distance(self) -> float:
         """The goal-ellipse distance of the best node (Tree.best_index)."""
@@ -120,19 +127,39 @@ class Search:
         q_rand, to_goal = self._sample_pose()
         open_nodes = self._open_nodes(to_goal)
         if open_nodes:
-            index = open_nodes[int(np.argmin(self.tree.goal_distances()[open_nodes]))]
+            index = open_nodes[int(np.argmin(self.goal_distances()[open_nodes]))]
             self.tree.nodes[index].expanded = True
         elif to_goal:
-            index = int(np.argmin(self.tree.goal_region_distances()))
+            index = int(np.argmin(self.goal_distances(region=True)))
         else:
             index = int(np.argmin(self.tree.distances(q_rand)))
         self._expand(index, self._target(index, q_rand, to_goal), should_stop)
 
+    def goal_distances(self, region: bool = False) -> np.ndarray:
+        """Every node's goal-ellipse distance (region: its eq. 8 distance to its goal point, Tree.goal_region_distances)
+        with the (x, y) part scaled by the grid geodesic where the node does not see its goal point
+        (geodesic.Geodesic); the tree's own distances in a tree without the geodesic or while every node sees it."""
+        if self.geodesic is None:
+            return self.tree.goal_region_distances() if region else self.tree.goal_distances()
+        poses = np.array([node.q for node in self.tree.nodes[len(self._ratios):]])
+        if len(poses):
+            self._ratios = np.concatenate([self._ratios, self.geodesic.ratios(poses)])
+        if not np.any(self._ratios > 1.0):
+            return self.tree.goal_region_distances() if region else self.tree.goal_distances()
+        poses = np.array([node.q for node in self.tree.nodes])
+        if region:
+            return self.geodesic.region_distances(poses, self._ratios, self.settings.w_r)
+        return self.geodesic.goal_distances(poses, self._ratios)
+
     def _target(self, index: int, q_rand, to_goal: bool) -> np.ndarray:
         """The pose EXTEND steers node `index` toward: q_rand, or for a goal sample the goal pose with the node's own
-        values on the goal's free axes (problem.goal_for). A free theta thus asks for no turn: steering to the
-        goal's nominal theta would turn the object for nothing, and away from where it can stay."""
-        return self.problem.goal_for(self.tree.nodes[index].q) if to_goal else q_rand
+        values on the goal's free axes (problem.goal_for), or in a tree steered by the geodesic where an obstacle
+        hides that from the node, the furthest point it sees on the grid path toward it (Geodesic.target). A free theta thus asks for no turn:
+        steering to the goal's nominal theta would turn the object for nothing, and away from where it can stay."""
+        if not to_goal:
+            return q_rand
+        goal = self.problem.goal_for(self.tree.nodes[index].q)
+        return goal if self.geodesic is None else self.geodesic.target(self.tree.nodes[index].q, goal)
 
     def _sample_pose(self) -> tuple[np.ndarray, bool]:
         """SAMPLE-OBJECT-CONFIG: (the goal, True) with probability goal_bias, else (a uniform pose in the bounds,
@@ -156,7 +183,8 @@ class Search:
         for mode in self.modes_of(index):
             if self._done(should_stop):
                 return
-            self.extend(index, q_rand, mode, should_stop)
+            added = self.extend(index, q_rand, mode, should_stop)
+            self.failed_attempts = 0 if added is not None else self.failed_attempts + 1
 
     def extend(self, index: int, q_rand: ArrayLike, mode: tuple[Mode, ...],
                should_stop: Callable[[], bool] = lambda: False) -> int | None:

@@ -167,11 +167,14 @@ class Settings:
                                  "Least cosine between a step's twist and the motion its mode allows toward the "
                                  "target (-1: the paper's rule).")
     restarts: bool = _param(True, Switch(), "--no-restarts",
-                            "When a tree exhausts its node cap unsolved and time remains, grow a fresh one (False: "
-                            "the paper's single tree).")
+                            "When a tree reaches its node cap or stalls unsolved and time remains, grow a fresh one "
+                            "(False: the paper's single tree, which only its node cap ends).")
+    stall_attempts: int | None = _param(150, Interval(1, integer=True, or_none=True), "--stall-attempts",
+                                        "With restarts: EXTEND attempts in a row that add no node after which a tree "
+                                        "counts as stalled and ends (None: only the node cap ends a tree).")
     restart_schedule: str = _param("luby", Choice(SCHEDULES), "--restart-schedule",
-                                   "Node caps of the successive trees in units of max_nodes: luby 1, 1, 2, 1, 1, 2, "
-                                   "4, ... or fixed 1, 1, 1, ...")
+                                   "Node caps and stall limits of the successive trees in units of max_nodes and "
+                                   "stall_attempts: luby 1, 1, 2, 1, 1, 2, 4, ... or fixed 1, 1, 1, ...")
     simplify: bool = _param(True, Switch(), "--no-simplify",
                             "Shorten the plan after the search by contact-aware shortcuts (cmg_ompl.simplify) within "
                             "the same time limit; they add no failure to the plan.")

@@ -16,6 +16,9 @@ variant whose start is not at rest or whose goal region holds no free pose is dr
 - ``point-finger``: finger squares of size 0.
 - ``force-limit``: the finger force limit scaled by f (tasks whose limit is finite).
 - ``friction``: the object-environment (and table) friction scaled by f; ``finger-friction`` the finger's.
+- ``maze`` (the puck_maze example, rebuilt by `serpentine`): more blocks to go round (more turns), or narrower
+  corridors between them.
+- ``rolling`` (the star_roll example, rebuilt by `star`): a star of more points, or weaker fingers.
 """
 
 from __future__ import annotations
@@ -182,6 +185,60 @@ def friction(task: Task, f: float) -> Task:
     return with_key(out, "object", "support_mu", lambda mu: f * mu) or out
 
 
+def serpentine(task: Task, blocks: int, corridor: float) -> Task:
+    """The puck maze with `blocks` blocks 1.2 wide, 3 high, standing alternately on the floor and hanging from the
+    ceiling of a pen 4 high, `corridor` apart (the first 1.0 from the left wall, the last `corridor` from the right);
+    the start in the first corridor, the goal at the far end of the last (at the bottom behind a floor block, at the
+    top behind a ceiling block). Object, fingers and friction are the task's."""
+    out = copy.deepcopy(task)
+    lefts = [1.0 + k * (1.2 + corridor) for k in range(blocks)]
+    width = lefts[-1] + 1.2 + corridor
+    walls = [[-1.0, -1.0, width + 1.0, 0.0], [-1.0, 4.0, width + 1.0, 5.0], [-1.0, 0.0, 0.0, 4.0],
+             [width, 0.0, width + 1.0, 4.0]]
+    stands = [[x, 0.0, x + 1.2, 3.0] if k % 2 == 0 else [x, 1.0, x + 1.2, 4.0] for k, x in enumerate(lefts)]
+    out["obstacles"] = [{"box": box} for box in walls + stands]
+    out["start"]["q"] = [0.5, 0.5, 0.0]
+    out["goal"]["q"] = [width - corridor / 2, 0.5 if blocks % 2 else 3.5, 0.0]
+    out["bounds"] = {"x": [0.0, width], "y": [0.0, 4.0]}
+    return out
+
+
+def star(task: Task, points: int, rolls: int) -> Task:
+    """A star of `points` points at radius R, its inner corners at r (R and r the task's), standing on two points
+    on the floor at x = 0 and rolled `rolls` points along it: the goal lies rolls * 2 R sin(pi / points) further
+    along, at the same height R cos(pi / points) (vertices rounded to 1e-4), angle free. Fingers, friction and the rest are the task's."""
+    out = copy.deepcopy(task)
+    radii = np.hypot(*_object_vertices(task).T)
+    big, small = float(radii.max()), float(radii.min())
+    angles = -math.pi / 2 + math.pi / points + np.arange(2 * points) * math.pi / points
+    lengths = np.where(np.arange(2 * points) % 2 == 0, big, small)
+    vertices = np.round(np.column_stack([lengths * np.cos(angles), lengths * np.sin(angles)]), 4) + 0.0
+    out["object"] = {**out["object"], "vertices": vertices.tolist()}
+    out["object"].pop("box", None)
+    height = float(-vertices[:, 1].min())
+    out["start"]["q"] = [0.0, height, 0.0]
+    out["goal"]["q"] = [round(rolls * 2.0 * big * math.sin(math.pi / points), 4), height, 0.0]
+    return out
+
+
+def _maze(task: Task) -> Iterator[tuple[str, Task | None]]:
+    if task["name"] != "puck_maze":
+        return
+    yield from ((f"maze {n} blocks", serpentine(task, n, 0.8)) for n in (4, 5))
+    yield from ((f"maze corridors {w:g}", serpentine(task, 3, w)) for w in (0.6, 0.45))
+
+
+def _rolling(task: Task) -> Iterator[tuple[str, Task | None]]:
+    if task["name"] != "star_roll":
+        return
+    points = len(task["object"]["vertices"]) // 2
+    spacing = 2.0 * float(np.hypot(*_object_vertices(task).T).max()) * math.sin(math.pi / points)
+    rolls = round((task["goal"]["q"][0] - task["start"]["q"][0]) / spacing)
+    yield from ((f"star of {n} points", star(task, n, rolls)) for n in (7, 8))
+    yield from ((f"fingers x{f:g}", with_key(task, "fingers", "max_normal_force", lambda v, f=f: f * v))
+                for f in (0.9, 0.8))
+
+
 FAMILIES: dict[str, Callable[[Task], Iterator[tuple[str, Task | None]]]] = {
     "mirrored": lambda t: iter([("mirrored", mirrored(t))]),
     "world-scaled": lambda t: ((f"world x{s:g}", world_scaled(t, s)) for s in (0.7, 1.5)),
@@ -195,6 +252,8 @@ FAMILIES: dict[str, Callable[[Task], Iterator[tuple[str, Task | None]]]] = {
     "friction": lambda t: ((f"friction x{f:g}", friction(t, f)) for f in (0.7, 1.3)),
     "finger-friction": lambda t: ((f"finger friction x{f:g}", with_key(t, "fingers", "mu", lambda v, f=f: f * v))
                                   for f in (0.7, 1.3)),
+    "maze": _maze,
+    "rolling": _rolling,
 }
 """Each family's variants of a task, by name; None where the family does not apply (e.g. no finite force limit)."""
 

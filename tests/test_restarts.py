@@ -1,18 +1,22 @@
-"""Restarts: Luby's sequence, the schedule of caps, which tree is kept."""
+"""Restarts: Luby's sequence, the schedule of node caps and stall limits, stalled trees, which tree is kept."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import pytest
 
 from cmg_ompl import load_problem, verify
 from cmg_ompl.api import plan
-from cmg_ompl.restarts import Restarts, cap_factor, luby
+from cmg_ompl.restarts import Budget, Restarts, cap_factor, luby
 from cmg_ompl.search import Search
 from cmg_ompl.settings import Settings
-from conftest import timeless
+from conftest import REPO, timeless
+
+
+@pytest.fixture(scope="module")
+def star_roll():
+    return load_problem(REPO / "examples" / "star_roll.toml")
 
 
 def test_luby_sequence():
@@ -28,16 +32,16 @@ def test_schedules():
 
 @dataclass
 class FakeTree:
-    """Solves when grown to `needs` extensions within its cap; its best goal distance is `distance`."""
+    """Solves when grown to `needs` extensions within its node cap; its best goal distance is `distance`."""
 
     needs: int
-    cap: int
+    budget: Budget
     distance: float
     solved: bool = False
     exhausted: bool = False
 
     def run(self, should_stop) -> bool:
-        self.solved = self.needs <= self.cap
+        self.solved = self.needs <= self.budget.nodes
         self.exhausted = not self.solved
         return self.solved
 
@@ -46,32 +50,62 @@ class FakeTree:
 
 
 def make(needs: list[int], distances: list[float], made: list):
-    def new_tree(k: int, cap: int) -> FakeTree:
-        made.append((k, cap))
-        return FakeTree(needs[k], cap, distances[k])
+    def new_tree(k: int, budget: Budget) -> FakeTree:
+        made.append((k, budget.nodes))
+        return FakeTree(needs[k], budget, distances[k])
     return new_tree
+
+
+def schedule(max_nodes: int, name: str, restarts: bool, stall_attempts: int | None = 500) -> Settings:
+    return Settings(max_nodes=max_nodes, restart_schedule=name, restarts=restarts, stall_attempts=stall_attempts)
 
 
 def test_restarts_follow_the_luby_caps_until_a_tree_solves():
     made = []
-    restarts = Restarts(make([999, 999, 350, 1], [3.0, 2.0, 5.0, 1.0], made), 200, "luby", True)
+    restarts = Restarts(make([999, 999, 350, 1], [3.0, 2.0, 5.0, 1.0], made), schedule(200, "luby", True))
     assert restarts.run(lambda: False)
     assert made == [(0, 200), (1, 200), (2, 400)]
-    assert restarts.trees == 3 and restarts.best.cap == 400
+    assert restarts.trees == 3 and restarts.best.budget.nodes == 400
 
 
 def test_without_restarts_the_first_tree_is_all():
     made = []
-    restarts = Restarts(make([999, 1], [3.0, 1.0], made), 200, "luby", False)
+    restarts = Restarts(make([999, 1], [3.0, 1.0], made), schedule(200, "luby", False))
     assert not restarts.run(lambda: False)
     assert made == [(0, 200)] and restarts.trees == 1
 
 
 def test_unsolved_the_tree_closest_to_the_goal_is_kept():
     made = []
-    restarts = Restarts(make([999] * 3, [3.0, 1.5, 2.0], made), 100, "fixed", True)
+    restarts = Restarts(make([999] * 3, [3.0, 1.5, 2.0], made), schedule(100, "fixed", True))
     assert not restarts.run(lambda: len(made) >= 3)
     assert restarts.trees == 3 and restarts.best.distance == 1.5
+
+
+def test_node_caps_and_stall_limits_follow_the_schedule_in_their_own_units():
+    restarts = Restarts(make([], [], []), schedule(200, "luby", True, stall_attempts=50))
+    assert [restarts.budget(k) for k in range(4)] == [Budget(200, 50), Budget(200, 50), Budget(400, 100),
+                                                      Budget(200, 50)]
+    restarts.configure(schedule(200, "luby", False, stall_attempts=50))
+    assert restarts.budget(2) == Budget(400, None)  # the paper's single tree: only its node cap ends it
+    restarts.configure(schedule(200, "fixed", True, stall_attempts=None))
+    assert restarts.budget(2) == Budget(200, None)
+
+
+def test_a_tree_that_adds_no_node_for_stall_attempts_in_a_row_is_exhausted(star_roll):
+    tree = Search(star_roll, Settings(seed=1, stall_attempts=30))
+    assert not tree.run()
+    assert tree.exhausted and tree.failed_attempts == 30 and tree.extensions < tree.settings.max_nodes
+    unlimited = Search(star_roll, Settings(seed=1, stall_attempts=None, max_nodes=tree.extensions + 1))
+    unlimited.run()
+    assert unlimited.extensions == tree.extensions + 1  # without a stall limit only the node cap ends it
+
+
+def test_a_stalled_tree_is_followed_by_a_fresh_one(star_roll):
+    stalled = plan(star_roll, seed=1, time_limit=3.0, stall_attempts=30, simplify=False)
+    assert stalled.trajectory.trees > 1
+    single = plan(star_roll, seed=1, time_limit=3.0, stall_attempts=30, simplify=False, restarts=False)
+    assert single.trajectory.trees == 1 and single.stopped_by == "time_limit"
 
 
 def test_a_tree_that_exhausts_its_cap_is_followed_by_fresh_ones_until_one_solves(p3):
@@ -104,6 +138,6 @@ def test_the_next_tree_draws_from_the_next_stream_of_the_same_seed(p3):
 
 def test_the_box_corner_example_stays_solved():
     # a user's tabletop task nobody tuned for: one 200-node tree rarely solves it, the defaults do
-    problem = load_problem(Path(__file__).resolve().parent.parent / "examples" / "box_corner.toml")
+    problem = load_problem(REPO / "examples" / "box_corner.toml")
     trajectory = plan(problem, seed=0, time_limit=60.0).trajectory
     assert verify(problem, trajectory).complete, verify(problem, trajectory).summary()

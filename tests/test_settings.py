@@ -22,13 +22,13 @@ TABLE_HEADER = "| parameter | default | range | CLI flag | meaning |"
 GOOD = {"seed": "7", "goal_bias": "0.5", "goal_expansion": "nearest", "w_r": "3", "h": "0.1", "max_nodes": "50",
         "max_steps_factor": "4", "relocation_attempts": "5", "waypoints": "0", "solver": "quadprog",
         "stability_margin_min": "0.2", "relocation_candidates": "3", "min_tracking": "-1", "restarts": None,
-        "restart_schedule": "fixed", "simplify": None}
+        "stall_attempts": "40", "restart_schedule": "fixed", "simplify": None}
 """A valid value other than the default for every parameter, as typed on the command line (None: a switch, its
 flag alone)."""
 
 BAD = {"seed": "-1", "goal_bias": "1.5", "goal_expansion": "random", "w_r": "50", "h": "0", "max_nodes": "2.5",
        "max_steps_factor": "0", "relocation_attempts": "x", "waypoints": "-1", "solver": "nosuchqp",
-       "stability_margin_min": "inf", "relocation_candidates": "0", "min_tracking": "nan",
+       "stability_margin_min": "inf", "relocation_candidates": "0", "min_tracking": "nan", "stall_attempts": "0",
        "restart_schedule": "doubling"}
 """An invalid command-line value for every parameter that takes a value (a switch takes none)."""
 
@@ -62,7 +62,7 @@ def test_the_defaults_are_valid_and_unchanged():
     assert DEFAULTS == {"seed": 0, "goal_bias": 0.75, "goal_expansion": "greedy", "w_r": 1.0, "h": 0.2,
                         "max_nodes": 200, "max_steps_factor": 10, "relocation_attempts": 10, "waypoints": 2,
                         "solver": "daqp", "stability_margin_min": None, "relocation_candidates": 1,
-                        "min_tracking": 0.9, "restarts": True, "restart_schedule": "luby",
+                        "min_tracking": 0.9, "restarts": True, "stall_attempts": 150, "restart_schedule": "luby",
                         "simplify": True}
 
 
@@ -100,8 +100,8 @@ def test_every_parameter_is_settable_from_plan():
     assert given(args) == {"seed": 7, "goal_bias": 0.5, "goal_expansion": "nearest", "w_r": 3.0, "h": 0.1,
                            "max_nodes": 50, "max_steps_factor": 4, "relocation_attempts": 5, "waypoints": 0,
                            "solver": "quadprog", "stability_margin_min": 0.2, "relocation_candidates": 3,
-                           "min_tracking": -1.0, "restarts": False, "restart_schedule": "fixed",
-                           "simplify": False}
+                           "min_tracking": -1.0, "restarts": False, "stall_attempts": 40,
+                           "restart_schedule": "fixed", "simplify": False}
 
 
 def test_omitted_flags_are_not_given():

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from cmg_ompl.problem import parse_problem
-from cmg_ompl.variants import FAMILIES, heights, mirrored, object_scaled, variants, world_scaled
+from cmg_ompl.variants import FAMILIES, heights, mirrored, object_scaled, serpentine, star, variants, world_scaled
 
 ROOT = Path(__file__).resolve().parent.parent
 TASKS = sorted((ROOT / "problems").glob("p*.toml")) + sorted((ROOT / "examples").glob("*.toml"))
@@ -79,3 +79,19 @@ def test_variants_of_the_problems_plan_to_plans_that_start_and_end_at_rest(name,
     trajectory = plan(variant.problem, seed=0, time_limit=30.0).trajectory
     report = verify(variant.problem, trajectory)
     assert report.complete, report.summary()
+
+
+def test_the_maze_and_star_builders_give_the_examples_back():
+    maze, roll = task(ROOT / "examples" / "puck_maze.toml"), task(ROOT / "examples" / "star_roll.toml")
+    rebuilt = serpentine(maze, 3, 0.8)
+    assert [o["box"] for o in rebuilt["obstacles"]] == [o["box"] for o in maze["obstacles"]]
+    assert (rebuilt["start"], rebuilt["goal"], rebuilt["bounds"]) == (maze["start"], maze["goal"], maze["bounds"])
+    rolls = round(roll["goal"]["q"][0] / 0.5)
+    assert star(roll, 6, rolls) == roll
+
+
+@pytest.mark.parametrize("family, example", [("maze", "puck_maze"), ("rolling", "star_roll")])
+def test_the_maze_and_rolling_families_vary_their_example_alone(family, example):
+    found = [v for path in TASKS for v in variants(task(path), path.stem, (family,))]
+    assert len(found) == 4 and all(v.name.startswith(f"{example} [") for v in found)
+    assert all(v.problem is not None for v in found), [v.reason for v in found if v.problem is None]
