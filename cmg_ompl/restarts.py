@@ -16,7 +16,8 @@ restarts: straight at the goal (the paper's planner), or along the grid geodesic
 gives up the pushes against an obstacle that aiming through it gets (P4's block slid up the cliff face). The first
 tree aims along the geodesic when the way round from the start is at least DETOUR times the straight line, else
 straight; the next trees alternate. Tree k draws from random stream k of the planner's seed (stream 0 is the
-single tree of a run without restarts), so runs stay deterministic. The tree kept is the one that solved, else the one whose best node is closest to the goal.
+single tree of a run without restarts), so runs stay deterministic. The tree kept is the one that solved, else the
+one whose best node is closest to the goal.
 """
 
 from __future__ import annotations

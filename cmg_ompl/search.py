@@ -154,8 +154,9 @@ class Search:
     def _target(self, index: int, q_rand, to_goal: bool) -> np.ndarray:
         """The pose EXTEND steers node `index` toward: q_rand, or for a goal sample the goal pose with the node's own
         values on the goal's free axes (problem.goal_for), or in a tree steered by the geodesic where an obstacle
-        hides that from the node, the furthest point it sees on the grid path toward it (Geodesic.target). A free theta thus asks for no turn:
-        steering to the goal's nominal theta would turn the object for nothing, and away from where it can stay."""
+        hides that from the node, the furthest point it sees on the grid path toward it (Geodesic.target). A free
+        theta thus asks for no turn: steering to the goal's nominal theta would turn the object for nothing, and
+        away from where it can stay."""
         if not to_goal:
             return q_rand
         goal = self.problem.goal_for(self.tree.nodes[index].q)

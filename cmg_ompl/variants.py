@@ -206,7 +206,8 @@ def serpentine(task: Task, blocks: int, corridor: float) -> Task:
 def star(task: Task, points: int, rolls: int) -> Task:
     """A star of `points` points at radius R, its inner corners at r (R and r the task's), standing on two points
     on the floor at x = 0 and rolled `rolls` points along it: the goal lies rolls * 2 R sin(pi / points) further
-    along, at the same height R cos(pi / points) (vertices rounded to 1e-4), angle free. Fingers, friction and the rest are the task's."""
+    along, at the same height R cos(pi / points) (vertices rounded to 1e-4), angle free. Fingers, friction and the
+    rest are the task's."""
     out = copy.deepcopy(task)
     radii = np.hypot(*_object_vertices(task).T)
     big, small = float(radii.max()), float(radii.min())

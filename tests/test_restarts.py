@@ -102,10 +102,16 @@ def test_a_tree_that_adds_no_node_for_stall_attempts_in_a_row_is_exhausted(star_
 
 
 def test_a_stalled_tree_is_followed_by_a_fresh_one(star_roll):
-    stalled = plan(star_roll, seed=1, time_limit=3.0, stall_attempts=30, simplify=False)
-    assert stalled.trajectory.trees > 1
-    single = plan(star_roll, seed=1, time_limit=3.0, stall_attempts=30, simplify=False, restarts=False)
-    assert single.trajectory.trees == 1 and single.stopped_by == "time_limit"
+    grown = []
+
+    def new_tree(k: int, budget: Budget) -> Search:
+        grown.append(Search(star_roll, budget.applied(Settings(seed=1)), stream=k))
+        return grown[-1]
+
+    restarts = Restarts(new_tree, Settings(seed=1, stall_attempts=30))
+    assert not restarts.run(lambda: len(grown) > 1)
+    assert restarts.trees == 2 and grown[0].failed_attempts == 30
+    assert grown[0].extensions < grown[0].settings.max_nodes  # the stall ended it, not the node cap
 
 
 def test_a_tree_that_exhausts_its_cap_is_followed_by_fresh_ones_until_one_solves(p3):
