@@ -25,9 +25,6 @@ from functools import cached_property, lru_cache
 import numpy as np
 import shapely
 from numpy.typing import ArrayLike
-from scipy import ndimage
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import dijkstra
 
 MAX_CELLS = 128
 """Cells along the longer side of the grid at most; the cell side is the larger of r / 2 and the side / MAX_CELLS."""
@@ -133,11 +130,16 @@ class Geodesic:
 
     @cached_property
     def _nearest_free(self) -> np.ndarray:
+        from scipy import ndimage  # with the grid only: most tasks never build one
+
         return ndimage.distance_transform_edt(~self._free, return_distances=False, return_indices=True)
 
     @cached_property
     def _search(self) -> tuple[np.ndarray, np.ndarray]:
         """(G, the next cell toward the goal) of every cell, flat; G = inf where the goal is out of reach."""
+        from scipy.sparse import coo_matrix
+        from scipy.sparse.csgraph import dijkstra
+
         free, (n0, n1) = self._free, self.shape
         cells = np.arange(free.size).reshape(self.shape)
         sources, targets, weights = [], [], []
