@@ -182,8 +182,9 @@ def test_penetration_is_tight_on_plan_poses_pushed_deeper(problems):
     """On poses of plan steps pushed 0.004 down (into floors) or left (into walls), a translation 1e-7 longer than
     the depth frees the object and none shorter does."""
     checked = 0
-    for name, problem in problems.items():
-        for step in plan_trajectories()[name].steps[::10]:
+    for name, trajectory in plan_trajectories().items():  # the stored plans' tasks
+        problem = problems[name]
+        for step in trajectory.steps[::10]:
             for push in ((0.0, -0.004), (-0.004, 0.0)):
                 q = (step.q[0] + push[0], step.q[1] + push[1], step.q[2])
                 depth = vg.penetration(problem, q)
