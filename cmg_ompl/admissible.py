@@ -14,7 +14,6 @@ is more often a polygon written in the wrong frame than a weighted object.
 from __future__ import annotations
 
 import itertools
-import math
 from typing import TYPE_CHECKING
 
 import numpy as np

@@ -19,7 +19,6 @@ from __future__ import annotations
 import logging
 import math
 import time
-from dataclasses import replace
 from typing import Callable
 
 from ompl import base as ob

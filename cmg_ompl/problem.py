@@ -439,8 +439,8 @@ def _pose_in_bounds(value: Any, key: str, bounds: np.ndarray) -> np.ndarray:
     for axis, component, (low, high) in zip(_AXES, pose, bounds):
         if low <= component <= high:
             continue
-        widen = (f"; widen bounds.theta to include it (bounds of a full turn, such as the default [-pi, pi], wrap "
-                 f"every angle into them)" if axis == "theta" else "")
+        widen = ("; widen bounds.theta to include it (bounds of a full turn, such as the default [-pi, pi], wrap "
+                 "every angle into them)" if axis == "theta" else "")
         raise Fault(key, f"{axis} = {component:g} is outside bounds.{axis} = [{low:g}, {high:g}]{widen}")
     return pose
 
