@@ -347,13 +347,16 @@ def test_a_closed_stdout_keeps_the_files_and_the_exit_status_of_every_verb(tmp_p
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_a_signal_during_plan_writes_the_best_plan_so_far_and_exits_128_plus_it(tmp_path, capsys, signum):
-    # P3 with 2 nodes per tree: restarts go on until the 600 s limit, so only the signal ends the run
-    out = tmp_path / "p3.json"
+    # P1 with fingers too weak to push the block (0.01 N against 3 N of floor friction): no tree can solve it, so
+    # restarts go on until the 600 s limit and only the signal ends the run, however fast the machine
+    task = tmp_path / "weak.toml"
+    task.write_text(Path(P1).read_text().replace("max_normal_force = 6.0", "max_normal_force = 0.01"))
+    out = tmp_path / "weak.json"
     out.write_text('{"previous": "plan"}\n')
     timer = threading.Timer(2.0, os.kill, (os.getpid(), signum))
     timer.start()
     try:
-        status = main(["plan", P3, "--max-nodes", "2", "--time-limit", "600", "--out", str(out)])
+        status = main(["plan", str(task), "--time-limit", "600", "--out", str(out)])
     finally:
         timer.cancel()
     assert status == 128 + signum
@@ -362,7 +365,7 @@ def test_a_signal_during_plan_writes_the_best_plan_so_far_and_exits_128_plus_it(
     assert "a larger one searches further" not in printed
     trajectory = Trajectory.from_json(out.read_text(), source=str(out))
     assert not trajectory.solved and trajectory.planning_time_s < 60.0
-    assert [p.name for p in tmp_path.iterdir()] == ["p3.json"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["weak.json", "weak.toml"]
 
 
 def test_plan_refuses_a_goal_at_rest_in_mid_air_before_planning(tmp_path, capsys):
