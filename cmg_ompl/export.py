@@ -4,7 +4,7 @@ The step builders (relocation_step, motion_steps, rest_step) serve any chain of 
 
 from __future__ import annotations
 
-from typing import Callable, Sequence
+from typing import TYPE_CHECKING, Callable, Sequence
 
 from numpy.typing import ArrayLike
 
@@ -14,7 +14,11 @@ from .integrate import Segment, World
 from .mechanics import Solution
 from .modes import Mode
 from .trajectory import Step, Trajectory, contacts_at, fingers_at
-from .tree import Tree
+from .tree import Node, Tree
+
+if TYPE_CHECKING:
+    from .extender import Extender
+    from .search import Search
 
 Margins = Callable[[int], Sequence[float]]
 """margins(index): the stability margin of every motion step of the node's segment."""
@@ -62,3 +66,23 @@ def path_trajectory(tree: Tree, world: World, margins: Margins | None, seed: int
                       planning_time_s=planning_time_s, steps=tuple(steps),
                       tree_nodes=sum(1 for n in tree.nodes if not n.waypoint), path_nodes=len(path), trees=trees,
                       step_length=step_length)
+
+
+def motion_margins(extender: Extender, node: Node) -> tuple[float, ...]:
+    """The stability margin of every motion step of the node's segment (Extender.step_margin), computed once and
+    kept in node.margins."""
+    if node.margins is None:
+        s = node.segment
+        node.margins = tuple(extender.step_margin(s.poses[k], node.fingers, s.contacts[k], s.modes[k], solution.v)
+                             for k, solution in enumerate(s.solutions))
+    return node.margins
+
+
+def search_trajectory(search: Search, planning_time_s: float = 0.0, trees: int = 1) -> Trajectory:
+    """The path to the search's best node as a Trajectory (path_trajectory) of a run that grew `trees` trees; the
+    motion steps carry their stability margins when stability_margin_min is set."""
+    settings = search.settings
+    margins = None if settings.stability_margin_min is None else (
+        lambda index: motion_margins(search.extender, search.tree.nodes[index]))
+    return path_trajectory(search.tree, search.extender.world, margins, settings.seed, planning_time_s, trees,
+                           settings.h)

@@ -24,6 +24,7 @@ from typing import Callable
 from ompl import base as ob
 from ompl import geometric as og
 
+from .export import search_trajectory
 from .geodesic import geodesic_for
 from .restarts import Budget, Restarts, by_geodesic
 from .search import RandomTreeSearch, Search
@@ -153,7 +154,7 @@ class CMGPlanner(ob.Planner):
         """The search's path, simplified (cmg_ompl.simplify, with the planner's seed and settings, until
         should_stop(): in solve, the solve's termination condition) when the simplify parameter is on;
         planning_time_s does not include the simplification."""
-        raw = self.search.trajectory(self.planning_time_s, self.runner.trees)
+        raw = search_trajectory(self.search, self.planning_time_s, self.runner.trees)
         if not self.simplify:
             return raw
         return simplify(self.planning_problem, raw, seed=self.seed, settings=self.search.settings,

@@ -37,7 +37,7 @@ from .export import motion_steps, relocation_step, rest_step
 from .fingers import Finger, finger_on, fingers_ok
 from .integrate import REACHED_DISTANCE, Segment, Stop, desired_twist, match_contacts
 from .modes import Mode
-from .search import Search, node_modes, turn_targets
+from .extender import Extender, node_modes, turn_targets
 from .settings import Settings
 from .trajectory import Step, Trajectory
 from .tree import Node
@@ -109,13 +109,13 @@ def with_steps(trajectory: Trajectory, steps: list[Step]) -> Trajectory:
 
 
 class Simplifier:
-    """Shortcuts over one plan's steps, with a Search on the problem for its physics and its random stream."""
+    """Shortcuts over one plan's steps, with an Extender on the problem for its physics and its random stream."""
 
     def __init__(self, problem, trajectory: Trajectory, settings: Settings, should_stop: Callable[[], bool]):
         self.problem = problem
         self.input = trajectory
-        self.search = Search(problem, settings)
-        self.world = self.search.world
+        self.extender = Extender(problem, settings)
+        self.world = self.extender.world
         self.should_stop = should_stop
         self.margins = settings.stability_margin_min is not None or trajectory.min_stability_margin is not None
         self.segments: dict[tuple, Segment | None] = {}
@@ -216,12 +216,12 @@ class Simplifier:
         key = (node.q.tobytes(), node_key(fingers), mode, b"".join(t.tobytes() for t in targets))
         if key in self.segments:
             return self.segments[key]
-        motion = self.search.first_motion(node, fingers, mode, targets)
-        segment = None if motion is None else self.search.integrate(node, fingers, mode, *motion, self.should_stop)
+        motion = self.extender.first_motion(node, fingers, mode, targets)
+        segment = None if motion is None else self.extender.integrate(node, fingers, mode, *motion, self.should_stop)
         if segment is not None and segment.stop is Stop.INTERRUPTED:
             return None
-        if segment is not None and (not segment.moved or (self.search.settings.stability_margin_min is not None
-                                                          and not self.search.stable_segment(fingers, segment))):
+        if segment is not None and (not segment.moved or (self.extender.settings.stability_margin_min is not None
+                                                          and not self.extender.stable_segment(fingers, segment))):
             segment = None
         self.segments[key] = segment
         return segment
@@ -231,7 +231,7 @@ class Simplifier:
         """The segment's steps to a rest in the goal if the search's goal test cut it there (the plan is solved),
         else (not toward the goal) up to the latest later step it lands on (see landing) and the plan from there."""
         end = segment.poses[-1]
-        if self.input.solved and self.problem.in_goal(end) and self.search.holds_at(end, fingers):
+        if self.input.solved and self.problem.in_goal(end) and self.extender.holds_at(end, fingers):
             return self.motions(segment, fingers) + [rest_step(self.world, end, fingers, segment.end_contacts)]
         if to_goal:
             return None
@@ -273,7 +273,7 @@ class Simplifier:
             return
         targets = turn_targets(node.q, self.problem.goal_for(node.q))
         for mode in node_modes(node):
-            change = None if self.should_stop() else self.search.change_fingers(node, mode, targets)
+            change = None if self.should_stop() else self.extender.change_fingers(node, mode, targets)
             if change is not None and node_key(change[0]) not in seen:
                 seen.add(node_key(change[0]))
                 yield change[0], [relocation_step(node.q, node.fingers, node.contacts, change[1])], [mode]
@@ -325,7 +325,7 @@ class Simplifier:
         """The segment's motion steps, with stability margins when the plan carries them."""
         margins = None
         if self.margins:
-            margins = [self.search.step_margin(segment.poses[k], fingers, segment.contacts[k], segment.modes[k], s.v)
+            margins = [self.extender.step_margin(segment.poses[k], fingers, segment.contacts[k], segment.modes[k], s.v)
                        for k, s in enumerate(segment.solutions)]
         return motion_steps(segment, fingers, margins)
 
@@ -365,7 +365,7 @@ class Simplifier:
         if not hold.feasible:
             return None
         node = Node(q, fingers, contacts)
-        return relocation_step(q, fingers, contacts, self.search.relocation_forces(node, kept, hold))
+        return relocation_step(q, fingers, contacts, self.extender.relocation_forces(node, kept, hold))
 
     def fingers(self, step: Step) -> tuple[Finger, ...]:
         """The step's fingers as Finger records."""

@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 from ompl import base as ob
 
+from cmg_ompl.extender import Extender
 from cmg_ompl.goals import GoalProblem, GoalRegion, with_goal
 from cmg_ompl.planner import CMGPlanner
-from cmg_ompl.search import Search
 from cmg_ompl.settings import Settings
 from cmg_ompl.setup import make_setup, pose_of, set_pose
 from cmg_ompl.verifier import verify
@@ -59,8 +59,8 @@ def test_the_task_goal_make_setup_installs_is_planned_as_the_task_and_rest_appli
     end = planner.search.tree.nodes[planner.search.tree.goal_index]
     resting = dataclasses.replace(p1, goal_at_rest=True)
     anywhere, nowhere = region([], satisfied=True), region([], satisfied=False)
-    assert Search(with_goal(resting, nowhere), Settings()).holds_at(end.q, end.fingers)
-    assert not Search(with_goal(resting, anywhere), Settings()).holds_at(end.q, end.fingers)
+    assert Extender(with_goal(resting, nowhere), Settings()).holds_at(end.q, end.fingers)
+    assert not Extender(with_goal(resting, anywhere), Settings()).holds_at(end.q, end.fingers)
 
 
 def test_an_approximate_solution_reports_the_goal_s_own_distance(p1):

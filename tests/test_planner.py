@@ -15,11 +15,13 @@ from ompl import base as ob
 from ompl import geometric as og
 
 from cmg_ompl.api import plan
+from cmg_ompl.export import search_trajectory
+from cmg_ompl.extender import node_modes, turn_targets
 from cmg_ompl.fingers import Finger
 from cmg_ompl.integrate import steered_twist
 from cmg_ompl.planner import CMGPlanner
 from cmg_ompl.problem import Problem
-from cmg_ompl.search import RandomTreeSearch, Search, turn_targets
+from cmg_ompl.search import RandomTreeSearch, Search
 from cmg_ompl.settings import Settings
 from cmg_ompl.setup import EllipseGoal, PoseProjection, make_setup, pose_of
 from cmg_ompl.tree import Node
@@ -225,10 +227,10 @@ def test_a_resumed_solve_takes_the_new_settings(p3):
     share is refused, as at construction."""
     ss, planner = setup_with_planner(p3, seed=0, max_nodes=1, restarts=False)
     ss.solve(SOLVE_TIME)
-    assert planner.search.world.solver == "daqp"
+    assert planner.search.extender.world.solver == "daqp"
     planner.solver, planner.max_nodes = "quadprog", 2
     ss.solve(SOLVE_TIME)
-    assert planner.search.world.solver == "quadprog"
+    assert planner.search.extender.world.solver == "quadprog"
     assert planner.search.extensions == 2
     planner.w_r = 2.0
     assert ss.solve(SOLVE_TIME) == ob.PlannerStatus.CRASH
@@ -368,7 +370,7 @@ def test_search_solves_p2_with_finger_relocations(p2):
     search = Search(p2, Settings(seed=0))
     assert search.run()
     assert search.solved
-    trajectory = search.trajectory()
+    trajectory = search_trajectory(search)
     assert trajectory.solved
     np.testing.assert_allclose(trajectory.steps[0].q, p2.start)
     assert p2.in_goal(trajectory.steps[-1].q)
@@ -398,7 +400,7 @@ def test_nearest_goal_expansion_measures_to_the_goal_region(p5):
     """Node 1 is farther from the goal's nominal pose (theta 0) than node 0 but nearer its region (theta free)."""
     search = Search(p5, Settings(seed=0, goal_bias=1.0, goal_expansion="nearest"), start=np.array([0.0, 1.5, 0.0]))
     q = np.array([1.5, 1.5, math.pi / 2])
-    search.tree.add(Node(q, search.tree.nodes[0].fingers, search.world.contacts(q), parent=0))
+    search.tree.add(Node(q, search.tree.nodes[0].fingers, search.extender.world.contacts(q), parent=0))
     asked = spy_on_extend(search)
     search.run(should_stop=lambda: len(asked) > 0)
     assert asked[0][0] == 1
@@ -409,7 +411,7 @@ def test_algorithm_2_steers_every_node_to_its_own_goal_point(p5):
     search = RandomTreeSearch(p5, Settings(seed=0, goal_bias=1.0), start=np.array([0.0, 3.0, 0.0]))
     for q in ([1.0, 3.0, math.pi / 2], [-1.0, 3.0, -math.pi / 2]):  # in the air, like the start: one mode each
         q = np.array(q)
-        search.tree.add(Node(q, search.tree.nodes[0].fingers, search.world.contacts(q), parent=0))
+        search.tree.add(Node(q, search.tree.nodes[0].fingers, search.extender.world.contacts(q), parent=0))
     asked = spy_on_extend(search)
     search.run(should_stop=lambda: len(asked) >= 3)
     assert {index for index, _ in asked} == {0, 1, 2}
@@ -425,15 +427,15 @@ def test_relocation_is_skipped_only_where_no_fingers_can_move_the_object(p1, p3)
         search = Search(problem, Settings(seed=0, max_nodes=40))
         search.run()
         probe = Search(problem, Settings(seed=1, relocation_attempts=40))
-        probe._fingers_can_move = lambda node, mode, targets: True
+        probe.extender.fingers_can_move = lambda node, mode, targets: True
         bounds = np.asarray(problem.bounds)
         for index, node in enumerate(search.tree.nodes):
             q_rand = rng.uniform(bounds[:, 0], bounds[:, 1])
-            for mode in search.modes_of(index):
+            for mode in node_modes(node):
                 targets = turn_targets(node.q, q_rand)
-                if not search._fingers_can_move(node, mode, targets):
+                if not search.extender.fingers_can_move(node, mode, targets):
                     skipped += 1
-                    assert probe.change_fingers(node, mode, targets) is None
+                    assert probe.extender.change_fingers(node, mode, targets) is None
     assert skipped > 10
 
 
@@ -448,7 +450,7 @@ def test_fingers_that_push_the_object_astray_are_relocated():
     for min_tracking in (-1.0, 0.9):
         search = Search(problem, Settings(seed=0, min_tracking=min_tracking))
         search.tree.nodes[0].fingers = pusher
-        assert search.modes_of(0) == [()]                # free: the mode allows any motion
+        assert node_modes(search.tree.nodes[0]) == [()]                # free: the mode allows any motion
         index = search.extend(0, target, ())
         node = search.tree.nodes[index]
         v = node.segment.solutions[0].v

@@ -15,6 +15,7 @@ from ompl import util as ou
 import cmg_ompl
 from cmg_ompl.api import plan
 from cmg_ompl.cli import main
+from cmg_ompl.extender import node_modes
 from cmg_ompl.planner import CMGPlanner, CMGRandomTree
 from cmg_ompl.search import RandomTreeSearch
 from cmg_ompl.settings import Settings
@@ -56,7 +57,7 @@ def test_each_sample_is_extended_from_every_node_under_every_mode(p1):
         calls.clear()
         search._iterate(lambda: False)
         assert not search.solved
-        assert calls == [(i, mode) for i in range(before) for mode in search.modes_of(i)]
+        assert calls == [(i, mode) for i in range(before) for mode in node_modes(search.tree.nodes[i])]
     assert len(search.tree.nodes) > 1
 
 

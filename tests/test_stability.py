@@ -18,6 +18,8 @@ import pytest
 from cmg_ompl.cli import main
 from cmg_ompl.contact_models import PointFinger
 from cmg_ompl.contacts import LocalContacts
+from cmg_ompl.export import motion_margins, search_trajectory
+from cmg_ompl.extender import node_modes
 from cmg_ompl.mechanics import Physics
 from cmg_ompl.planes import TABLETOP, VERTICAL
 from cmg_ompl.search import Search
@@ -121,7 +123,7 @@ def test_margin_reaches_agrees_with_the_lp(height):
 
 
 def tree_margins(search: Search) -> list[float]:
-    return [m for i in range(1, len(search.tree.nodes)) for m in search.motion_margins(i)]
+    return [m for i in range(1, len(search.tree.nodes)) for m in motion_margins(search.extender, search.tree.nodes[i])]
 
 
 def test_filter_never_admits_a_motion_below_the_threshold(p1):
@@ -143,11 +145,11 @@ def test_more_relocation_candidates_never_pick_a_less_stable_grasp(p1):
         search = Search(p1, Settings(seed=seed, relocation_candidates=candidates))
         start = search.tree.nodes[0]
         targets = (np.asarray(p1.goal, dtype=float),)
-        for mode in search.modes_of(0):
-            change = search.change_fingers(start, mode, targets)
+        for mode in node_modes(start):
+            change = search.extender.change_fingers(start, mode, targets)
             if change is not None:
                 fingers, _, _, first = change
-                return mode, search.step_margin(start.q, fingers, start.contacts, mode, first.v)
+                return mode, search.extender.step_margin(start.q, fingers, start.contacts, mode, first.v)
         raise AssertionError("no relocation found")
 
     gains = []
@@ -166,12 +168,12 @@ def test_more_relocation_candidates_never_pick_a_less_stable_grasp(p1):
 def test_trajectory_carries_margins_only_when_asked(p1):
     plain = Search(p1, Settings(seed=1))
     plain.run()
-    assert "min_stability_margin" not in plain.trajectory().stats()
-    assert all("margin" not in step for step in plain.trajectory().to_dict()["steps"])
+    assert "min_stability_margin" not in search_trajectory(plain).stats()
+    assert all("margin" not in step for step in search_trajectory(plain).to_dict()["steps"])
 
     search = Search(p1, Settings(seed=1, stability_margin_min=0.0))
     assert search.run()
-    trajectory = search.trajectory()
+    trajectory = search_trajectory(search)
     margins = [s.margin for s in trajectory.steps if s.margin is not None]
     assert len(margins) == sum(len(search.tree.nodes[i].segment.solutions) for i in search.tree.path_indices()[1:])
     assert trajectory.stats()["min_stability_margin"] == pytest.approx(min(margins))
@@ -184,7 +186,7 @@ def test_trajectory_carries_margins_only_when_asked(p1):
 def test_unbounded_margin_is_null_in_the_file_and_bad_margins_are_refused(p1):
     search = Search(p1, Settings(seed=1, stability_margin_min=0.0))
     search.run()
-    data = search.trajectory().to_dict()
+    data = search_trajectory(search).to_dict()
     data["steps"][0]["margin"] = None
     loaded = Trajectory.from_json(json.dumps(data))
     assert loaded.steps[0].margin == math.inf
