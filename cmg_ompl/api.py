@@ -68,4 +68,4 @@ def plan(problem: Problem, *, time_limit: float | None = None, planner: str | No
     exhausted = cmg.runner.current.exhausted and not cmg.runner.restarts
     stopped_by = None if cmg.search.solved else "max_nodes" if exhausted else "stop" if stopped[0] else "time_limit"
     return PlanResult(cmg.trajectory(), str(status), poses, parents, tuple(cmg.search.tree.path_indices()),
-                      cmg.settings(), stopped_by, limits)
+                      asdict(cmg.settings()), stopped_by, limits)

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import logging
 from collections import Counter
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from typing import Any
 
 from .benchmark_configs import Config, setter_name
@@ -118,7 +118,7 @@ def _post_run(planner, problem, spec: RunSpec, extras: list, common: dict) -> No
     try:
         if spec.config.is_cmg:
             extras.append(_cmg_extras(planner, problem))
-            common.update({key: str(value) for key, value in planner.settings().items() if key != "seed"})
+            common.update({key: str(value) for key, value in asdict(planner.settings()).items() if key != "seed"})
         else:
             extras.append(_baseline_extras(planner, problem))
     except Exception:

@@ -66,20 +66,20 @@ class Extension:
 
 
 class Extender:
-    """EXTEND over one problem: the world (contacts and mechanics, World), the settings and random stream `stream`
-    of the seed (stream 0: the seed alone; k > 0: (seed, k))."""
+    """EXTEND over one problem: the world (contacts and mechanics, World), the settings (validated ones: Search
+    and simplify validate them) and random stream `stream` of the seed (stream 0: the seed alone; k > 0: (seed, k))."""
 
     def __init__(self, problem, settings: Settings, stream: int = 0):
         self.problem = problem
-        self.settings = settings.validated()
+        self.settings = settings
         self.sampler = FingerSampler(problem)
         self.world = World(problem.obj, problem.environment, Physics.from_problem(problem), problem, settings.solver)
         self.rng = np.random.default_rng(settings.seed if stream == 0 else [settings.seed, stream])
         self.margin_length = mean_distance(problem.obj.vertices)
 
     def configure(self, settings: Settings) -> None:
-        """Take new parameters; the world's QP backend follows their solver."""
-        self.settings = settings.validated()
+        """Take new (validated) parameters; the world's QP backend follows their solver."""
+        self.settings = settings
         self.world = replace(self.world, solver=settings.solver)
 
     def holds_at(self, q: ArrayLike, fingers: tuple[Finger, ...]) -> bool:

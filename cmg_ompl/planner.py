@@ -1,12 +1,13 @@
 """CMGPlanner (Algorithm 1) and CMGRandomTree (Algorithm 2) as `ompl.base.Planner`s over the SE(2) space of
 `make_setup`; they share the search, its physics and its parameters, and differ only in the Search loop.
 
-OMPL's Python bindings cannot declare planner parameters, so the parameters are Python attributes (the fields of
-`settings.Settings`), listed by `settings()`. The search measures distance with w_r, so the planner refuses
-(ValueError) an SE(2) space of another rotation weight, at construction and at every solve, rather than change
-the space that other planners and the projection share. Rules from the OMPL notes: no getPlannerData,
-printProperties or printSettings on the subclass, always return an `ob.PlannerStatus`, call the base
-setup/clear, catch everything in solve.
+OMPL's Python bindings cannot declare planner parameters, so the planner keeps one `settings.Settings` value,
+`settings()`, and each of its fields (declared once, with its range, in settings.PARAMS) is an attribute that reads
+it and, when set, replaces it by a validated copy (ValueError on a value outside its range). The search measures
+distance with w_r, so the planner refuses (ValueError) a w_r other than its SE(2) space's rotation weight, at
+construction and when set, rather than change the space that other planners and the projection share. Rules from
+the OMPL notes: no getPlannerData, printProperties or printSettings on the subclass, always return an
+`ob.PlannerStatus`, call the base setup/clear, catch everything in solve.
 
 As every OMPL planner does, it plans to its ProblemDefinition's goal (`planning_problem`: the task itself under the
 task's own EllipseGoal, which make_setup installs; else the task with that goal, goals.with_goal: its isSatisfied,
@@ -19,7 +20,8 @@ from __future__ import annotations
 import logging
 import math
 import time
-from typing import Callable
+from dataclasses import replace
+from typing import Any, Callable
 
 from ompl import base as ob
 from ompl import geometric as og
@@ -37,6 +39,29 @@ from .trajectory import Trajectory
 log = logging.getLogger(__name__)
 
 
+class _Param:
+    """A planner attribute that reads one field of the planner's Settings and, set, replaces them by a validated
+    copy with the new value."""
+
+    def __init__(self, name: str):
+        self.name = name
+        self.__doc__ = PARAMS[name].meaning
+
+    def __get__(self, planner: CMGPlanner | None, owner: type) -> Any:
+        return self if planner is None else getattr(planner.settings(), self.name)
+
+    def __set__(self, planner: CMGPlanner, value: Any) -> None:
+        planner._params = planner._checked(replace(planner.settings(), **{self.name: value}))
+
+
+def _with_params(cls: type) -> type:
+    """The planner class with a _Param attribute per field of Settings."""
+    for name in PARAMS:
+        setattr(cls, name, _Param(name))
+    return cls
+
+
+@_with_params
 class CMGPlanner(ob.Planner):
     """The contact-mode guided RRT; `CMGPlanner(si, problem, seed=1, goal_bias=0.75, ...)`."""
 
@@ -49,22 +74,20 @@ class CMGPlanner(ob.Planner):
         unknown = sorted(set(params) - set(PARAMS))
         if unknown:
             raise ValueError(f"unknown planner parameter {unknown[0]!r}; known: {', '.join(PARAMS)}")
-        for key, value in resolve(problem, params)[1].__dict__.items():
-            setattr(self, key, value)
-        self._settings()
+        self._params = self._checked(resolve(problem, params)[1])
         self.runner: Restarts | None = None
         self.search: Search | None = None
         self._trajectory: Trajectory | None = None
         self.planning_time_s = 0.0
         self.last_error: str | None = None
 
-    def settings(self) -> dict:
-        """The current parameters as a dict (they are plain attributes: set them before solve)."""
-        return {name: getattr(self, name) for name in PARAMS}
+    def settings(self) -> Settings:
+        """The current parameters (set them as attributes, before solve or between solves)."""
+        return self._params
 
-    def _settings(self) -> Settings:
+    def _checked(self, settings: Settings) -> Settings:
         """The parameters, validated; ValueError when w_r is not the rotation weight of the planner's space."""
-        settings = Settings(**self.settings()).validated()
+        settings = settings.validated()
         weight = self.getSpaceInformation().getStateSpace().getSubspaceWeight(1)
         if weight != settings.w_r:
             raise ValueError(f"planner parameter w_r = {settings.w_r!r} differs from the SE(2) space's rotation "
@@ -99,7 +122,7 @@ class CMGPlanner(ob.Planner):
 
     def _solve(self, ptc) -> ob.PlannerStatus:
         started = time.perf_counter()
-        settings = self._settings()
+        settings = self._params
         if self.runner is None:
             start = self.getPlannerInputStates().nextStart()
             if start is None:
@@ -110,7 +133,7 @@ class CMGPlanner(ob.Planner):
             detour = float(geodesic_for(self.planning_problem).ratios(q0)[0])
 
             def new_tree(k: int, budget: Budget) -> Search:
-                return self.search_type(self.planning_problem, budget.applied(self._settings()), start=q0, stream=k,
+                return self.search_type(self.planning_problem, budget.applied(self._params), start=q0, stream=k,
                                         geodesic=by_geodesic(k, detour))
 
             self.runner = Restarts(new_tree, settings)
@@ -155,9 +178,9 @@ class CMGPlanner(ob.Planner):
         should_stop(): in solve, the solve's termination condition) when the simplify parameter is on;
         planning_time_s does not include the simplification."""
         raw = search_trajectory(self.search, self.planning_time_s, self.runner.trees)
-        if not self.simplify:
+        if not self._params.simplify:
             return raw
-        return simplify(self.planning_problem, raw, seed=self.seed, settings=self.search.settings,
+        return simplify(self.planning_problem, raw, seed=self._params.seed, settings=self.search.settings,
                         should_stop=should_stop)
 
     def planner_data(self) -> ob.PlannerData:

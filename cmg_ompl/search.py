@@ -36,7 +36,7 @@ class Search:
     def __init__(self, problem, settings: Settings, start=None, stream: int = 0, geodesic: bool = False):
         self.problem = problem
         self.settings = settings.validated()
-        self.extender = Extender(problem, settings, stream)
+        self.extender = Extender(problem, self.settings, stream)
         q0 = np.array(problem.start if start is None else start, dtype=float)
         self.tree = Tree(problem, Node(q0, initial_fingers(problem), self.extender.world.contacts(q0)),
                          settings.w_r, self.extender.holds_at)
@@ -50,7 +50,7 @@ class Search:
         backend their solver."""
         self.settings = settings.validated()
         self.tree.w_r = settings.w_r
-        self.extender.configure(settings)
+        self.extender.configure(self.settings)
 
     @property
     def solved(self) -> bool:

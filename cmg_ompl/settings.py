@@ -2,7 +2,7 @@
 `Settings`; each with its default, range, meaning and command-line flag.
 
 From these declarations come `Settings.validated()`, the `cmg-ompl plan` and `sweep` flags (`add_arguments`,
-`given`), `CMGPlanner.settings()` (the field names) and docs/parameters.md's table (`markdown_table`). `resolve` is
+`given`), `CMGPlanner`'s attributes (one per field) and docs/parameters.md's table (`markdown_table`). `resolve` is
 the one rule for the values a run uses: a value given (argument or flag) wins over the task file's `[planner]`
 value, which wins over the default.
 """

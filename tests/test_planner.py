@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import time
 
 import numpy as np
@@ -200,11 +201,13 @@ def test_planner_error_becomes_crash(p1, monkeypatch):
 
 @pytest.mark.parametrize("name, value, message", [("goal_bias", 2.0, "goal_bias"),
                                                    ("w_r", 2.0, "w_r = 2.0 differs from the SE(2) space's")])
-def test_bad_parameter_set_after_construction_becomes_crash(p1, name, value, message):
+def test_bad_parameter_set_after_construction_is_refused(p1, name, value, message):
     ss, planner = setup_with_planner(p1, seed=0)
-    setattr(planner, name, value)
-    assert ss.solve(SOLVE_TIME) == ob.PlannerStatus.CRASH
-    assert message in planner.last_error
+    before = planner.settings()
+    with pytest.raises(ValueError, match=re.escape(message)):
+        setattr(planner, name, value)
+    assert planner.settings() == before
+    assert ss.solve(SOLVE_TIME) == ob.PlannerStatus.EXACT_SOLUTION
 
 
 def test_second_solve_continues_the_tree(p3):
@@ -232,9 +235,8 @@ def test_a_resumed_solve_takes_the_new_settings(p3):
     ss.solve(SOLVE_TIME)
     assert planner.search.extender.world.solver == "quadprog"
     assert planner.search.extensions == 2
-    planner.w_r = 2.0
-    assert ss.solve(SOLVE_TIME) == ob.PlannerStatus.CRASH
-    assert "differs from the SE(2) space's rotation weight" in planner.last_error
+    with pytest.raises(ValueError, match="differs from the SE\\(2\\) space's rotation weight"):
+        planner.w_r = 2.0
 
 
 def test_solved_tree_stays_on_second_solve(p1):
@@ -263,7 +265,7 @@ def test_clear_starts_over(p1):
 
 def test_settings_lists_the_parameters(p1):
     _, planner = setup_with_planner(p1, seed=5, goal_bias=0.5, h=0.1)
-    settings = planner.settings()
+    settings = dataclasses.asdict(planner.settings())
     expected = {"seed", "goal_bias", "goal_expansion", "w_r", "h", "max_nodes", "max_steps_factor",
                 "relocation_attempts", "waypoints", "solver"}
     assert expected <= set(settings)
@@ -271,6 +273,9 @@ def test_settings_lists_the_parameters(p1):
     assert settings["goal_bias"] == 0.5
     assert settings["h"] == 0.1
     assert settings["max_nodes"] == p1.max_nodes
+    before = planner.settings()
+    planner.h = 0.3
+    assert planner.h == 0.3 and planner.settings() == dataclasses.replace(before, h=0.3)
 
 
 def test_unknown_parameter_raises(p1):
