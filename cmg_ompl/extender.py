@@ -111,13 +111,14 @@ class Extender:
         return Extension(fingers, relocation, tuple(pieces)) if pieces else None
 
     def integrate(self, node: Node, fingers: tuple[Finger, ...], mode: tuple[Mode, ...], target: ArrayLike,
-                  first: Solution, should_stop: Callable[[], bool] = lambda: False) -> Segment:
+                  first: Solution, should_stop: Callable[[], bool] = lambda: False, until_closest: bool = False
+                  ) -> Segment:
         """FORWARD-INTEGRATE from the node toward target with the fingers under the mode (first: the first step's
         solution), at most max_steps_factor steps per h of distance, cut at the first pose that passes the goal
-        test (_cut_at_goal)."""
+        test (_cut_at_goal); with until_closest, ended at its closest approach to the target (Stepping)."""
         distance = float(np.linalg.norm(desired_twist(node.q, target)))
         max_steps = self.settings.max_steps_factor * max(1, math.ceil(distance / self.settings.h))
-        stepping = Stepping(self.settings.h, max_steps, self.settings.min_tracking, should_stop)
+        stepping = Stepping(self.settings.h, max_steps, self.settings.min_tracking, should_stop, until_closest)
         segment = forward_integrate(self.world, node.q, target, fingers, node.contacts, mode, stepping, first)
         return self._cut_at_goal(segment, fingers)
 

@@ -52,6 +52,7 @@ class Stop(str, Enum):
     CONTACT_LOST = "contact lost"
     MAX_STEPS = "max steps"
     INTERRUPTED = "interrupted"
+    RECEDING = "receding"
 
 
 @dataclass(frozen=True, eq=False)
@@ -231,12 +232,15 @@ def _never() -> bool:
 @dataclass(frozen=True)
 class Stepping:
     """How forward_integrate steps: answers about h long, at most max_steps of them, should_stop() polled before
-    each; a twist whose cosine with the mode's motion is below min_tracking ends the path (-1: never)."""
+    each; a twist whose cosine with the mode's motion is below min_tracking ends the path (-1: never); with
+    until_closest, so does a step that would end no nearer q_target than it starts (Stop.RECEDING: the path ends at
+    its closest approach)."""
 
     h: float = 0.2
     max_steps: int = 50
     min_tracking: float = -1.0
     should_stop: Callable[[], bool] = _never
+    until_closest: bool = False
 
 
 def forward_integrate(world: World, q_start: ArrayLike, q_target: ArrayLike, fingers: Sequence[Finger],
@@ -280,6 +284,8 @@ def forward_integrate(world: World, q_start: ArrayLike, q_target: ArrayLike, fin
                                                   stepping.min_tracking):
             return finish(Stop.ASTRAY, contacts)
         q_next = se2.step(q, solution.v)
+        if stepping.until_closest and _length(desired_twist(q_next, q_target)) >= distance:
+            return finish(Stop.RECEDING, contacts)
         stop = None
         if world.env.penetration(world.obj, q_next) > PENETRATION:
             q_next = _furthest(q, solution.v, lambda p: world.env.penetration(world.obj, p) <= 0.5 * PENETRATION)

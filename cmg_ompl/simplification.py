@@ -3,21 +3,22 @@
 A plan's nodes are its first and last steps and every step whose contact state (touching-contact modes, finger
 placements) differs from the step before: where a mode changes or the fingers relocate. From node i, nearest the start
 first, the simplifier aims at the last node and then at the next REACH nodes j, furthest first, and stops at the first
-aim that shortens the plan. An aim is tried with node i's fingers, then with the placements the plan uses from node j
-back to node i (put on by a relocation at i that the fingers kept and the environment hold), and, toward the goal, with
-the placements CHANGE-MANIP-CONTACT samples. With each, a chain of at most MAX_LINKS integrations runs toward the aim:
-each link under every contact mode of the pose it starts from (the search's CLOSEST-FEASIBLE-VEL and
-FORWARD-INTEGRATE), the link that gets nearest the aim continuing the chain. A link ends the piece when the search's
+aim that shortens the plan. An aim is tried with node i's fingers, then with the PLACEMENTS latest placements the plan
+uses from node j back to node i (put on by a relocation at i that the fingers kept and the environment hold), and,
+toward the goal, with the placements CHANGE-MANIP-CONTACT samples. With each, a chain of at most MAX_LINKS integrations
+runs toward the aim: each link under every contact mode of the pose it starts from (the search's CLOSEST-FEASIBLE-VEL
+and FORWARD-INTEGRATE, ended at its closest approach to the aim), the link that gets nearest the aim continuing the
+chain. A link ends the piece when the search's
 goal test cuts it (the object rests in the goal), or when it passes within REACHED_DISTANCE of a later step's pose and
 one more step under its mode lands on that pose exactly (its twist within LANDING of what the mode allows); fingers
 that differ from that step's hand over by a relocation there. Of the pieces an aim yields the one with the fewest runs
 wins (then relocations, motion states, distinct contact states, steps); it replaces the plan from node i if the plan
-gets no worse in runs, relocations and distinct contact states and better in one of them or in steps, and the
-verifier passes its new steps. Simplification thus adds no failure to a plan: a plan that passes the verifier
-still does.
+gets no worse in runs, relocations and distinct contact states and better in one of them or in steps. Every new step
+comes from the search's own physics (integrations, holds, relocations), as the search's steps do; the verifier, which
+shares none of that code, checks the result where plans are returned (`cmg-ompl plan`, the benchmarks, the tests).
 
 What keeps it cheap: each integration is remembered per (pose, fingers, mode, targets), so aims and finger options
-that repeat one cost nothing; sampled fingers start their chain under the mode they were sampled for; other
+that repeat one cost nothing; an integration stops where it stops closing on its target; sampled fingers start their chain under the mode they were sampled for; other
 placements are not tried where they could only add a relocation (may_relocate); and a plan already at the floor of
 the counts the paper compares (at_floor) is returned at once. Measurements: docs/simplify.md.
 """
@@ -41,7 +42,6 @@ from .extender import Extender, node_modes, turn_targets
 from .settings import Settings
 from .trajectory import Step, Trajectory
 from .tree import Node
-from .verifier import check_plan, check_steps, max_step, same_fingers
 
 if TYPE_CHECKING:
     from .problem import Problem
@@ -49,6 +49,9 @@ if TYPE_CHECKING:
 MAX_LINKS = 3
 """A shortcut chains at most this many integrations with the same fingers (each ends where a contact appears or the
 mode stops the object)."""
+
+PLACEMENTS = 2
+"""An aim tries at most this many of the plan's placements (the latest first) besides the node's own."""
 
 REACH = 4
 """Besides the last node, the shortcuts from node i try the REACH nodes after it: the attempts grow linearly with the
@@ -85,10 +88,7 @@ def simplify(problem: Problem, trajectory: Trajectory, *, seed: int = 0, time_li
         settings = replace(settings or Settings(), seed=seed).validated()
         simplifier = Simplifier(problem, trajectory, settings, lambda: time.perf_counter() > deadline or bool(
             should_stop is not None and should_stop()))
-        steps = simplifier.run()
-        result = with_steps(trajectory, steps)
-        if steps != list(trajectory.steps) and check_plan(problem, result):
-            result = with_steps(trajectory, list(trajectory.steps))
+        result = with_steps(trajectory, simplifier.run())
     previous = trajectory.simplification_time_s or 0.0
     return replace(result, simplification_time_s=previous + time.perf_counter() - started)
 
@@ -173,9 +173,7 @@ class Simplifier:
                 rank = self.rank(candidate)
                 if best_rank is None or rank < best_rank:
                     best, best_rank = candidate, rank
-        if best is None or not self.better(best, steps):
-            return None
-        return best if self.new_steps_valid(best, steps, i) else None
+        return best if best is not None and self.better(best, steps) else None
 
     def chains(self, node: Node, fingers: tuple[Finger, ...], aim: Callable[[np.ndarray], np.ndarray],
                steps: list[Step], i: int, to_goal: bool, modes: list[tuple[Mode, ...]] | None = None
@@ -211,13 +209,14 @@ class Simplifier:
     def segment(self, node: Node, fingers: tuple[Finger, ...], mode: tuple[Mode, ...],
                 targets: tuple[np.ndarray, ...]) -> Segment | None:
         """The search's FORWARD-INTEGRATE from the node with the fingers under the mode toward the first target
-        CLOSEST-FEASIBLE-VEL moves it to, if it moves and (with stability_margin_min) every step is stable enough;
-        remembered per (pose, fingers, mode, targets), the pose fixing the contacts; None when interrupted."""
+        CLOSEST-FEASIBLE-VEL moves it to, ended at its closest approach to that target, if it moves and (with
+        stability_margin_min) every step is stable enough; remembered per (pose, fingers, mode, targets), the pose fixing the contacts; None when interrupted."""
         key = (node.q.tobytes(), node_key(fingers), mode, b"".join(t.tobytes() for t in targets))
         if key in self.segments:
             return self.segments[key]
         motion = self.extender.first_motion(node, fingers, mode, targets)
-        segment = None if motion is None else self.extender.integrate(node, fingers, mode, *motion, self.should_stop)
+        segment = None if motion is None else self.extender.integrate(node, fingers, mode, *motion, self.should_stop,
+                                                                      until_closest=True)
         if segment is not None and segment.stop is Stop.INTERRUPTED:
             return None
         if segment is not None and (not segment.moved or (self.extender.settings.stability_margin_min is not None
@@ -248,7 +247,7 @@ class Simplifier:
                        ) -> Iterator[tuple[tuple[Finger, ...], list[Step], list[tuple[Mode, ...]] | None]]:
         """The fingers an attempt from node i may use, each with the relocation step that puts them on (none for the
         node's own) and the modes its first link tries (None: all): the node's fingers, then node j's, then those the
-        plan uses between them, latest first (a placement counts when its fingers are clear of the environment at
+        plan uses between them, latest first, PLACEMENTS of them at most (a placement counts when its fingers are clear of the environment at
         node i and the fingers they keep hold the object there with the environment); toward the goal, then, for
         each mode, fingers CHANGE-MANIP-CONTACT samples to move the object under it, tried under that mode only (as
         EXTEND does). Only the node's own fingers when another placement could only add a relocation (see
@@ -258,8 +257,11 @@ class Simplifier:
             yield node.fingers, [], None
         if not may_relocate(steps, i):
             return
+        placements = 0
         for k in [j, *range(j - 1, i, -1)]:
             key = steps[k].finger_key()
+            if placements == PLACEMENTS:
+                break
             if not key or key in seen:
                 continue
             seen.add(key)
@@ -268,6 +270,7 @@ class Simplifier:
                 continue
             relocation = self.relocation(node.q, node.fingers, steps[k])
             if relocation is not None:
+                placements += 1
                 yield fingers, [relocation], None
         if not to_goal:
             return
@@ -293,7 +296,7 @@ class Simplifier:
             if not (a.q == b.q == c.q):
                 k += 1
                 continue
-            if same_fingers(a, c):
+            if a.finger_key() == c.finger_key():
                 del out[k:k + 2]
                 continue
             merged = self.relocation(np.array(a.q, dtype=float), self.fingers(a), c)
@@ -302,14 +305,6 @@ class Simplifier:
                 continue
             out[k:k + 2] = [merged]
         return out
-
-    def new_steps_valid(self, new: list[Step], old: list[Step], i: int) -> bool:
-        """The verifier's step checks on the new steps: from just before node i (relocations there may have
-        merged) to where the old steps resume (the longest common tail of old and new)."""
-        tail = 0
-        while tail < min(len(new), len(old)) - i and new[-1 - tail] == old[-1 - tail]:
-            tail += 1
-        return not check_steps(self.problem, new, i - 3, len(new) - tail + 1, max_step(self.input))
 
     def passes(self, segment: Segment, steps: list[Step], i: int) -> list[tuple[int, int]]:
         """(m, k) where the segment's pose m comes within REACHED_DISTANCE of step k > i's pose, the Euclidean norm
