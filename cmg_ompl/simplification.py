@@ -120,6 +120,7 @@ class Simplifier:
         self.margins = settings.stability_margin_min is not None or trajectory.min_stability_margin is not None
         self.segments: dict[tuple, Segment | None] = {}
         self.nodes: dict[tuple, Node] = {}
+        self.pose_modes: dict[bytes, list[tuple[Mode, ...]]] = {}
 
     def counts(self, steps: list[Step]) -> Counts:
         """The counts a shortcut must not worsen."""
@@ -187,7 +188,7 @@ class Simplifier:
             targets = turn_targets(node.q, aim(node.q))
             gap = float(np.linalg.norm(desired_twist(node.q, targets[0])))
             pieces, nearest, nearest_gap = [], None, gap - REACHED_DISTANCE
-            for mode in modes or node_modes(node):
+            for mode in modes or self.modes(node):
                 if self.should_stop():
                     return pieces
                 segment = self.segment(node, fingers, mode, targets)
@@ -205,6 +206,13 @@ class Simplifier:
             motions = motions + self.motions(nearest, fingers)
             node, modes = Node(nearest.poses[-1], fingers, nearest.end_contacts), None
         return []
+
+    def modes(self, node: Node) -> list[tuple[Mode, ...]]:
+        """The node's contact modes, enumerated once per pose (chains that other aims repeat reach the same poses)."""
+        key = node.q.tobytes()
+        if key not in self.pose_modes:
+            self.pose_modes[key] = node_modes(node)
+        return self.pose_modes[key]
 
     def segment(self, node: Node, fingers: tuple[Finger, ...], mode: tuple[Mode, ...],
                 targets: tuple[np.ndarray, ...]) -> Segment | None:
@@ -275,7 +283,7 @@ class Simplifier:
         if not to_goal:
             return
         targets = turn_targets(node.q, self.problem.goal_for(node.q))
-        for mode in node_modes(node):
+        for mode in self.modes(node):
             change = None if self.should_stop() else self.extender.change_fingers(node, mode, targets)
             if change is not None and node_key(change[0]) not in seen:
                 seen.add(node_key(change[0]))
