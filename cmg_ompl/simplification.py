@@ -334,8 +334,11 @@ class Simplifier:
 
     def landing(self, segment: Segment, fingers: tuple[Finger, ...], step: Step) -> Step | None:
         """The motion step from the segment's end onto the step's pose under the segment's last mode, if the mode
-        allows that twist within LANDING."""
+        allows that twist within LANDING and the fingers are clear of the environment there (the step's own
+        fingers may differ)."""
         q_end, goal = segment.poses[-1], np.array(step.q)
+        if not fingers_ok(self.problem, self.world.env, fingers, goal):
+            return None
         match = match_contacts(segment.contacts[-1], segment.poses[-2], segment.end_contacts, q_end)
         if -1 in match:
             return None

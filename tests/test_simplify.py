@@ -146,3 +146,17 @@ def test_simplify_command_bad_input_is_one_line_and_exit_two(tmp_path, p1_raw, c
     lines = capsys.readouterr().err.splitlines()
     assert len(lines) == 1 and lines[0].startswith(f"error: {source}") and fault in lines[0]
     assert not (tmp_path / "out.json").exists()
+
+
+def test_a_landing_keeps_the_fingers_clear_of_the_environment(monkeypatch):
+    """P6 seed 5's raw plan (stored) with three aims after each node: a chain lands on a later step's pose with
+    fingers that overlap a wall there unless the landing checks them."""
+    import cmg_ompl.simplification as simplification
+
+    monkeypatch.setattr(simplification, "REACH", 3)
+    problem = load_problem(REPO / "problems" / "p6_inhand_t.toml")
+    raw = Trajectory.from_json((REPO / "tests" / "data" / "p6_s5_raw.json").read_text())
+    assert verify(problem, raw).valid
+    result = simplify(problem, raw, seed=5)
+    assert verify(problem, result).valid
+    assert result.contact_modes_in_path < raw.contact_modes_in_path
