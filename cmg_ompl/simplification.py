@@ -53,10 +53,10 @@ mode stops the object)."""
 PLACEMENTS = 2
 """An aim tries at most this many of the plan's placements (the latest first) besides the node's own."""
 
-REACH = 4
+REACH = 3
 """Besides the last node, the shortcuts from node i try the REACH nodes after it: the attempts grow linearly with the
 plan's nodes (farther nodes were rarely reached, and trying them all made P7's simplification 15-30 times its
-planning time)."""
+planning time; on Table I's plans 3 gives the same counts as 4 for 9 % fewer QPs, 2 loses runs on P5)."""
 
 LANDING = 1e-3
 """The landing step's twist may differ from the exact twist onto the later step's pose by this much relative to its
