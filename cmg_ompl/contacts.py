@@ -12,14 +12,16 @@ normal line through it, |distance| away, so the normal force and the normal velo
   signed distance to the edge's line is in (-GEOMETRY_EPS, threshold). When the projection falls on an end of the
   segment, the vertex's two neighbours must also lie no deeper than the vertex behind that line, so the vertex's
   polygon stays locally outside it; a corner flush with the end of a face thus gives the face normal only.
-- A vertex strictly inside a polygon touches only its closest edges of that polygon (ties all count), at minus its
-  distance to them; there is no depth bound: the planner rejects deep poses through `penetration`. (Inside a
-  part thinner than the threshold it also touches the far side of that part from outside.)
+- A vertex strictly inside a polygon (farther than GEOMETRY_EPS from its boundary) touches only its closest
+  uncovered edges of that polygon (ties all count), at minus its distance to them; there is no depth bound: the
+  planner rejects deep poses through `penetration`. (Inside a part thinner than the threshold it also touches the
+  far side of that part from outside.) Covered edges (`covered_edges`) touch nothing but still bound the polygon.
 - A vertex exactly on a vertex (within GEOMETRY_EPS) gives one contact for each of the four edges there whose
   line separates the two polygons locally: one for a corner flush with the end of a face, the two faces of a
   concave corner, and the two extreme normals for two convex corners tip to tip (between them they span every
   normal such a contact can push along). Vertices closer than the threshold but apart, each beyond both edges of
-  the other's corner, give one contact along the line joining them.
+  the other's corner, give one contact along the line joining them; an obstacle corner with a covered edge is no
+  corner of the environment (a wall's foot on a floor) and gives none.
 - Duplicates (points and normals both within CONTACT_MERGE, e.g. a corner found from both sides) are merged.
 """
 
@@ -121,20 +123,25 @@ class _Scene:
     """The object and some obstacles stacked for one combined vertex-edge pass in the world frame.
 
     Index k < n is object vertex k and object edge k, which starts at it; n + j is obstacle vertex/edge j.
-    Polygon 0 is the object, polygon 1 + i is obstacle i. `basis` (5, 3K) holds, column by column (the along,
-    the offset, then the contact normal columns of all K edges), the object edges' vectors in the object frame
-    (rows 0-1), the obstacle edges' in the world (rows 2-3) and the terms of `_edge_basis` (row 4), so that one
-    product maps it to the world at any pose (`_pass`). `apart` is +inf for the (vertex, edge) pairs of one
-    polygon, 0 for the pairs of the object and an obstacle: added to the offsets, it keeps every test off the
-    pairs of one polygon. `before_start` (-l/2 - eps) and `prev_beyond_end` (l/2 + eps of the edge ending at the
-    vertex) bound the along positions, measured from each edge's midpoint, of a vertex beyond the ends of edges;
-    `corner_before_start` is `before_start` for the (object vertex, obstacle vertex) pairs, both convex, and -inf
-    for every other pair. `neighbours` is `next` followed by `prev`, for one gather of both neighbours' rows.
+    Polygon 0 is the object, polygon 1 + i is obstacle i. `basis` (5, 5K) holds, column by column (the along,
+    the offset, the contact normal, then the start and the end side columns of all K edges), the object edges'
+    vectors in the object frame (rows 0-1), the obstacle edges' in the world (rows 2-3) and the terms of
+    `_edge_basis` (row 4), so that one product maps it to the world at any pose (`_pass`); the side column of an
+    edge's start (end) vertex is the sum of the offset columns of the two edges meeting there. `apart` is +inf for
+    the (vertex, edge) pairs of one polygon, 0 for the pairs of the object and an obstacle: added to the offsets,
+    it keeps every test off the pairs of one polygon. `covered` is +inf on the columns of covered obstacle edges
+    and 0 elsewhere (None when none is covered): added to the offsets and distances, it keeps contacts off them.
+    `before_start` (-l/2 - eps) and `prev_beyond_end` (l/2 + eps of the edge ending at the vertex) bound the along
+    positions, measured from each edge's midpoint, of a vertex beyond the ends of edges; `corner_before_start` is
+    `before_start` for the (object vertex, obstacle vertex) pairs, both convex and the obstacle's with neither
+    edge covered, and -inf for every other pair. `neighbours` is `next` followed by `prev`, for one gather of both
+    neighbours' rows.
     """
 
     obstacle_points: np.ndarray
     basis: np.ndarray
     apart: np.ndarray
+    covered: np.ndarray | None
     half_lengths: np.ndarray
     before_start: np.ndarray
     prev_beyond_end: np.ndarray
@@ -190,12 +197,14 @@ def _compile(obj: Polygon, obstacles: Sequence[Polygon], covered: Sequence[np.nd
     basis = np.zeros((5, 3 * total))
     basis[0:2, object_columns.ravel()], basis[4, object_columns.ravel()] = _edge_basis([obj], -1.0)
     basis[2:4, obstacle_columns.ravel()], basis[4, obstacle_columns.ravel()] = _edge_basis(obstacles, 1.0)
-    apart = np.where(on_object[:, None] == on_object[None, :], np.inf, 0.0)
-    apart[:, n + np.flatnonzero(np.concatenate(covered))] = np.inf
+    offsets = basis[:, total:2 * total]
+    basis = np.concatenate([basis, offsets + offsets[:, prev_vertex], offsets + offsets[:, next_vertex]], axis=1)
+    buried = np.concatenate([np.zeros(n, dtype=bool), *covered])
     return _Scene(
         obstacle_points=_homogeneous(np.concatenate([o.vertices for o in obstacles])),
         basis=basis,
-        apart=apart,
+        apart=np.where(on_object[:, None] == on_object[None, :], np.inf, 0.0),
+        covered=np.where(buried, np.inf, 0.0) if buried.any() else None,
         half_lengths=half_lengths,
         before_start=-half_lengths - GEOMETRY_EPS,
         prev_beyond_end=half_lengths[prev_vertex] + GEOMETRY_EPS,
@@ -204,7 +213,8 @@ def _compile(obj: Polygon, obstacles: Sequence[Polygon], covered: Sequence[np.nd
         next=next_vertex,
         prev=prev_vertex,
         neighbours=np.concatenate([next_vertex, prev_vertex]),
-        corner_before_start=np.where((on_object & convex)[:, None] & (~on_object & convex)[None, :],
+        corner_before_start=np.where((on_object & convex)[:, None]
+                                     & (~on_object & convex & ~buried & ~buried[prev_vertex])[None, :],
                                      -half_lengths - GEOMETRY_EPS, -np.inf),
     )
 
@@ -214,9 +224,9 @@ class _Pass(NamedTuple):
 
     along: position of the projection along the edge from its midpoint; beyond: |along| - l/2, how far the
     projection lies beyond the nearer end of the segment (negative within it); offset: signed distance to the
-    edge's line, positive outside (+inf within one polygon); lines: the same without the +inf; distance: to the
-    segment; nearest (K, P): distance to each polygon's boundary; inside (K, P): the vertex lies strictly inside
-    the polygon.
+    edge's line, positive outside (+inf within one polygon or to a covered edge); lines: the same without the
+    +inf; distance: to the segment (+inf alike); nearest (K, P): distance to each polygon's uncovered edges;
+    inside (K, P): the vertex lies strictly inside the polygon.
     """
 
     points: np.ndarray
@@ -236,11 +246,12 @@ def _pass(scene: _Scene, world: np.ndarray, cos: float, sin: float, x: float, y:
     One product maps the basis to the world: object edge frames turn by R(theta), and the last row becomes minus
     each edge's world terms, -(t . R d + v . d + l/2) for an object edge, so that [p, 1] @ edges starts (along, offset).
     The distance to the segment is hypot(offset, max(beyond, 0)).
-    A vertex is inside a polygon iff it lies behind the lines of all its closest edges of that polygon: the sign
-    of the distance to the nearest boundary point (at a convex vertex both edges' lines have it in front, at a
-    reflex vertex both behind), which needs no separate point-in-polygon test. Asking all the edges tied within
-    GEOMETRY_EPS keeps a near tie with the edge beside a convex vertex from deciding: the vertex is outside iff
-    its nearest edge with the line not in front of it (offset >= -eps) is within eps of its nearest edge.
+    A vertex p is inside a polygon iff its side s < 0 at its nearest boundary point c, over all the edges, covered
+    or not: s = (p - c) . n, with n the edge's outward normal where c lies within the edge, and the sum of the
+    outward normals of the two edges at a vertex c (its pseudo-normal: both offsets are >= 0 at a convex vertex,
+    <= 0 at a reflex one, even on one edge's line). This needs no separate point-in-polygon test. Asking all the
+    edges tied within GEOMETRY_EPS keeps a near tie from deciding: p is outside iff an edge with s >= -eps is
+    within eps of its nearest, or it lies within eps of the uncovered edges.
     """
     k = len(scene.half_lengths)
     mixer = np.array([[cos, -sin, 1.0, 0.0, 0.0], [sin, cos, 0.0, 1.0, 0.0],
@@ -252,10 +263,15 @@ def _pass(scene: _Scene, world: np.ndarray, cos: float, sin: float, x: float, y:
     offset = lines + scene.apart
     beyond = np.abs(along) - scene.half_lengths
     distance = np.hypot(offset, np.maximum(beyond, 0.0))
+    side = np.where(beyond > 0.0, np.where(along > 0.0, projections[:, 4 * k:], projections[:, 3 * k:4 * k]), lines)
     nearest = np.minimum.reduceat(distance, scene.firsts, axis=1)
-    nearest_in_front = np.minimum.reduceat(np.where(offset >= -GEOMETRY_EPS, distance, np.inf), scene.firsts, axis=1)
-    inside = nearest_in_front > nearest + GEOMETRY_EPS
-    return _Pass(points[:, :2], edges[:2, 2 * k:].T, along, beyond, offset, lines, distance, nearest, inside)
+    outside = np.minimum.reduceat(np.where(side >= -GEOMETRY_EPS, distance, np.inf), scene.firsts, axis=1)
+    inside = outside > nearest + GEOMETRY_EPS
+    if scene.covered is not None:
+        offset, distance = offset + scene.covered, distance + scene.covered
+        nearest = np.minimum.reduceat(distance, scene.firsts, axis=1)
+    inside &= nearest > GEOMETRY_EPS
+    return _Pass(points[:, :2], edges[:2, 2 * k:3 * k].T, along, beyond, offset, lines, distance, nearest, inside)
 
 
 def _edge_contacts(scene: _Scene, p: _Pass, threshold: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -255,7 +255,7 @@ def _vertex_edge(vertices: Outline, edges: Outline, usable: np.ndarray, threshol
     gaps = shapely.distance(points[:, None], segments[None, :])
     ring = shapely.Polygon(edges.vertices)
     nearest = np.where(usable, gaps, np.inf).min(axis=1)
-    inside = shapely.contains_xy(ring, vertices.vertices[:, 0], vertices.vertices[:, 1]) & (nearest > tol)
+    inside = shapely.contains_xy(ring, vertices.vertices[:, 0], vertices.vertices[:, 1]) & (gaps.min(axis=1) > tol)
     behind = inside[:, None] & usable & (gaps <= nearest[:, None] + tol)
     distances = np.where(behind, -gaps, distances)
     rows, cols = np.nonzero(touching | behind)

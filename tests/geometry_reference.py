@@ -61,6 +61,7 @@ class _Scene:
     obstacle_points: np.ndarray
     basis: np.ndarray
     apart: np.ndarray
+    covered: np.ndarray
     lengths: np.ndarray
     half_lengths: np.ndarray
     interior_half_lengths: np.ndarray
@@ -92,12 +93,14 @@ def _compile(obj: Polygon, obstacles: Sequence[Polygon], covered: Sequence[np.nd
     basis[0:2, object_columns], basis[4, object_columns] = _edge_basis([obj])
     basis[2:4, obstacle_columns], basis[4, obstacle_columns] = _edge_basis(obstacles)
     apart = np.where(on_object[:, None] == on_object[None, :], np.inf, 0.0)
-    apart[:, n + np.flatnonzero(np.concatenate(covered))] = np.inf
+    buried = np.zeros(total, dtype=bool)
+    buried[n + np.flatnonzero(np.concatenate(covered))] = True
     return _Scene(
         size=n,
         obstacle_points=_homogeneous(np.concatenate([o.vertices for o in obstacles])),
         basis=basis,
         apart=apart,
+        covered=np.where(buried, np.inf, 0.0),
         lengths=lengths,
         half_lengths=lengths / 2.0,
         interior_half_lengths=lengths / 2.0 - GEOMETRY_EPS,
@@ -107,7 +110,7 @@ def _compile(obj: Polygon, obstacles: Sequence[Polygon], covered: Sequence[np.nd
         membership=(owner[:, None] == np.arange(len(polygons))[None, :]).astype(float),
         next=firsts[owner] + (local + 1) % counts[owner],
         prev=prev_vertex,
-        corner_pairs=(on_object & convex)[:, None] & (~on_object & convex)[None, :],
+        corner_pairs=(on_object & convex)[:, None] & (~on_object & convex & ~buried & ~buried[prev_vertex])[None, :],
         normal_signs=np.where(on_object, -1.0, 1.0)[:, None],
     )
 
@@ -138,10 +141,11 @@ def _pass(scene: _Scene, world: np.ndarray, cos: float, sin: float, x: float, y:
 
     One product maps the basis to the world: object edge frames turn by R(theta), and the last row becomes minus
     each edge's world terms, -(t . R d + v . d) for an object edge, so that [p, 1] @ edges = (along, offset).
-    A vertex is inside a polygon iff it lies behind the lines of all its closest edges of that polygon: the sign
-    of the distance to the nearest boundary point (at a convex vertex both edges' lines have it in front, at a
-    reflex vertex both behind), which needs no separate point-in-polygon test. Asking all the edges tied within
-    GEOMETRY_EPS keeps a near tie with the edge beside a convex vertex from deciding.
+    A vertex is inside a polygon iff, for all its closest edges of that polygon (covered ones included), it lies
+    behind the edge's line where its projection falls on the segment, and behind the two lines meeting at the
+    nearer end (their offsets summed) where it falls beyond; and it is more than eps from the uncovered edges.
+    Asking all the edges tied within GEOMETRY_EPS keeps a near tie with the edge beside a convex vertex from
+    deciding.
     """
     k = len(scene.lengths)
     mixer = np.array([[cos, -sin, 1.0, 0.0, 0.0], [sin, cos, 0.0, 1.0, 0.0],
@@ -149,12 +153,16 @@ def _pass(scene: _Scene, world: np.ndarray, cos: float, sin: float, x: float, y:
     edges = mixer @ scene.basis
     points = np.concatenate([world, scene.obstacle_points])
     projections = points @ edges
-    along, offset = projections[:, :k], projections[:, k:] + scene.apart
+    along, lines = projections[:, :k], projections[:, k:] + scene.apart
     excess = np.maximum(along - scene.lengths, np.minimum(along, 0.0))
-    distance = np.sqrt(offset * offset + excess * excess)
+    all_distance = np.sqrt(lines * lines + excess * excess)
+    all_nearest = np.minimum.reduceat(all_distance, scene.firsts, axis=1)
+    all_closest = all_distance <= all_nearest[:, scene.owner] + GEOMETRY_EPS
+    side = lines + np.where(excess > 0.0, lines[:, scene.next], np.where(excess < 0.0, lines[:, scene.prev], 0.0))
+    offset, distance = lines + scene.covered, all_distance + scene.covered
     nearest = np.minimum.reduceat(distance, scene.firsts, axis=1)
     closest = distance <= nearest[:, scene.owner] + GEOMETRY_EPS
-    inside = (closest & (offset >= -GEOMETRY_EPS)) @ scene.membership == 0.0
+    inside = ((all_closest & (side >= -GEOMETRY_EPS)) @ scene.membership == 0.0) & (nearest > GEOMETRY_EPS)
     return _Pass(points[:, :2], edges[:2, k:].T, along, offset, excess, distance, nearest, inside,
                  closest & inside[:, scene.owner])
 

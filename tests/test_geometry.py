@@ -229,6 +229,40 @@ def test_t_shape_in_a_cup():
                      (0.3, 0, -1, 0, 0), (0.3, -0.5, -1, 0, 0)])
 
 
+BLOCK_AT_THE_WALL = [Polygon.aabb(-1.0, -2.5, 3.0, 0.0), Polygon.aabb(3.0, -2.5, 4.5, 4.0)]  # P7: block side buried
+
+
+def test_a_corner_past_a_buried_edge_is_inside_only_what_holds_it():
+    """The box's corner just past the block's right side, which is buried in the wall, lies in the wall only: it
+    touches the wall's face, not the block's top face (which ends at the wall). P7 seed 0, steps 53 and 54."""
+    contacts = Environment(BLOCK_AT_THE_WALL).contacts(UNIT, [3.0038 - 0.5, 0.5 - 5e-5, 0.0])
+    assert_contacts(contacts, [(2.0038, -5e-5, 0, 1, -5e-5), (3.0, 0.0, 0, 1, -5e-5), (3.0038, -5e-5, -1, 0, -0.0038),
+                               (3.0038, 1.0 - 5e-5, -1, 0, -0.0038)])
+
+
+@pytest.mark.parametrize("mirror", [1.0, -1.0])
+def test_a_corner_with_a_buried_edge_is_no_corner_either_way_round(mirror):
+    """The block's top corner at the wall is no corner of the environment whichever of its edges is buried (the
+    edge arriving there with the block left of the wall, the edge leaving it when mirrored): a box corner
+    diagonally past it, in the wall, gets the wall's face and no separated corner contact."""
+    obstacles = [Polygon.aabb(min(mirror * x0, mirror * x1), y0, max(mirror * x0, mirror * x1), y1)
+                 for x0, y0, x1, y1 in [(-1.0, -2.5, 3.0, 0.0), (3.0, -2.5, 4.5, 4.0)]]  # both counter-clockwise
+    contacts = Environment(obstacles).contacts(UNIT, [mirror * 3.5038, 0.503, 0.0])
+    expected = [(3.0038, 0.003, -1, 0, -0.0038), (3.0038, 1.003, -1, 0, -0.0038), (4.0038, 0.003, 1, 0, -0.4962),
+                (4.0038, 1.003, 1, 0, -0.4962)]
+    assert_contacts(contacts, [(mirror * px, py, mirror * nx, ny, d) for px, py, nx, ny, d in expected])
+
+
+def test_a_vertex_inside_on_the_line_of_an_edge_past_a_reflex_corner():
+    """P6's palm corner at the T's origin (pose (1.5, 1.5, -pi/2)): inside the T, on the line of its bar's lower
+    edges, 0.25 from their reflex corners and from the stem's sides, it touches those edges from inside."""
+    p6 = load_problem(next(path for path in PROBLEM_FILES if path.stem == "p6_inhand_t"))
+    contacts = p6.environment.contacts(p6.obj, [1.5, 1.5, -math.pi / 2])
+    assert_contacts(contacts, [(1.5, 2.0, 1, 0, 0), (1.0, 1.75, 0, -1, -0.25), (1.0, 1.75, 0, 1, -0.25),
+                               (1.5, 1.75, 1, 0, 0), (1.5, 1.5, 1, 0, -0.25), (1.5, 1.5, 0, 1, -0.25),
+                               (1.5, 1.5, 0, -1, -0.25)])
+
+
 def test_contacts_turn_with_the_whole_scene():
     # Rotating the world (obstacle and object pose) rotates the contacts: no axis-aligned shortcut is taken.
     turn = np.array([0.3, -0.2, 0.7])

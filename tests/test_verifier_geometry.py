@@ -14,10 +14,9 @@ import pytest
 import shapely
 
 from cmg_ompl import verifier_geometry as vg
-from cmg_ompl.contacts import covered_edges
 from cmg_ompl.polygons import Polygon
 from cmg_ompl.problem import Problem, load_problem
-from cmg_ompl.tolerances import FINGER_CLEARANCE, GEOMETRY_EPS, PENETRATION
+from cmg_ompl.tolerances import FINGER_CLEARANCE, PENETRATION
 from cmg_ompl.trajectory import FingerContact, Step, Trajectory
 from cmg_ompl.verifier import verify
 from conftest import PROBLEM_FILES, REPO
@@ -248,89 +247,23 @@ def unmatched(ours: np.ndarray, theirs: np.ndarray, tol: float = 1e-7) -> tuple[
     return lonely, free
 
 
-_BURIED: dict[int, tuple[Problem, list[np.ndarray]]] = {}
-
-
-def buried(problem: Problem) -> list[np.ndarray]:
-    """The planner's covered_edges of the problem's obstacles, computed once per problem."""
-    if id(problem) not in _BURIED:
-        _BURIED[id(problem)] = (problem, covered_edges(problem.obstacles))
-    return _BURIED[id(problem)][1]
-
-
-def inside_rule_gives(problem: Problem, q, point, normal, distance: float) -> bool:
-    """Whether the inside rule gives this contact (object frame): its point is a vertex strictly inside (beyond
-    GEOMETRY_EPS) the object or an obstacle, and one of that polygon's closest uncovered edges lies -distance away
-    with this normal (an obstacle's outward normal, the object's inward one)."""
-    c, s = math.cos(q[2]), math.sin(q[2])
-    to_world = np.array([[c, -s], [s, c]])
-    world, world_normal = to_world @ point + q[:2], to_world @ normal
-    holders = [(obstacle.vertices, covered, world, world_normal)
-               for obstacle, covered in zip(problem.obstacles, buried(problem))]
-    holders.append((problem.obj.vertices, np.zeros(len(problem.obj.vertices), dtype=bool), np.asarray(point),
-                    -np.asarray(normal)))
-    for vertices, covered, at, outward_normal in holders:
-        segments = shapely.linestrings(np.stack([vertices, np.roll(vertices, -1, axis=0)], axis=1))
-        gaps = np.where(covered, np.inf, shapely.distance(shapely.Point(at), segments))
-        if not shapely.contains_xy(shapely.Polygon(vertices), *at) or gaps.min() <= GEOMETRY_EPS:
-            continue
-        closest = gaps <= gaps.min() + GEOMETRY_EPS
-        outward = vg.Outline.of(vertices).outward
-        if np.any(closest & (np.abs(gaps + distance) < 1e-9) & (np.abs(outward - outward_normal).max(axis=1) < 1e-6)):
-            return True
-    return False
-
-
-def breaks_the_rules(problem: Problem, q, point, normal, distance: float) -> bool:
-    """A contact that no documented rule gives, of one of the two kinds the planner gives:
-
-    - penetrating (distance below -GEOMETRY_EPS, so only the inside rule could give it) but not by the inside rule:
-      the planner takes a vertex on or just past an edge buried in another obstacle to be inside that obstacle;
-    - separated, along the line from an obstacle corner one of whose edges is buried (no corner of the
-      environment: where a wall stands on a floor), which the planner keeps when the edge arriving there is buried.
-    """
-    if distance > GEOMETRY_EPS:
-        c, s = math.cos(q[2]), math.sin(q[2])
-        to_world = np.array([[c, -s], [s, c]])
-        world, world_normal = to_world @ point + q[:2], to_world @ normal
-        corners = [o.vertices[covered | np.roll(covered, 1)]
-                   for o, covered in zip(problem.obstacles, buried(problem))]
-        return bool(np.any(np.abs(np.concatenate(corners) + distance * world_normal - world).max(axis=1) < 1e-9))
-    return distance < -GEOMETRY_EPS and not inside_rule_gives(problem, q, point, normal, distance)
-
-
-def assert_agrees(problem: Problem, q, label) -> tuple[int, int]:
-    """Our contacts and Environment.contacts agree as sets of (point, normal), with the same distances, except for
-    planner contacts that break the documented rules (breaks_the_rules), alone or merged over a right one, and
-    contacts of ours that the planner misses, each checked to follow the inside rule (the planner takes a vertex on
-    the line of a closest edge, past a reflex corner, to be outside). Returns how many of each."""
+def assert_agrees(problem: Problem, q, label) -> None:
+    """Our contacts and Environment.contacts agree as sets of (point, normal), one to one, with the same
+    distances."""
     q = np.asarray(q, dtype=float)
     ours = vg.contacts(problem, q)
     theirs = problem.environment.contacts(problem.obj, q).in_object_frame(q)
-    our_rows, their_rows = table(ours.points, ours.normals), table(theirs.points, theirs.normals)
+    our_rows = np.column_stack([table(ours.points, ours.normals), ours.distances])
+    their_rows = np.column_stack([table(theirs.points, theirs.normals), np.array(theirs.gaps).reshape(-1)])
     lonely_ours, lonely_theirs = unmatched(our_rows, their_rows)
-    for i in lonely_ours:
-        assert inside_rule_gives(problem, q, ours.points[i], ours.normals[i], ours.distances[i]), \
-            (label, q.tolist(), our_rows[i].tolist(), ours.distances[i], their_rows.tolist())
-    for j in lonely_theirs:
-        assert breaks_the_rules(problem, q, theirs.points[j], theirs.normals[j], theirs.gaps[j]), \
-            (label, q.tolist(), their_rows[j].tolist(), theirs.gaps[j], our_rows.tolist())
-    wrong = len(lonely_theirs)
-    for j in (j for j in range(len(their_rows)) if j not in lonely_theirs):
-        i = int(np.argmin(np.abs(our_rows - their_rows[j]).max(axis=1)))
-        if abs(ours.distances[i] - theirs.gaps[j]) > 1e-9:  # the planner kept a rule-breaking duplicate
-            assert breaks_the_rules(problem, q, theirs.points[j], theirs.normals[j], theirs.gaps[j]), \
-                (label, q.tolist(), j, ours.distances[i], theirs.gaps[j])
-            wrong += 1
-    return wrong, len(lonely_ours)
+    assert not lonely_ours and not lonely_theirs, (label, q.tolist(), our_rows.tolist(), their_rows.tolist())
 
 
 def test_contacts_agree_with_the_planner_on_every_plan_step(problems):
     steps = all_plan_steps()
-    wrong, missed = np.sum([assert_agrees(problems[name], step.q, (name, k)) for k, (name, step) in enumerate(steps)],
-                           axis=0)
+    for k, (name, step) in enumerate(steps):
+        assert_agrees(problems[name], step.q, (name, k))
     assert len(steps) > 1500
-    assert (wrong, missed) == (4, 0)  # P7 seed 0 steps 53, 54 and their pose unsimplified: a corner past a block
 
 
 def near_contact_pose(rng: np.random.Generator, problem: Problem) -> np.ndarray:
