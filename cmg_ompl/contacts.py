@@ -347,6 +347,11 @@ class _Compiled:
     scenes: dict[bytes, _Scene]
 
 
+THIN_BOX = 4.0 * FINGER_CLEARANCE
+"""An axis-aligned box obstacle no thicker than this goes to shapely's exact erosion test in `square_clear`: thinner
+than 2 clearances it erodes to nothing, and near that GEOS's rounding decides; twice that keeps well clear of it."""
+
+
 def _boxes_meet(a: tuple[float, float, float, float], b: tuple[float, float, float, float]) -> bool:
     """Whether the closed boxes (xmin, ymin, xmax, ymax) a and b share a point."""
     return a[0] <= b[2] and b[0] <= a[2] and a[1] <= b[3] and b[1] <= a[3]
@@ -376,8 +381,7 @@ class Environment:
         self._covered = covered_edges(self.obstacles)
         self._pieces: weakref.WeakKeyDictionary[Polygon, Pieces] = weakref.WeakKeyDictionary()
         self._obstacle_pieces: dict[tuple[int, ...], Pieces] = {}
-        # A box thinner than 2 clearances erodes to nothing; near that, GEOS's rounding decides: shapely checks it.
-        rectangles = [_is_axis_aligned_box(o) and bool(np.ptp(o.vertices, axis=0).min() > 4.0 * FINGER_CLEARANCE)
+        rectangles = [_is_axis_aligned_box(o) and bool(np.ptp(o.vertices, axis=0).min() > THIN_BOX)
                       for o in self.obstacles]
         extents = [(*o.vertices.min(axis=0).tolist(), *o.vertices.max(axis=0).tolist()) for o in self.obstacles]
         c = FINGER_CLEARANCE

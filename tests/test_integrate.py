@@ -16,14 +16,17 @@ import numpy as np
 import pytest
 
 from cmg_ompl import se2
+from cmg_ompl import verifier_geometry as vg
 from cmg_ompl.contact_models import PointFinger
 from cmg_ompl.fingers import Finger, fingers_ok
 from cmg_ompl.contacts import Contacts
 from cmg_ompl.integrate import Stepping, Stop, World, forward_integrate, match_contacts
 from cmg_ompl.mechanics import Physics
 
-from cmg_ompl.tolerances import CONTACT_DISTANCE, PENETRATION
-from conftest import load_benchmark
+from cmg_ompl.tolerances import CONTACT_DISTANCE, PENETRATION, PENETRATION_INTERPOLATED
+from cmg_ompl.verifier import interpolation_times
+from cmg_ompl.problem import load_problem
+from conftest import REPO, load_benchmark
 
 
 # docs/original_code.md §3.4, goal 1 (the two points appended by hand are left out) and goal 2: (x, y, theta).
@@ -363,9 +366,11 @@ def test_the_back_off_pose_has_no_contact_pushing_the_box_into_the_floor(p1):
     # The box sits on the floor against the wall: every contact pushes it up (floor) or right (wall), none down.
     normals = segment.end_contacts.normals
     assert np.all(normals[:, 1] >= -1e-9)
-    bottom_left = world_point(segment.poses[-1], (-0.5, -0.5))
-    at_corner = np.linalg.norm(segment.end_contacts.points - bottom_left, axis=1) <= 1e-9
-    assert any(np.allclose(n, (1.0, 0.0)) for n in normals[at_corner])  # the wall's face holds the corner
+    # The wall's face holds the top-left corner. The bottom-left corner lies on the wall's bottom edge, which the
+    # floor covers: on the wall's boundary, not inside it, so only the floor touches it.
+    for corner, wanted in (((-0.5, 0.5), [(1.0, 0.0)]), ((-0.5, -0.5), [(0.0, 1.0)])):
+        at_corner = np.linalg.norm(segment.end_contacts.points - world_point(segment.poses[-1], corner), axis=1) <= 1e-9
+        np.testing.assert_allclose(normals[at_corner], wanted, atol=1e-12)
 
 
 def reference_match(old, q_old, new, q_new) -> list[int]:
@@ -457,3 +462,20 @@ def test_no_twist_follows_a_mode_that_allows_no_motion_toward_the_target():
     for v in ([0.1, 0.0, 0.0], [0.0, 0.1, 0.0], [0.0, 0.0, 0.1]):
         assert not world.follows_mode(q, below, ("separate",), down, np.array(v), 0.9)
         assert world.follows_mode(q, below, ("separate",), down, np.array(v), -1.0)
+
+
+def test_a_step_that_would_clip_an_obstacle_corner_ends_at_it():
+    """The puck maze, seed 0 (issue 30's task): the puck pushed over the third block's top-left corner (6.2, 3.0).
+    A whole step (h = 0.2) from here ends clear of the block at both ends, but its corner cuts 0.029 deep into the
+    block on the way, deeper than the verifier's PENETRATION_INTERPOLATED. The step is cut where the corner meets
+    the block: a new contact, and every motion stays within the verifier's bound as the verifier samples it."""
+    problem = load_problem(REPO / "examples" / "puck_maze.toml")
+    world = world_of(problem)
+    start = np.array((6.148154218112, 3.225216099456, 3.675314219703))
+    target = start + 2.0 * (np.array((6.308882630668, 3.134060875056, 3.681077655222)) - start)
+    fingers = (Finger(0, 0, (0.086016505194, -0.15), (0.0, 1.0)),)
+    segment = forward_integrate(world, start, target, fingers, world.contacts(start), ())
+    assert segment.stop is Stop.NEW_CONTACT and len(segment.end_contacts) > 0
+    for a, b in zip(segment.poses[:-1], segment.poses[1:]):
+        times = interpolation_times(vg.body_twist(a, b))
+        assert max(vg.penetration(problem, vg.interpolate(a, b, t)) for t in times) <= PENETRATION_INTERPOLATED
