@@ -1,4 +1,4 @@
-"""Environment contacts, penetration depth and finger clearance of a polygon among polygonal obstacles.
+"""Environment contacts, penetration depth and finger clearance (cmg_ompl.clearance) among polygonal obstacles.
 
 Conventions (docs/design.md): edge k of a polygon joins vertex k and vertex k+1 (mod N); a contact normal is a
 unit vector from the environment into the object; a signed distance is negative when the features penetrate.
@@ -38,9 +38,10 @@ from numpy.typing import ArrayLike
 import shapely
 
 from cmg_ompl import se2
+from cmg_ompl.clearance import Clearance
 from cmg_ompl.depth import Pieces, depths
 from cmg_ompl.polygons import Polygon, cross
-from cmg_ompl.tolerances import CONTACT_DISTANCE, CONTACT_MERGE, FINGER_CLEARANCE, GEOMETRY_EPS
+from cmg_ompl.tolerances import CONTACT_DISTANCE, CONTACT_MERGE, GEOMETRY_EPS
 
 
 Pair = tuple[Sequence[float], Sequence[float]]
@@ -347,22 +348,6 @@ class _Compiled:
     scenes: dict[bytes, _Scene]
 
 
-THIN_BOX = 4.0 * FINGER_CLEARANCE
-"""An axis-aligned box obstacle no thicker than this goes to shapely's exact erosion test in `square_clear`: thinner
-than 2 clearances it erodes to nothing, and near that GEOS's rounding decides; twice that keeps well clear of it."""
-
-
-def _boxes_meet(a: tuple[float, float, float, float], b: tuple[float, float, float, float]) -> bool:
-    """Whether the closed boxes (xmin, ymin, xmax, ymax) a and b share a point."""
-    return a[0] <= b[2] and b[0] <= a[2] and a[1] <= b[3] and b[1] <= a[3]
-
-
-def _is_axis_aligned_box(polygon: Polygon) -> bool:
-    """True when the polygon is a rectangle with edges along the world axes."""
-    d = polygon.edge_directions
-    return len(d) == 4 and bool(np.all(np.abs(d).min(axis=1) == 0.0))
-
-
 class Environment:
     """The obstacles, precompiled into stacked numpy arrays for fast queries.
 
@@ -381,17 +366,7 @@ class Environment:
         self._covered = covered_edges(self.obstacles)
         self._pieces: weakref.WeakKeyDictionary[Polygon, Pieces] = weakref.WeakKeyDictionary()
         self._obstacle_pieces: dict[tuple[int, ...], Pieces] = {}
-        rectangles = [_is_axis_aligned_box(o) and bool(np.ptp(o.vertices, axis=0).min() > THIN_BOX)
-                      for o in self.obstacles]
-        extents = [(*o.vertices.min(axis=0).tolist(), *o.vertices.max(axis=0).tolist()) for o in self.obstacles]
-        c = FINGER_CLEARANCE
-        self._eroded_boxes = [(x0 + c, y0 + c, x1 - c, y1 - c)
-                              for (x0, y0, x1, y1), box in zip(extents, rectangles) if box]
-        self._other_boxes = [extent for extent, box in zip(extents, rectangles) if not box]
-        eroded = shapely.union_all([shapely.Polygon(o.vertices).buffer(-FINGER_CLEARANCE)
-                                    for o, box in zip(self.obstacles, rectangles) if not box])
-        shapely.prepare(eroded)
-        self._eroded = eroded
+        self._clearance = Clearance(self.obstacles)
 
     def __reduce__(self) -> tuple:
         """Pickle as the obstacles alone; the compiled arrays are rebuilt on use."""
@@ -466,18 +441,5 @@ class Environment:
 
     def square_clear(self, centres: ArrayLike, size: float) -> list[bool]:
         """Per world centre (x, y): whether the axis-aligned square of side size (a point if 0) there misses every
-        obstacle eroded by FINGER_CLEARANCE (reaches no point deeper than that inside an obstacle).
-
-        An axis-aligned box obstacle eroded is the box shrunk by the clearance: closed intervals decide; only a
-        square that meets the bounding box of another obstacle goes to shapely's exact test."""
-        return [self._square_clear(x, y, size / 2.0) for x, y in centres]
-
-    def _square_clear(self, x: float, y: float, half: float) -> bool:
-        """square_clear for the square [x - half, x + half] x [y - half, y + half]."""
-        square = (x - half, y - half, x + half, y + half)
-        if any(_boxes_meet(square, box) for box in self._eroded_boxes):
-            return False
-        if any(_boxes_meet(square, box) for box in self._other_boxes):
-            shape = shapely.box(*square) if half > 0.0 else shapely.Point(x, y)
-            return not shapely.intersects(self._eroded, shape)
-        return True
+        obstacle eroded by FINGER_CLEARANCE (cmg_ompl.clearance)."""
+        return self._clearance.square_clear(centres, size)
