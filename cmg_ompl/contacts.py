@@ -226,8 +226,8 @@ class _Pass(NamedTuple):
     along: position of the projection along the edge from its midpoint; beyond: |along| - l/2, how far the
     projection lies beyond the nearer end of the segment (negative within it); offset: signed distance to the
     edge's line, positive outside (+inf within one polygon or to a covered edge); lines: the same without the
-    +inf; distance: to the segment (+inf alike); nearest (K, P): distance to each polygon's uncovered edges;
-    inside (K, P): the vertex lies strictly inside the polygon.
+    +inf; distance: to the segment (+inf within one polygon, covered edges included); inside (K, P): the vertex
+    lies strictly inside the polygon.
     """
 
     points: np.ndarray
@@ -237,7 +237,6 @@ class _Pass(NamedTuple):
     offset: np.ndarray
     lines: np.ndarray
     distance: np.ndarray
-    nearest: np.ndarray
     inside: np.ndarray
 
 
@@ -252,7 +251,7 @@ def _pass(scene: _Scene, world: np.ndarray, cos: float, sin: float, x: float, y:
     outward normals of the two edges at a vertex c (its pseudo-normal: both offsets are >= 0 at a convex vertex,
     <= 0 at a reflex one, even on one edge's line). This needs no separate point-in-polygon test. Asking all the
     edges tied within GEOMETRY_EPS keeps a near tie from deciding: p is outside iff an edge with s >= -eps is
-    within eps of its nearest, or it lies within eps of the uncovered edges.
+    within eps of its nearest, or it lies within eps of the boundary.
     """
     k = len(scene.half_lengths)
     mixer = np.array([[cos, -sin, 1.0, 0.0, 0.0], [sin, cos, 0.0, 1.0, 0.0],
@@ -267,17 +266,15 @@ def _pass(scene: _Scene, world: np.ndarray, cos: float, sin: float, x: float, y:
     side = np.where(beyond > 0.0, np.where(along > 0.0, projections[:, 4 * k:], projections[:, 3 * k:4 * k]), lines)
     nearest = np.minimum.reduceat(distance, scene.firsts, axis=1)
     outside = np.minimum.reduceat(np.where(side >= -GEOMETRY_EPS, distance, np.inf), scene.firsts, axis=1)
-    inside = outside > nearest + GEOMETRY_EPS
+    inside = (outside > nearest + GEOMETRY_EPS) & (nearest > GEOMETRY_EPS)
     if scene.covered is not None:
-        offset, distance = offset + scene.covered, distance + scene.covered
-        nearest = np.minimum.reduceat(distance, scene.firsts, axis=1)
-    inside &= nearest > GEOMETRY_EPS
-    return _Pass(points[:, :2], edges[:2, 2 * k:3 * k].T, along, beyond, offset, lines, distance, nearest, inside)
+        offset = offset + scene.covered
+    return _Pass(points[:, :2], edges[:2, 2 * k:3 * k].T, along, beyond, offset, lines, distance, inside)
 
 
 def _edge_contacts(scene: _Scene, p: _Pass, threshold: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Vertex-edge contacts (points, normals, distances), both ways round (module docstring). A vertex inside a
-    polygon is behind its closest edges there: those within eps of its distance to that polygon's boundary."""
+    polygon is behind its closest uncovered edges there: those within eps of the nearest (none if all are covered)."""
     tol = GEOMETRY_EPS
     near = (p.offset > -tol) & (p.offset < threshold)
     touching = near & (p.beyond < -tol)
@@ -286,9 +283,11 @@ def _edge_contacts(scene: _Scene, p: _Pass, threshold: float) -> tuple[np.ndarra
         neighbours = p.offset[scene.neighbours]  # rows: the next vertices, then the previous ones
         touching |= at_end & (np.minimum(neighbours[:len(at_end)], neighbours[len(at_end):]) >= p.offset - tol)
     if np.count_nonzero(p.inside):
-        behind = p.distance <= np.where(p.inside, p.nearest + tol, -np.inf)[:, scene.owner]
+        usable = p.distance if scene.covered is None else p.distance + scene.covered
+        nearest = np.minimum.reduceat(usable, scene.firsts, axis=1)
+        behind = usable <= np.where(p.inside & (nearest < np.inf), nearest + tol, -np.inf)[:, scene.owner]
         rows, cols = np.nonzero(touching | behind)
-        distances = np.where(behind, -p.distance, p.offset)[rows, cols]
+        distances = np.where(behind, -usable, p.offset)[rows, cols]
     else:
         rows, cols = np.nonzero(touching)
         distances = p.offset[rows, cols]

@@ -253,6 +253,12 @@ def test_a_corner_with_a_buried_edge_is_no_corner_either_way_round(mirror):
     assert_contacts(contacts, [(mirror * px, py, mirror * nx, ny, d) for px, py, nx, ny, d in expected])
 
 
+def test_an_obstacle_buried_whole_in_another_touches_nothing():
+    """Every edge of a box inside the floor is covered: the box's corners sunk into both touch the floor only."""
+    env = Environment([FLOOR, Polygon.aabb(-1.0, -0.8, 1.0, -0.2)])
+    assert_contacts(env.contacts(UNIT, [0.0, 0.2, 0.0]), [(-0.5, -0.3, 0, 1, -0.3), (0.5, -0.3, 0, 1, -0.3)])
+
+
 def test_a_vertex_inside_on_the_line_of_an_edge_past_a_reflex_corner():
     """P6's palm corner at the T's origin (pose (1.5, 1.5, -pi/2)): inside the T, on the line of its bar's lower
     edges, 0.25 from their reflex corners and from the stem's sides, it touches those edges from inside."""
