@@ -1,4 +1,4 @@
-"""Environment contacts, penetration depth and finger clearance of a polygon among polygonal obstacles.
+"""Environment contacts, penetration depth and finger clearance (cmg_ompl.clearance) among polygonal obstacles.
 
 Conventions (docs/design.md): edge k of a polygon joins vertex k and vertex k+1 (mod N); a contact normal is a
 unit vector from the environment into the object; a signed distance is negative when the features penetrate.
@@ -12,14 +12,16 @@ normal line through it, |distance| away, so the normal force and the normal velo
   signed distance to the edge's line is in (-GEOMETRY_EPS, threshold). When the projection falls on an end of the
   segment, the vertex's two neighbours must also lie no deeper than the vertex behind that line, so the vertex's
   polygon stays locally outside it; a corner flush with the end of a face thus gives the face normal only.
-- A vertex strictly inside a polygon touches only its closest edges of that polygon (ties all count), at minus its
-  distance to them; there is no depth bound: the planner rejects deep poses through `penetration`. (Inside a
-  part thinner than the threshold it also touches the far side of that part from outside.)
+- A vertex strictly inside a polygon (farther than GEOMETRY_EPS from its boundary) touches only its closest
+  uncovered edges of that polygon (ties all count), at minus its distance to them; there is no depth bound: the
+  planner rejects deep poses through `penetration`. (Inside a part thinner than the threshold it also touches the
+  far side of that part from outside.) Covered edges (`covered_edges`) touch nothing but still bound the polygon.
 - A vertex exactly on a vertex (within GEOMETRY_EPS) gives one contact for each of the four edges there whose
   line separates the two polygons locally: one for a corner flush with the end of a face, the two faces of a
   concave corner, and the two extreme normals for two convex corners tip to tip (between them they span every
   normal such a contact can push along). Vertices closer than the threshold but apart, each beyond both edges of
-  the other's corner, give one contact along the line joining them.
+  the other's corner, give one contact along the line joining them; an obstacle corner with a covered edge is no
+  corner of the environment (a wall's foot on a floor) and gives none.
 - Duplicates (points and normals both within CONTACT_MERGE, e.g. a corner found from both sides) are merged.
 """
 
@@ -36,9 +38,10 @@ from numpy.typing import ArrayLike
 import shapely
 
 from cmg_ompl import se2
+from cmg_ompl.clearance import Clearance
 from cmg_ompl.depth import Pieces, depths
 from cmg_ompl.polygons import Polygon, cross
-from cmg_ompl.tolerances import CONTACT_DISTANCE, CONTACT_MERGE, FINGER_CLEARANCE, GEOMETRY_EPS
+from cmg_ompl.tolerances import CONTACT_DISTANCE, CONTACT_MERGE, GEOMETRY_EPS
 
 
 Pair = tuple[Sequence[float], Sequence[float]]
@@ -121,20 +124,25 @@ class _Scene:
     """The object and some obstacles stacked for one combined vertex-edge pass in the world frame.
 
     Index k < n is object vertex k and object edge k, which starts at it; n + j is obstacle vertex/edge j.
-    Polygon 0 is the object, polygon 1 + i is obstacle i. `basis` (5, 3K) holds, column by column (the along,
-    the offset, then the contact normal columns of all K edges), the object edges' vectors in the object frame
-    (rows 0-1), the obstacle edges' in the world (rows 2-3) and the terms of `_edge_basis` (row 4), so that one
-    product maps it to the world at any pose (`_pass`). `apart` is +inf for the (vertex, edge) pairs of one
-    polygon, 0 for the pairs of the object and an obstacle: added to the offsets, it keeps every test off the
-    pairs of one polygon. `before_start` (-l/2 - eps) and `prev_beyond_end` (l/2 + eps of the edge ending at the
-    vertex) bound the along positions, measured from each edge's midpoint, of a vertex beyond the ends of edges;
-    `corner_before_start` is `before_start` for the (object vertex, obstacle vertex) pairs, both convex, and -inf
-    for every other pair. `neighbours` is `next` followed by `prev`, for one gather of both neighbours' rows.
+    Polygon 0 is the object, polygon 1 + i is obstacle i. `basis` (5, 5K) holds, column by column (the along,
+    the offset, the contact normal, then the start and the end side columns of all K edges), the object edges'
+    vectors in the object frame (rows 0-1), the obstacle edges' in the world (rows 2-3) and the terms of
+    `_edge_basis` (row 4), so that one product maps it to the world at any pose (`_pass`); the side column of an
+    edge's start (end) vertex is the sum of the offset columns of the two edges meeting there. `apart` is +inf for
+    the (vertex, edge) pairs of one polygon, 0 for the pairs of the object and an obstacle: added to the offsets,
+    it keeps every test off the pairs of one polygon. `covered` is +inf on the columns of covered obstacle edges
+    and 0 elsewhere (None when none is covered): added to the offsets and distances, it keeps contacts off them.
+    `before_start` (-l/2 - eps) and `prev_beyond_end` (l/2 + eps of the edge ending at the vertex) bound the along
+    positions, measured from each edge's midpoint, of a vertex beyond the ends of edges; `corner_before_start` is
+    `before_start` for the (object vertex, obstacle vertex) pairs, both convex and the obstacle's with neither
+    edge covered, and -inf for every other pair. `neighbours` is `next` followed by `prev`, for one gather of both
+    neighbours' rows.
     """
 
     obstacle_points: np.ndarray
     basis: np.ndarray
     apart: np.ndarray
+    covered: np.ndarray | None
     half_lengths: np.ndarray
     before_start: np.ndarray
     prev_beyond_end: np.ndarray
@@ -190,12 +198,14 @@ def _compile(obj: Polygon, obstacles: Sequence[Polygon], covered: Sequence[np.nd
     basis = np.zeros((5, 3 * total))
     basis[0:2, object_columns.ravel()], basis[4, object_columns.ravel()] = _edge_basis([obj], -1.0)
     basis[2:4, obstacle_columns.ravel()], basis[4, obstacle_columns.ravel()] = _edge_basis(obstacles, 1.0)
-    apart = np.where(on_object[:, None] == on_object[None, :], np.inf, 0.0)
-    apart[:, n + np.flatnonzero(np.concatenate(covered))] = np.inf
+    offsets = basis[:, total:2 * total]
+    basis = np.concatenate([basis, offsets + offsets[:, prev_vertex], offsets + offsets[:, next_vertex]], axis=1)
+    buried = np.concatenate([np.zeros(n, dtype=bool), *covered])
     return _Scene(
         obstacle_points=_homogeneous(np.concatenate([o.vertices for o in obstacles])),
         basis=basis,
-        apart=apart,
+        apart=np.where(on_object[:, None] == on_object[None, :], np.inf, 0.0),
+        covered=np.where(buried, np.inf, 0.0) if buried.any() else None,
         half_lengths=half_lengths,
         before_start=-half_lengths - GEOMETRY_EPS,
         prev_beyond_end=half_lengths[prev_vertex] + GEOMETRY_EPS,
@@ -204,7 +214,8 @@ def _compile(obj: Polygon, obstacles: Sequence[Polygon], covered: Sequence[np.nd
         next=next_vertex,
         prev=prev_vertex,
         neighbours=np.concatenate([next_vertex, prev_vertex]),
-        corner_before_start=np.where((on_object & convex)[:, None] & (~on_object & convex)[None, :],
+        corner_before_start=np.where((on_object & convex)[:, None]
+                                     & (~on_object & convex & ~buried & ~buried[prev_vertex])[None, :],
                                      -half_lengths - GEOMETRY_EPS, -np.inf),
     )
 
@@ -214,9 +225,9 @@ class _Pass(NamedTuple):
 
     along: position of the projection along the edge from its midpoint; beyond: |along| - l/2, how far the
     projection lies beyond the nearer end of the segment (negative within it); offset: signed distance to the
-    edge's line, positive outside (+inf within one polygon); lines: the same without the +inf; distance: to the
-    segment; nearest (K, P): distance to each polygon's boundary; inside (K, P): the vertex lies strictly inside
-    the polygon.
+    edge's line, positive outside (+inf within one polygon or to a covered edge); lines: the same without the
+    +inf; distance: to the segment (+inf within one polygon, covered edges included); inside (K, P): the vertex
+    lies strictly inside the polygon.
     """
 
     points: np.ndarray
@@ -226,7 +237,6 @@ class _Pass(NamedTuple):
     offset: np.ndarray
     lines: np.ndarray
     distance: np.ndarray
-    nearest: np.ndarray
     inside: np.ndarray
 
 
@@ -236,11 +246,12 @@ def _pass(scene: _Scene, world: np.ndarray, cos: float, sin: float, x: float, y:
     One product maps the basis to the world: object edge frames turn by R(theta), and the last row becomes minus
     each edge's world terms, -(t . R d + v . d + l/2) for an object edge, so that [p, 1] @ edges starts (along, offset).
     The distance to the segment is hypot(offset, max(beyond, 0)).
-    A vertex is inside a polygon iff it lies behind the lines of all its closest edges of that polygon: the sign
-    of the distance to the nearest boundary point (at a convex vertex both edges' lines have it in front, at a
-    reflex vertex both behind), which needs no separate point-in-polygon test. Asking all the edges tied within
-    GEOMETRY_EPS keeps a near tie with the edge beside a convex vertex from deciding: the vertex is outside iff
-    its nearest edge with the line not in front of it (offset >= -eps) is within eps of its nearest edge.
+    A vertex p is inside a polygon iff its side s < 0 at its nearest boundary point c, over all the edges, covered
+    or not: s = (p - c) . n, with n the edge's outward normal where c lies within the edge, and the sum of the
+    outward normals of the two edges at a vertex c (its pseudo-normal: both offsets are >= 0 at a convex vertex,
+    <= 0 at a reflex one, even on one edge's line). This needs no separate point-in-polygon test. Asking all the
+    edges tied within GEOMETRY_EPS keeps a near tie from deciding: p is outside iff an edge with s >= -eps is
+    within eps of its nearest, or it lies within eps of the boundary.
     """
     k = len(scene.half_lengths)
     mixer = np.array([[cos, -sin, 1.0, 0.0, 0.0], [sin, cos, 0.0, 1.0, 0.0],
@@ -252,15 +263,18 @@ def _pass(scene: _Scene, world: np.ndarray, cos: float, sin: float, x: float, y:
     offset = lines + scene.apart
     beyond = np.abs(along) - scene.half_lengths
     distance = np.hypot(offset, np.maximum(beyond, 0.0))
+    side = np.where(beyond > 0.0, np.where(along > 0.0, projections[:, 4 * k:], projections[:, 3 * k:4 * k]), lines)
     nearest = np.minimum.reduceat(distance, scene.firsts, axis=1)
-    nearest_in_front = np.minimum.reduceat(np.where(offset >= -GEOMETRY_EPS, distance, np.inf), scene.firsts, axis=1)
-    inside = nearest_in_front > nearest + GEOMETRY_EPS
-    return _Pass(points[:, :2], edges[:2, 2 * k:].T, along, beyond, offset, lines, distance, nearest, inside)
+    outside = np.minimum.reduceat(np.where(side >= -GEOMETRY_EPS, distance, np.inf), scene.firsts, axis=1)
+    inside = (outside > nearest + GEOMETRY_EPS) & (nearest > GEOMETRY_EPS)
+    if scene.covered is not None:
+        offset = offset + scene.covered
+    return _Pass(points[:, :2], edges[:2, 2 * k:3 * k].T, along, beyond, offset, lines, distance, inside)
 
 
 def _edge_contacts(scene: _Scene, p: _Pass, threshold: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Vertex-edge contacts (points, normals, distances), both ways round (module docstring). A vertex inside a
-    polygon is behind its closest edges there: those within eps of its distance to that polygon's boundary."""
+    polygon is behind its closest uncovered edges there: those within eps of the nearest (none if all are covered)."""
     tol = GEOMETRY_EPS
     near = (p.offset > -tol) & (p.offset < threshold)
     touching = near & (p.beyond < -tol)
@@ -269,9 +283,11 @@ def _edge_contacts(scene: _Scene, p: _Pass, threshold: float) -> tuple[np.ndarra
         neighbours = p.offset[scene.neighbours]  # rows: the next vertices, then the previous ones
         touching |= at_end & (np.minimum(neighbours[:len(at_end)], neighbours[len(at_end):]) >= p.offset - tol)
     if np.count_nonzero(p.inside):
-        behind = p.distance <= np.where(p.inside, p.nearest + tol, -np.inf)[:, scene.owner]
+        usable = p.distance if scene.covered is None else p.distance + scene.covered
+        nearest = np.minimum.reduceat(usable, scene.firsts, axis=1)
+        behind = usable <= np.where(p.inside & (nearest < np.inf), nearest + tol, -np.inf)[:, scene.owner]
         rows, cols = np.nonzero(touching | behind)
-        distances = np.where(behind, -p.distance, p.offset)[rows, cols]
+        distances = np.where(behind, -usable, p.offset)[rows, cols]
     else:
         rows, cols = np.nonzero(touching)
         distances = p.offset[rows, cols]
@@ -331,17 +347,6 @@ class _Compiled:
     scenes: dict[bytes, _Scene]
 
 
-def _boxes_meet(a: tuple[float, float, float, float], b: tuple[float, float, float, float]) -> bool:
-    """Whether the closed boxes (xmin, ymin, xmax, ymax) a and b share a point."""
-    return a[0] <= b[2] and b[0] <= a[2] and a[1] <= b[3] and b[1] <= a[3]
-
-
-def _is_axis_aligned_box(polygon: Polygon) -> bool:
-    """True when the polygon is a rectangle with edges along the world axes."""
-    d = polygon.edge_directions
-    return len(d) == 4 and bool(np.all(np.abs(d).min(axis=1) == 0.0))
-
-
 class Environment:
     """The obstacles, precompiled into stacked numpy arrays for fast queries.
 
@@ -360,18 +365,7 @@ class Environment:
         self._covered = covered_edges(self.obstacles)
         self._pieces: weakref.WeakKeyDictionary[Polygon, Pieces] = weakref.WeakKeyDictionary()
         self._obstacle_pieces: dict[tuple[int, ...], Pieces] = {}
-        # A box thinner than 2 clearances erodes to nothing; near that, GEOS's rounding decides: shapely checks it.
-        rectangles = [_is_axis_aligned_box(o) and bool(np.ptp(o.vertices, axis=0).min() > 4.0 * FINGER_CLEARANCE)
-                      for o in self.obstacles]
-        extents = [(*o.vertices.min(axis=0).tolist(), *o.vertices.max(axis=0).tolist()) for o in self.obstacles]
-        c = FINGER_CLEARANCE
-        self._eroded_boxes = [(x0 + c, y0 + c, x1 - c, y1 - c)
-                              for (x0, y0, x1, y1), box in zip(extents, rectangles) if box]
-        self._other_boxes = [extent for extent, box in zip(extents, rectangles) if not box]
-        eroded = shapely.union_all([shapely.Polygon(o.vertices).buffer(-FINGER_CLEARANCE)
-                                    for o, box in zip(self.obstacles, rectangles) if not box])
-        shapely.prepare(eroded)
-        self._eroded = eroded
+        self._clearance = Clearance(self.obstacles)
 
     def __reduce__(self) -> tuple:
         """Pickle as the obstacles alone; the compiled arrays are rebuilt on use."""
@@ -446,18 +440,5 @@ class Environment:
 
     def square_clear(self, centres: ArrayLike, size: float) -> list[bool]:
         """Per world centre (x, y): whether the axis-aligned square of side size (a point if 0) there misses every
-        obstacle eroded by FINGER_CLEARANCE (reaches no point deeper than that inside an obstacle).
-
-        An axis-aligned box obstacle eroded is the box shrunk by the clearance: closed intervals decide; only a
-        square that meets the bounding box of another obstacle goes to shapely's exact test."""
-        return [self._square_clear(x, y, size / 2.0) for x, y in centres]
-
-    def _square_clear(self, x: float, y: float, half: float) -> bool:
-        """square_clear for the square [x - half, x + half] x [y - half, y + half]."""
-        square = (x - half, y - half, x + half, y + half)
-        if any(_boxes_meet(square, box) for box in self._eroded_boxes):
-            return False
-        if any(_boxes_meet(square, box) for box in self._other_boxes):
-            shape = shapely.box(*square) if half > 0.0 else shapely.Point(x, y)
-            return not shapely.intersects(self._eroded, shape)
-        return True
+        obstacle eroded by FINGER_CLEARANCE (cmg_ompl.clearance)."""
+        return self._clearance.square_clear(centres, size)
