@@ -39,7 +39,7 @@ from cmg_ompl.fingers import Finger  # noqa: E402
 from cmg_ompl.integrate import World, forward_integrate  # noqa: E402
 from cmg_ompl.mechanics import Physics  # noqa: E402
 from cmg_ompl.modes import enumerate_modes  # noqa: E402
-from cmg_ompl.problem import load_problem  # noqa: E402
+from cmg_ompl.loader import load_problem  # noqa: E402
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
 MODE_TARGETS = {2: None, 4: 1000.0, 8: 5000.0}

@@ -23,7 +23,7 @@ if __package__ in (None, ""):  # run as a file: this checkout's packages, as wit
 import numpy as np  # noqa: E402
 
 from cmg_ompl import verifier_geometry  # noqa: E402
-from cmg_ompl.problem import load_problem  # noqa: E402
+from cmg_ompl.loader import load_problem  # noqa: E402
 from cmg_ompl.trajectory import Trajectory  # noqa: E402
 from cmg_ompl.verifier import verify  # noqa: E402
 

@@ -29,7 +29,7 @@ import numpy as np  # noqa: E402
 
 from benchmarks.bench_mechanics import machine  # noqa: E402
 from cmg_ompl.sweep import parse_seeds  # noqa: E402
-from cmg_ompl.problem import load_problem  # noqa: E402
+from cmg_ompl.loader import load_problem  # noqa: E402
 from cmg_ompl.search import Search  # noqa: E402
 from cmg_ompl.settings import Settings  # noqa: E402
 

@@ -21,7 +21,7 @@ if __package__ in (None, ""):  # run as a file: this checkout's packages, as wit
 
 from benchmarks.bench_mechanics import machine  # noqa: E402
 from cmg_ompl.api import plan  # noqa: E402
-from cmg_ompl.problem import load_problem  # noqa: E402
+from cmg_ompl.loader import load_problem  # noqa: E402
 from cmg_ompl.trajectory import Trajectory  # noqa: E402
 from cmg_ompl.verifier import verify  # noqa: E402
 from cmg_ompl.viewer import write_html  # noqa: E402

@@ -9,7 +9,8 @@ that name would replace the function `cmg_ompl.simplify` with the module.
 from pathlib import Path
 
 from .errors import ProblemError
-from .problem import Problem, load_problem
+from .loader import load_problem
+from .problem import Problem
 from .trajectory import Trajectory, TrajectoryError
 
 

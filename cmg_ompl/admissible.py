@@ -1,5 +1,7 @@
-"""Tasks that cannot start or cannot end: the physical checks a task file must pass after its schema.
+"""Tasks that cannot start or cannot end: the physical checks a task file must pass after its schema (run by
+loader.parse_problem).
 
+- The start must not penetrate the obstacles deeper than PENETRATION.
 - The start must be at rest: the start fingers and the environment hold the object against the plane's load at
   rest (equilibrium.rest_residual). On the table that load is zero, so every pose is at rest.
 - The goal region must hold a pose free of penetration: the nominal goal, then a grid over the ellipse (GRID values
@@ -22,6 +24,7 @@ import shapely
 from .equilibrium import rest_residual, slack
 from .fingers import finger_arrays, initial_fingers
 from .mechanics import Physics
+from .planes import PLANES
 from .tolerances import CONTACT_DISTANCE, PENETRATION
 
 if TYPE_CHECKING:
@@ -36,6 +39,14 @@ FREE_GRID = 24
 ORIGIN_OFFSET = 0.25
 """origin_note speaks when the origin is further than this fraction of the polygon's radius (its farthest vertex
 from the centroid) from the centroid: a box's origin at a corner is 1, at the middle of a side about 0.7 or less."""
+
+
+def clearance_fault(problem: Problem) -> str | None:
+    """Why the start pose is not clear (it penetrates the obstacles deeper than PENETRATION), or None when it is."""
+    depth = problem.environment.penetration(problem.obj, problem.start)
+    if depth > PENETRATION:
+        return f"the object penetrates an obstacle by {depth:.3g} (> {PENETRATION:g})"
+    return None
 
 
 def start_fault(problem: Problem) -> str | None:
@@ -103,7 +114,7 @@ def goal_reach(problem: Problem) -> tuple[np.ndarray, float]:
 def rest_fault(problem: Problem) -> str | None:
     """Why the object cannot end at rest (goal at_rest, vertical plane) in the goal region, when no pose of it comes
     within CONTACT_DISTANCE of the environment (goal_reach); None when one may."""
-    if not problem.goal_at_rest or problem.plane == "tabletop":
+    if not problem.goal_at_rest or not PLANES[problem.plane].gravity_in_plane:
         return None
     if not problem.obstacles:
         return "there are no obstacles for the object to rest on"

@@ -54,7 +54,7 @@ def execute(spec: RunSpec) -> dict[str, Any]:
     from ompl import util as ou
 
     from .baseline import make_baseline_setup
-    from .problem import parse_problem
+    from .loader import parse_problem
 
     ou.setLogLevel(ou.LOG_ERROR)  # RRTConnect warns about every invalid goal sample
     problem = parse_problem(spec.task, spec.source)

@@ -48,7 +48,7 @@ def task_specs(paths: Iterable[str | Path]) -> list[tuple[str, str, dict[str, An
     """(name, file, content) of every task file, each validated first (ProblemError on the first bad one)."""
     import tomllib
 
-    from .problem import load_problem
+    from .loader import load_problem
 
     tasks = []
     for path in paths:

@@ -241,7 +241,7 @@ def _load_trajectory(path: str) -> Trajectory:
 
 def _show(args) -> int:
     from .plot import draw_problem
-    from .problem import load_problem
+    from .loader import load_problem
 
     _output_ok(args.plot, "--plot", PICTURE_SUFFIXES)
     problem = load_problem(args.problem)
@@ -252,7 +252,7 @@ def _show(args) -> int:
 
 def _plan(args) -> int:
     from .api import plan
-    from .problem import load_problem
+    from .loader import load_problem
     from .progress import ProgressLine
     from .verifier import verify
 
@@ -344,7 +344,7 @@ def _draw(problem, trajectory, args, result) -> list[str]:
 
 
 def _verify(args) -> int:
-    from .problem import load_problem
+    from .loader import load_problem
     from .verifier import verify
 
     problem = load_problem(args.problem)
@@ -423,7 +423,7 @@ def check_matches(problem: Problem, trajectory: Trajectory, source: str) -> None
 
 def _plot(args) -> int:
     from .plot import draw_plan
-    from .problem import load_problem
+    from .loader import load_problem
 
     _output_ok(args.out, "--out", PICTURE_SUFFIXES)
     problem = load_problem(args.problem)
@@ -436,7 +436,7 @@ def _plot(args) -> int:
 
 def _animate(args) -> int:
     from .plot import animate
-    from .problem import load_problem
+    from .loader import load_problem
 
     _output_ok(args.out, "--out", (".gif",))
     problem = load_problem(args.problem)
@@ -466,7 +466,7 @@ def _add_simplify(commands) -> None:
 
 
 def _simplify(args) -> int:
-    from .problem import load_problem
+    from .loader import load_problem
     from .simplification import simplify
     from .verifier import verify
 
@@ -603,7 +603,7 @@ def _add_view(commands) -> None:
 
 
 def _view(args) -> int:
-    from .problem import load_problem
+    from .loader import load_problem
     from .verifier import verify
     from .viewer import write_html
 

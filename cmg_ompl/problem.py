@@ -1,4 +1,5 @@
-"""Task files: the TOML schema, loading and validation into a `Problem`.
+"""Task files: the TOML schema and its validation into a `Problem` (loader.py reads the file and checks that the task
+can start and end).
 
 A task file is TOML. Every key is listed here; any other key is an error. Numbers may be integers or floats
 (booleans are not numbers); ``nan`` is rejected everywhere, ``inf`` only where noted, and every finite number must
@@ -67,23 +68,19 @@ A faulty file raises `ProblemError` with the message ``"<file>: <key>: <fault>"`
 from __future__ import annotations
 
 import math
-import tomllib
-import warnings
 from dataclasses import dataclass, field
-from os import PathLike
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from cmg_ompl import admissible, se2
-from cmg_ompl.errors import ProblemError, ProblemWarning
+from cmg_ompl import se2
+from cmg_ompl.errors import ProblemError
 from cmg_ompl.contacts import Environment
 from cmg_ompl.polygons import Polygon, aabb_vertices, box_vertices, polygon_problems
 from cmg_ompl.keys import (Fault, as_bool, as_int, as_list, as_number, as_points, as_string, as_table, as_vector,
                            check_keys, require)
-from cmg_ompl.tolerances import GEOMETRY_EPS, PENETRATION
+from cmg_ompl.tolerances import GEOMETRY_EPS
 
 PLANES = ("vertical", "tabletop")
 MAX_FRICTION = 100.0
@@ -177,39 +174,18 @@ class Problem:
         return self.goal_distance(q) <= 1.0
 
 
-def load_problem(path: str | PathLike[str]) -> Problem:
-    """Read and validate a TOML task file; raises ProblemError("<file>: <key>: <fault>"), and warns (ProblemWarning,
-    "<file>: <key>: <note>") of what is valid but likely a slip."""
-    source = str(path)
+def build_problem(data: dict, source: str) -> Problem:
+    """The Problem a parsed task file describes (a dict as tomllib returns it), every key checked against the schema;
+    raises ProblemError("<source>: <key>: <fault>"). Whether the task can start and end is the loader's check
+    (loader.parse_problem)."""
     try:
-        with Path(path).open("rb") as stream:
-            data = tomllib.load(stream)
-    except OSError as exc:
-        raise ProblemError(f"{source}: (file): cannot read: {exc.strerror or exc}") from exc
-    except UnicodeDecodeError as exc:
-        raise ProblemError(f"{source}: (file): not UTF-8 text: {exc.reason}") from exc
-    except tomllib.TOMLDecodeError as exc:
-        raise ProblemError(f"{source}: (toml): {exc}") from exc
-    problem = parse_problem(data, source)
-    note = admissible.origin_note(problem)
-    if note is not None:
-        warnings.warn(ProblemWarning(f"{source}: object: {note}"), stacklevel=2)
-    return problem
-
-
-def parse_problem(data: dict, source: str) -> Problem:
-    """Validate a parsed task file (a dict as tomllib returns it); source names the file in error messages."""
-    try:
-        problem = _build(data, source)
-        _check_start_clear(problem)
-        _check_ends(problem)
+        return _build(data, source)
     except Fault as fault:
         raise ProblemError(f"{source}: {fault.key}: {fault.text}") from None
-    return problem
 
 
 def _build(data: dict, source: str) -> Problem:
-    """The Problem described by data, every key validated except the start's clearance."""
+    """The Problem described by data, every key validated against the schema."""
     top = as_table(data, "(top level)")
     check_keys(top, "", _TOP_KEYS)
     name = as_string(require(top, "", "name"), "name")
@@ -234,23 +210,6 @@ def _build(data: dict, source: str) -> Problem:
                    start_fingers=start_fingers, goal=goal,
                    goal_tolerance=tolerance, bounds=bounds, max_nodes=max_nodes, time_limit=time_limit,
                    source=source, goal_at_rest=at_rest)
-
-
-def _check_start_clear(problem: Problem) -> None:
-    """Raise a fault when the start pose penetrates the obstacles deeper than PENETRATION."""
-    depth = problem.environment.penetration(problem.obj, problem.start)
-    if depth > PENETRATION:
-        raise Fault("start.q", f"the object penetrates an obstacle by {depth:.3g} (> {PENETRATION:g})")
-
-
-def _check_ends(problem: Problem) -> None:
-    """Raise a fault when the object cannot rest at the start, the goal region holds no penetration-free pose, or a
-    goal at rest has no pose near the environment."""
-    for key, fault in (("start.q", admissible.start_fault), ("goal.q", admissible.goal_fault),
-                       ("goal.at_rest", admissible.rest_fault)):
-        text = fault(problem)
-        if text is not None:
-            raise Fault(key, text)
 
 
 def _parse_object(table: dict, plane: str) -> tuple[Polygon, float, float]:

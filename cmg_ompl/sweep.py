@@ -85,7 +85,7 @@ def make_runs(paths: Iterable[Path], seeds: Iterable[int], time_limit: float | N
     """The runs of every task file and seed, each task validated first: ProblemError on the first bad one, or on a
     task whose name another file has or that is no file name; ValueError on a parameter out of its range. The time
     limit (None: not given; params may give it too) resolves against each task file (settings.resolve)."""
-    from .problem import load_problem
+    from .loader import load_problem
 
     runs = []
     seeds = list(seeds)
@@ -111,7 +111,7 @@ def execute(run: Run) -> dict[str, Any]:
     """Plan and verify one run (in a worker): the summary row's values, the verifier's first failure (or "") and
     the trajectory's JSON text."""
     from .api import plan
-    from .problem import parse_problem
+    from .loader import parse_problem
     from .verifier import verify
 
     problem = parse_problem(run.task, run.source)

@@ -33,7 +33,8 @@ from numpy.typing import ArrayLike
 
 from .errors import ProblemError
 from .planes import PLANES
-from .problem import Problem, parse_problem
+from .loader import parse_problem
+from .problem import Problem
 
 Task = dict[str, Any]
 

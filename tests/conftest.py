@@ -6,7 +6,9 @@ from pathlib import Path
 
 import pytest
 
-from cmg_ompl.problem import Problem, load_problem
+from cmg_ompl.loader import load_problem
+
+from cmg_ompl.problem import Problem
 
 REPO = Path(__file__).resolve().parent.parent
 PROBLEMS_DIR = REPO / "problems"

@@ -14,7 +14,7 @@ from cmg_ompl import verify
 from cmg_ompl.api import plan
 from cmg_ompl.equilibrium import held
 from cmg_ompl.mechanics import Physics
-from cmg_ompl.problem import load_problem, parse_problem
+from cmg_ompl.loader import load_problem, parse_problem
 from cmg_ompl.trajectory import FingerContact, Step, Trajectory
 from conftest import load_benchmark
 

@@ -13,7 +13,7 @@ from shapely.ops import nearest_points
 from cmg_ompl import se2
 from cmg_ompl.contacts import Contacts, Environment, LocalContacts
 from cmg_ompl.polygons import Polygon, polygon_problems
-from cmg_ompl.problem import load_problem
+from cmg_ompl.loader import load_problem
 from cmg_ompl.tolerances import CONTACT_DISTANCE, FINGER_CLEARANCE, PENETRATION
 from conftest import PROBLEM_FILES
 

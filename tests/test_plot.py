@@ -11,7 +11,8 @@ import pytest
 from PIL import Image, ImageSequence
 
 from cmg_ompl import plot, se2
-from cmg_ompl.problem import Problem, load_problem
+from cmg_ompl.loader import load_problem
+from cmg_ompl.problem import Problem
 from cmg_ompl.trajectory import EnvContact, FingerContact, Step, Trajectory
 from conftest import PROBLEM_FILES
 

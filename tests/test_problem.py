@@ -12,7 +12,7 @@ import pytest
 
 from cmg_ompl.errors import ProblemError, ProblemWarning
 from cmg_ompl.fingers import allowed_edges
-from cmg_ompl.problem import load_problem, parse_problem
+from cmg_ompl.loader import load_problem, parse_problem
 from cmg_ompl.tolerances import PENETRATION
 from conftest import PROBLEM_FILES, load_benchmark
 

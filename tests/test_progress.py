@@ -7,7 +7,7 @@ import io
 import numpy as np
 
 from cmg_ompl.api import plan
-from cmg_ompl.problem import load_problem
+from cmg_ompl.loader import load_problem
 from cmg_ompl.progress import Progress, ProgressLine
 from conftest import problem_file, timeless
 

@@ -30,7 +30,8 @@ from cmg_ompl import qp
 from cmg_ompl.api import plan
 from cmg_ompl.cli import main
 from cmg_ompl.errors import ProblemError
-from cmg_ompl.problem import Problem, load_problem, parse_problem
+from cmg_ompl.loader import load_problem, parse_problem
+from cmg_ompl.problem import Problem
 from cmg_ompl.trajectory import Trajectory
 from cmg_ompl.verifier import verify
 from conftest import PROBLEM_FILES, REPO, problem_file
@@ -434,7 +435,7 @@ def test_the_time_limit_holds_with_the_most_fingers():
 PLAN_SCRIPT = """
 import sys
 from cmg_ompl.api import plan
-from cmg_ompl.problem import load_problem
+from cmg_ompl.loader import load_problem
 result = plan(load_problem(sys.argv[1]), seed=3, time_limit=20.0)
 open(sys.argv[2], "w", encoding="utf-8").write(result.trajectory.to_json())
 """

@@ -14,7 +14,7 @@ import pytest
 from cmg_ompl.cli import build_parser, main
 from cmg_ompl.settings import (ALL_PARAMS, DEFAULTS, PARAMS, Choice, Interval, Limits, Settings, Switch,
                                add_arguments, given, markdown_table, resolve)
-from cmg_ompl.problem import load_problem
+from cmg_ompl.loader import load_problem
 
 REPO = Path(__file__).resolve().parent.parent
 P1 = str(REPO / "problems" / "p1_move_pivot.toml")

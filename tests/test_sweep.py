@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from cmg_ompl.api import plan
-from cmg_ompl.problem import load_problem
+from cmg_ompl.loader import load_problem
 from cmg_ompl.errors import ProblemError
 from cmg_ompl.sweep import SUMMARY_COLUMNS, Run, make_runs, pending, sweep
 from conftest import timeless

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cmg_ompl.problem import parse_problem
+from cmg_ompl.loader import parse_problem
 from cmg_ompl.variants import FAMILIES, heights, mirrored, object_scaled, serpentine, star, variants, world_scaled
 
 ROOT = Path(__file__).resolve().parent.parent

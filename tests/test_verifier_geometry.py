@@ -16,7 +16,8 @@ import shapely
 from cmg_ompl import verifier_geometry as vg
 from cmg_ompl.contacts import covered_edges
 from cmg_ompl.polygons import Polygon
-from cmg_ompl.problem import Problem, load_problem
+from cmg_ompl.loader import load_problem
+from cmg_ompl.problem import Problem
 from cmg_ompl.tolerances import FINGER_CLEARANCE, GEOMETRY_EPS, PENETRATION
 from cmg_ompl.trajectory import FingerContact, Step, Trajectory
 from cmg_ompl.verifier import verify

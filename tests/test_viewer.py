@@ -23,7 +23,7 @@ import pytest
 
 from cmg_ompl.api import plan
 from cmg_ompl.cli import main
-from cmg_ompl.problem import load_problem
+from cmg_ompl.loader import load_problem
 from cmg_ompl.trajectory import Trajectory
 from cmg_ompl.verifier import verify
 from cmg_ompl.viewer import MODE_LABELS, page, scene
