@@ -1,4 +1,5 @@
-"""The `cmg-ompl` command: show a task, plan it, verify, draw or animate a plan.
+"""The `cmg-ompl` command: show a task, plan it, verify, draw, animate, simplify or view a plan; `sweep` and
+`benchmark` are in cli_sweep and cli_benchmark, what the subcommands share in cli_common.
 
 Exit status: 0 success (a plan found / a plan valid), 1 not solved or invalid, 2 bad input (one line on stderr),
 130 or 143 interrupted by SIGINT or SIGTERM. Output files are written before anything is printed, and a closed stdout
@@ -8,62 +9,21 @@ Exit status: 0 success (a plan found / a plan valid), 1 not solved or invalid, 2
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import os
 import signal
 import sys
-import threading
 import time
 import warnings
-from contextlib import contextmanager
-from pathlib import Path
-from typing import TYPE_CHECKING, Iterator, TextIO
+from typing import TextIO
 
 from .atomic import write_atomic
+from .cli_benchmark import add_benchmark, benchmark_command
+from .cli_common import (HTML_SUFFIXES, PICTURE_SUFFIXES, Interrupted, UsageError, check_matches, load_trajectory,
+                         output_ok, plan_file_command, signals_stop, simplified_text)
+from .cli_sweep import add_sweep, sweep_command
 from .errors import ProblemError, ProblemWarning
-from .problem import Problem
-from .settings import MAX_TIME_LIMIT, Interval, add_arguments, given
-from .sweep import parse_seeds
-from .trajectory import Trajectory, TrajectoryError
-
-if TYPE_CHECKING:
-    from .sweep import Progress as SweepProgress
-
-
-class UsageError(Exception):
-    """A bad command-line argument."""
-
-
-class Interrupted(BaseException):
-    """SIGINT or SIGTERM where the command cannot finish its work first: it ends with status 128 + signum. A
-    BaseException, as KeyboardInterrupt is: no `except Exception` on the way (the planner's solve) may swallow it."""
-
-    def __init__(self, signum: int) -> None:
-        super().__init__(signal.Signals(signum).name)
-        self.signum = signum
-
-
-@contextmanager
-def _signals_stop(first_stops: bool) -> Iterator[list[int]]:
-    """SIGINT and SIGTERM within the block: with first_stops, the first only joins the yielded list (the block
-    polls it and winds up, keeping its work) and a second raises Interrupted; else each raises Interrupted. Off the
-    main thread (no signal handlers there) the list stays empty."""
-    caught: list[int] = []
-    if threading.current_thread() is not threading.main_thread():
-        yield caught
-        return
-
-    def handler(signum, frame) -> None:
-        if caught or not first_stops:
-            raise Interrupted(signum)
-        caught.append(signum)
-
-    previous = {signum: signal.signal(signum, handler) for signum in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield caught
-    finally:
-        for signum, action in previous.items():
-            signal.signal(signum, action)
+from .settings import Interval, add_arguments, given
+from .trajectory import TrajectoryError
 
 
 class _PipeSafe:
@@ -165,24 +125,7 @@ def build_parser() -> argparse.ArgumentParser:
     plan.add_argument("--html", metavar="PLAN.html", help="write the interactive viewer page here (cmg-ompl view)")
     plan.add_argument("--quiet", action="store_true",
                       help="no live progress line on stderr (shown on a terminal once a run lasts 1 s)")
-
-    sweep = commands.add_parser("sweep", help="plan many tasks and seeds on Dask, every plan verified",
-                                description="Plan every task with every seed on a Dask cluster (a local one of "
-                                "--jobs processes, or --scheduler's), verify each plan, and write DIR/<task>-s<seed>"
-                                ".json and DIR/summary.csv. A rerun into the same DIR skips the runs already done "
-                                "with the same task and parameters. Exit 0 when every run finished (solved or not), "
-                                "1 when a run crashed, 2 bad input (nothing is run), 130 or 143 interrupted (the "
-                                "runs finished are kept; the same command resumes).")
-    sweep.add_argument("tasks", nargs="+", metavar="TASK.toml", help="the task files, each with its own name")
-    sweep.add_argument("--seeds", type=parse_seeds, required=True, metavar="A-B", help="e.g. 0-99 or 0,3,5")
-    add_arguments(sweep.add_argument_group("planner parameters, for every run (a flag given wins over each task "
-                                           "file's [planner] value, which wins over the default)"),
-                  exclude=("seed",))
-    where = sweep.add_mutually_exclusive_group()
-    where.add_argument("--jobs", type=Interval(1, integer=True).parse, metavar="N",
-                       help="worker processes of the local cluster (default: the number of cores)")
-    where.add_argument("--scheduler", metavar="ADDRESS", help="a running Dask scheduler, e.g. tcp://host:8786")
-    sweep.add_argument("--out", metavar="DIR", required=True, help="the folder for the plans and summary.csv")
+    add_sweep(commands)
 
     verify = commands.add_parser("verify", help="check a plan file's physics independently of the planner",
                                  description="Recompute contacts from geometry and check every step: start and "
@@ -210,40 +153,16 @@ def build_parser() -> argparse.ArgumentParser:
                          help="frames per second (default 10)")
     _add_picture_size(animate, "640x512")
     _add_simplify(commands)
-    _add_benchmark(commands)
+    add_benchmark(commands)
     _add_view(commands)
     return parser
-
-
-PICTURE_SUFFIXES = (".png", ".pdf", ".svg", ".jpg", ".jpeg")
-
-
-def _output_ok(path: str | None, option: str, suffixes: tuple[str, ...] = ()) -> None:
-    """A UsageError unless path can be written: its folder exists, it is no folder, its suffix fits."""
-    if path is None:
-        return
-    target = Path(path)
-    if not target.resolve().parent.is_dir():
-        raise UsageError(f"{option} {path}: the folder does not exist")
-    if target.is_dir():
-        raise UsageError(f"{option} {path}: is a folder, expected a file name")
-    if suffixes and target.suffix.lower() not in suffixes:
-        raise UsageError(f"{option} {path}: expected a file name ending in {' or '.join(suffixes)}")
-
-
-def _load_trajectory(path: str) -> Trajectory:
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as error:
-        raise TrajectoryError(f"{path}: (file): cannot read: {error}") from None
-    return Trajectory.from_json(text, source=path)
 
 
 def _show(args) -> int:
     from .plot import draw_problem
     from .loader import load_problem
 
-    _output_ok(args.plot, "--plot", PICTURE_SUFFIXES)
+    output_ok(args.plot, "--plot", PICTURE_SUFFIXES)
     problem = load_problem(args.problem)
     draw_problem(problem, args.plot)
     print(f"wrote {args.plot}")
@@ -256,14 +175,14 @@ def _plan(args) -> int:
     from .progress import ProgressLine
     from .verifier import verify
 
-    _output_ok(args.out, "--out")
-    _output_ok(args.plot, "--plot", PICTURE_SUFFIXES)
-    _output_ok(args.gif, "--gif", (".gif",))
-    _output_ok(args.tree, "--tree", PICTURE_SUFFIXES)
-    _output_ok(args.html, "--html", HTML_SUFFIXES)
+    output_ok(args.out, "--out")
+    output_ok(args.plot, "--plot", PICTURE_SUFFIXES)
+    output_ok(args.gif, "--gif", (".gif",))
+    output_ok(args.tree, "--tree", PICTURE_SUFFIXES)
+    output_ok(args.html, "--html", HTML_SUFFIXES)
     problem = load_problem(args.problem)
     line = None if args.quiet or not sys.stderr.isatty() else ProgressLine(sys.stderr)
-    with _signals_stop(first_stops=True) as caught:
+    with signals_stop(first_stops=True) as caught:
         try:
             result = plan(problem, progress=line, should_stop=lambda: bool(caught), **given(args))
         finally:
@@ -290,7 +209,7 @@ def _plan(args) -> int:
           f" | contact modes {stats['contact_modes_in_path']} | relocations {stats['finger_relocations']}"
           f"{margin_text} | status {result.status}")
     if trajectory.unsimplified is not None:
-        print(_simplified_text(trajectory))
+        print(simplified_text(trajectory))
     if caught:
         print(f"interrupted by {signal.Signals(caught[0]).name}: the best plan so far, "
               f"{'solved' if trajectory.solved else 'unsolved'}")
@@ -304,15 +223,6 @@ def _plan(args) -> int:
     if caught:
         return 128 + caught[0]
     return 0 if trajectory.solved and report.valid else 1
-
-
-def _simplified_text(trajectory) -> str:
-    """The simplification's counts, raw -> simplified, and its time."""
-    raw = trajectory.unsimplified
-    return (f"simplified in {trajectory.simplification_time_s:.2f} s: contact modes {raw['contact_modes_in_path']} -> "
-            f"{trajectory.contact_modes_in_path} | distinct contact states {raw['distinct_contact_states']} -> "
-            f"{trajectory.distinct_contact_states} | relocations {raw['finger_relocations']} -> "
-            f"{trajectory.finger_relocations} | steps {raw['steps']} -> {len(trajectory.steps)}")
 
 
 def _stop_text(result) -> str:
@@ -348,86 +258,20 @@ def _verify(args) -> int:
     from .verifier import verify
 
     problem = load_problem(args.problem)
-    trajectory = _load_trajectory(args.trajectory)
+    trajectory = load_trajectory(args.trajectory)
     check_matches(problem, trajectory, args.trajectory)
     report = verify(problem, trajectory)
     print(report.summary())
     return 0 if report.complete else 1
 
 
-def _sweep(args) -> int:
-    from .sweep import make_runs, pending, quiet_dask, sweep
-
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise UsageError(f"--out {args.out}: is a file, expected a folder")
-    if importlib.util.find_spec("distributed") is None:
-        raise UsageError("sweep needs Dask distributed: pip install '.[sweep]' in a clone of cmg_ompl "
-                         "(or 'cmg-ompl[sweep]' from an index)")
-    runs = make_runs([Path(task) for task in args.tasks], args.seeds, None, given(args))
-    todo = pending(runs, out)
-    if not todo:
-        print(f"all {len(runs)} runs are already in {out} with the same tasks and parameters: nothing to run")
-    else:
-        where = f"the scheduler at {args.scheduler}" if args.scheduler else \
-            f"a local cluster of {args.jobs or os.cpu_count()} processes"
-        done = f", {len(runs) - len(todo)} of them already in {out}" if len(todo) < len(runs) else ""
-        print(f"{len(runs)} runs ({len(args.tasks)} task(s) x {len(args.seeds)} seed(s)){done}; running {len(todo)} "
-              f"on {where}")
-    quiet_dask()
-    finished = []
-    try:
-        with _signals_stop(first_stops=False):
-            rows = sweep(runs, out, jobs=args.jobs, scheduler=args.scheduler,
-                         on_progress=_progress_printer(finished))
-    except (Interrupted, KeyboardInterrupt) as stop:
-        name = stop.args[0] if isinstance(stop, Interrupted) else "SIGINT"
-        below_the_bar = "\n" if sys.stderr.isatty() else ""
-        print(f"{below_the_bar}interrupted by {name}: {finished[-1] if finished else 0} of {len(todo)} runs finished, "
-              f"kept in {out}; the same command resumes the rest", file=sys.stderr)
-        return 128 + (stop.signum if isinstance(stop, Interrupted) else signal.SIGINT)
-    good = sum(1 for r in rows if str(r["solved"]) == "True" and str(r["valid"]) == "True")
-    crashed = [r for r in rows if r["error"]]
-    print(f"{good} of {len(rows)} runs solved and verified, {len(crashed)} crashed; wrote {out / 'summary.csv'}")
-    for row in crashed:
-        print(f"crashed: {row['task']} seed {row['seed']}: {row['error']}", file=sys.stderr)
-    return 1 if crashed else 0
-
-
-def _progress_printer(finished: list[int]):
-    """A SweepProgress callback: a line redrawn in place on a terminal, else a line every 5 % of the runs; nothing
-    when there is nothing to run. `finished` gets the count of runs done after each call."""
-    tty = sys.stderr.isatty()
-    shown = []
-
-    def show(progress: SweepProgress) -> None:
-        finished.append(progress.done)
-        if progress.total == 0:
-            return
-        step = max(1, progress.total // 20)
-        if tty:
-            print(f"\r{progress.line()}", end="\n" if progress.done == progress.total else "", file=sys.stderr,
-                  flush=True)
-        elif progress.done == progress.total or progress.done // step > len(shown):
-            shown.append(progress.done)
-            print(progress.line(), file=sys.stderr, flush=True)
-    return show
-
-
-def check_matches(problem: Problem, trajectory: Trajectory, source: str) -> None:
-    """A TrajectoryError when the plan file was made for another problem."""
-    if trajectory.problem != problem.name:
-        raise TrajectoryError(f"{source}: problem: the plan is for {trajectory.problem!r}, "
-                              f"the task file is {problem.name!r}")
-
-
 def _plot(args) -> int:
     from .plot import draw_plan
     from .loader import load_problem
 
-    _output_ok(args.out, "--out", PICTURE_SUFFIXES)
+    output_ok(args.out, "--out", PICTURE_SUFFIXES)
     problem = load_problem(args.problem)
-    trajectory = _load_trajectory(args.trajectory)
+    trajectory = load_trajectory(args.trajectory)
     check_matches(problem, trajectory, args.trajectory)
     draw_plan(problem, trajectory, args.out, size=args.size, dpi=args.dpi)
     print(f"wrote {args.out}")
@@ -438,26 +282,17 @@ def _animate(args) -> int:
     from .plot import animate
     from .loader import load_problem
 
-    _output_ok(args.out, "--out", (".gif",))
+    output_ok(args.out, "--out", (".gif",))
     problem = load_problem(args.problem)
-    trajectory = _load_trajectory(args.trajectory)
+    trajectory = load_trajectory(args.trajectory)
     check_matches(problem, trajectory, args.trajectory)
     animate(problem, trajectory, args.out, fps=args.fps, size=args.size, dpi=args.dpi)
     print(f"wrote {args.out}")
     return 0
 
 
-def _plan_file_command(commands, name: str, out: str, **texts) -> argparse.ArgumentParser:
-    """A subcommand that reads PROBLEM.toml and PLAN.json and writes -o/--out `out`."""
-    command = commands.add_parser(name, **texts)
-    command.add_argument("problem", metavar="PROBLEM.toml")
-    command.add_argument("trajectory", metavar="PLAN.json")
-    command.add_argument("-o", "--out", metavar=out, required=True)
-    return command
-
-
 def _add_simplify(commands) -> None:
-    simplify = _plan_file_command(commands, "simplify", "OUT.json",
+    simplify = plan_file_command(commands, "simplify", "OUT.json",
                                   help="shorten a plan file by contact-aware shortcuts",
                                   description="Shortcut a plan under the planner's physics (cmg_ompl.simplify) and "
                                   "write it; the result passes the verifier, else it is the input. Exit 0 valid and "
@@ -470,132 +305,21 @@ def _simplify(args) -> int:
     from .simplification import simplify
     from .verifier import verify
 
-    _output_ok(args.out, "--out")
+    output_ok(args.out, "--out")
     problem = load_problem(args.problem)
-    trajectory = _load_trajectory(args.trajectory)
+    trajectory = load_trajectory(args.trajectory)
     check_matches(problem, trajectory, args.trajectory)
     result = simplify(problem, trajectory, seed=trajectory.seed if args.seed is None else args.seed)
     write_atomic(args.out, result.to_json())
     report = verify(problem, result)
-    print(f"{problem.name}: {_simplified_text(result)}")
+    print(f"{problem.name}: {simplified_text(result)}")
     print(f"verifier: {report.verdict} ({report.steps_checked} steps checked)")
     print(f"wrote {args.out}")
     return 0 if report.complete else 1
 
 
-def _add_benchmark(commands) -> None:
-    from .benchmark_configs import DEFAULT_PLANNERS, MEMORY_LIMIT, RUNS, TIME_LIMIT
-
-    bench = commands.add_parser("benchmark", help="race CMG and OMPL's planners on task files (OMPL's benchmark)",
-                                description="Run each planner configuration --runs times on each task under OMPL's "
-                                "benchmark harness, verify every run's plan, and write the runs into RESULTS.db "
-                                "(OMPL's ompl_benchmark_statistics schema, for Planner Arena) and one OMPL log per "
-                                "task and limits into --logs. A rerun into the same RESULTS.db adds only the missing runs. With "
-                                "--plot, draw RESULTS.db instead. Exit 0 done, 2 bad input (nothing is run).")
-    bench.add_argument("tasks", nargs="*", metavar="TASK.toml", help="the task files")
-    bench.add_argument("--planners", default=DEFAULT_PLANNERS, metavar="LIST",
-                       help=f"configurations as OMPL names with settings (default {DEFAULT_PLANNERS})")
-    bench.add_argument("--runs", type=Interval(1, integer=True).parse, default=RUNS, metavar="N",
-                       help=f"runs per configuration and task (default {RUNS})")
-    bench.add_argument("--time-limit", type=Interval(0.0, MAX_TIME_LIMIT, low_open=True).parse, default=TIME_LIMIT,
-                       metavar="SECONDS",
-                       help=f"per run (default {TIME_LIMIT:g})")
-    bench.add_argument("--memory-limit", type=Interval(0, low_open=True).parse, default=MEMORY_LIMIT, metavar="MB",
-                       help=f"per run (default {MEMORY_LIMIT:g})")
-    bench.add_argument("--out", metavar="RESULTS.db", help="the SQLite database to fill")
-    bench.add_argument("--logs", metavar="DIR", help="write one OMPL benchmark log per task (and limits) here")
-    where = bench.add_mutually_exclusive_group()
-    where.add_argument("--jobs", type=Interval(1, integer=True).parse, metavar="N",
-                       help="run on a local Dask cluster of N processes (default: one run after the other here)")
-    where.add_argument("--scheduler", metavar="ADDRESS", help="run on a running Dask scheduler's cluster")
-    bench.add_argument("--plot", metavar="RESULTS.db", help="draw this database (with -o) instead of running")
-    bench.add_argument("-o", metavar="OUT.png", dest="picture", help="the picture --plot writes")
-
-
-def _benchmark(args) -> int:
-    if args.plot:
-        return _benchmark_plot(args)
-    from .benchmarking import benchmark
-    from .benchmark_configs import ConfigError, parse_configs
-    from .benchmark_db import ResultsError
-
-    if not args.tasks:
-        raise UsageError("benchmark: give the task files (or --plot RESULTS.db -o OUT.png)")
-    if args.out is None:
-        raise UsageError("benchmark: the following argument is required: --out")
-    if args.picture:
-        raise UsageError("benchmark: -o goes with --plot")
-    _output_ok(args.out, "--out")
-    if args.logs and Path(args.logs).exists() and not Path(args.logs).is_dir():
-        raise UsageError(f"--logs {args.logs}: is a file, expected a folder")
-    if (args.jobs or args.scheduler) and importlib.util.find_spec("distributed") is None:
-        raise UsageError("--jobs and --scheduler need Dask distributed: pip install 'cmg-ompl[sweep]'")
-    try:
-        configs = parse_configs(args.planners)
-    except ConfigError as error:
-        raise UsageError(f"--planners: {error}") from None
-    tasks = [Path(task) for task in args.tasks]
-    from .benchmarking import task_specs
-
-    task_specs(tasks)
-    if args.jobs or args.scheduler:
-        from .sweep import quiet_dask
-
-        quiet_dask()
-    print(f"{len(tasks)} task(s) x {len(configs)} configuration(s) x {args.runs} run(s) of {args.time_limit:g} s: "
-          f"{', '.join(c.name for c in configs)}")
-    try:
-        rows = benchmark(tasks, configs, runs=args.runs, time_limit=args.time_limit, memory_limit=args.memory_limit,
-                         out=args.out, logs=args.logs, jobs=args.jobs, scheduler=args.scheduler,
-                         on_progress=_progress_printer([]))
-    except ResultsError as error:
-        raise UsageError(f"--out {error}") from None
-    print(_benchmark_summary(rows))
-    print(f"wrote {args.out}" + (f" and the logs in {args.logs}" if args.logs else ""))
-    return 0
-
-
-def _benchmark_summary(rows: list[dict]) -> str:
-    """Per task and configuration: runs solved, solved runs verified, median time."""
-    import statistics
-
-    groups: dict[tuple[str, str], list[dict]] = {}
-    for row in rows:
-        groups.setdefault((row["task"], row["planner"]), []).append(row)
-    lines = []
-    for (task, planner), runs in groups.items():
-        solved = [r for r in runs if r.get("solved")]
-        median = statistics.median(float(r.get("time", 0.0)) for r in runs)
-        lines.append(f"{task} | {planner}: solved {len(solved)}/{len(runs)}, verified "
-                     f"{sum(bool(r.get('verified')) for r in solved)}/{len(solved)}, median time {median:.3g} s")
-    return "\n".join(lines)
-
-
-def _benchmark_plot(args) -> int:
-    import sqlite3
-
-    from .benchmark_plot import draw_benchmark
-
-    if args.tasks or args.out:
-        raise UsageError("benchmark --plot takes no task files nor --out; it draws RESULTS.db into -o OUT.png")
-    if not args.picture:
-        raise UsageError("benchmark --plot: the following argument is required: -o")
-    _output_ok(args.picture, "-o", PICTURE_SUFFIXES)
-    if not Path(args.plot).is_file():
-        raise UsageError(f"--plot {args.plot}: no such file")
-    try:
-        count = draw_benchmark(args.plot, args.picture)
-    except (sqlite3.DatabaseError, ValueError) as error:
-        raise UsageError(f"--plot {args.plot}: {error}") from None
-    print(f"wrote {args.picture} ({count} experiment(s))")
-    return 0
-
-
-HTML_SUFFIXES = (".html", ".htm")
-
-
 def _add_view(commands) -> None:
-    _plan_file_command(commands, "view", "OUT.html", help="write a plan file's interactive viewer page (HTML)",
+    plan_file_command(commands, "view", "OUT.html", help="write a plan file's interactive viewer page (HTML)",
                        description="Write one self-contained HTML page that replays the plan step by step: the "
                        "object, fingers and contacts with their modes and forces, the verifier's verdict with the "
                        "failing steps. It needs no network; #step=N in its URL opens step N. Exit 0 written (whatever "
@@ -607,9 +331,9 @@ def _view(args) -> int:
     from .verifier import verify
     from .viewer import write_html
 
-    _output_ok(args.out, "--out", HTML_SUFFIXES)
+    output_ok(args.out, "--out", HTML_SUFFIXES)
     problem = load_problem(args.problem)
-    trajectory = _load_trajectory(args.trajectory)
+    trajectory = load_trajectory(args.trajectory)
     check_matches(problem, trajectory, args.trajectory)
     report = verify(problem, trajectory)
     write_html(problem, trajectory, args.out, report)
@@ -617,8 +341,8 @@ def _view(args) -> int:
     return 0
 
 
-_COMMANDS = {"show": _show, "plan": _plan, "sweep": _sweep, "verify": _verify, "plot": _plot, "animate": _animate,
-             "simplify": _simplify, "benchmark": _benchmark, "view": _view}
+_COMMANDS = {"show": _show, "plan": _plan, "sweep": sweep_command, "verify": _verify, "plot": _plot,
+             "animate": _animate, "simplify": _simplify, "benchmark": benchmark_command, "view": _view}
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:

@@ -3,7 +3,8 @@
 It reads only the Problem and the Trajectory (see cmg_ompl.trajectory for the step semantics) and ignores the forces
 and contact modes recorded in the file (they appear in failure messages only). Its geometry is its own
 (cmg_ompl.verifier_geometry, on shapely): poses, twists and interpolation, penetration depth, environment contacts,
-finger clearance and the object's edge normals, computed from the raw vertices of the task; none of the planner's
+finger clearance and the object's edge normals, computed from the raw vertices of the task, and its own kinematics
+(cmg_ompl.verifier_motion: interpolation samples, contact velocities, the modes they imply); none of the planner's
 se2, polygons (beyond the vertices), contacts, mechanics QP, integration or search code runs in a check. It shares
 with the planner: the task parser (Problem: vertices, friction, fingers, goal ellipse, bounds), the constants of
 mechanics.Physics (weight, friction coefficients, finger force limit, the limit surface's f_max and m_max), the
@@ -76,7 +77,6 @@ The fingers of motion k are those of step k.
 
 from __future__ import annotations
 
-import math
 from collections import Counter
 from dataclasses import dataclass
 from typing import Sequence
@@ -92,6 +92,7 @@ from .problem import Problem
 from .settings import Settings
 from .tolerances import GEOMETRY_EPS, PENETRATION, PENETRATION_INTERPOLATED
 from .trajectory import Step, Trajectory
+from .verifier_motion import contact_velocities, infer_modes, interpolation_times, velocity_tolerance
 
 STEP_SLACK = 0.05
 """What the body twist between consecutive poses may exceed the step length h by: the QP's depth correction."""
@@ -101,19 +102,6 @@ SAME_POSE = 1e-9
 
 FINGER_ON_EDGE = 1e-6
 """A finger point this close to an edge is on it; its normal this close (Euclidean) to the edge's is that normal."""
-
-INTERPOLATION_SPACING = 0.01
-"""Largest eq. 8 path length (w_r = 1) between two penetration samples of a motion."""
-
-MIN_INTERPOLATION_SAMPLES = 4
-"""Fewest interior samples of a motion's interpolation."""
-
-VELOCITY_ABSOLUTE = 1e-5
-"""Absolute part of the contact-velocity tolerance (per step): above the planner QP's constraint residual
-(QP_RESIDUAL = 1e-6 relative to 1 + its largest bound)."""
-
-VELOCITY_RELATIVE = 1e-3
-"""Part of the contact-velocity tolerance proportional to the step's twist length |xi|."""
 
 SUMMARY_LINES = 20
 """Failures listed by Report.summary before the rest are only counted."""
@@ -345,13 +333,6 @@ def _finger_text(step: Step) -> str:
     return "[" + ", ".join(f"{f.finger} at {_fmt(f.p)} n {_fmt(f.n)}" for f in step.fingers) + "]"
 
 
-def interpolation_times(xi: np.ndarray) -> np.ndarray:
-    """The interior sample times i / n of a motion with twist xi (module docstring)."""
-    length = float(np.hypot(xi[0], xi[1]) + abs(xi[2]))
-    n = max(MIN_INTERPOLATION_SAMPLES + 1, math.ceil(length / INTERPOLATION_SPACING))
-    return np.arange(1, n) / n
-
-
 def _check_interpolation(problem: Problem, k: int, a: Step, b: Step, xi: np.ndarray) -> list[Failure]:
     times = interpolation_times(xi)
     depths = [verifier_geometry.penetration(problem, verifier_geometry.interpolate(a.q, b.q, t)) for t in times]
@@ -361,37 +342,6 @@ def _check_interpolation(problem: Problem, k: int, a: Step, b: Step, xi: np.ndar
                                             f"{depths[worst]:.4g} (> {PENETRATION_INTERPOLATED:g}) at "
                                             f"t = {times[worst]:.3g}")]
     return []
-
-
-def contact_velocities(points: np.ndarray, normals: np.ndarray, xi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(vn, vt) of the object's material points p under the body twist xi: u = (vx - w p_y, vy + w p_x),
-    vn = u . n, vt = u . t with t = (n_y, -n_x) (object frame)."""
-    points = np.asarray(points, dtype=float).reshape(-1, 2)
-    normals = np.asarray(normals, dtype=float).reshape(-1, 2)
-    u = xi[:2] + xi[2] * np.column_stack([-points[:, 1], points[:, 0]])
-    tangents = np.column_stack([normals[:, 1], -normals[:, 0]])
-    return np.einsum("ij,ij->i", u, normals), np.einsum("ij,ij->i", u, tangents)
-
-
-def infer_modes(vn: np.ndarray, vt: np.ndarray, distances: np.ndarray, tol: float) -> tuple[Mode, ...]:
-    """Each contact's behaviour: "separate" if vn > max(0, -d) + tol, else "right" if vt > tol, "left" if
-    vt < -tol, "fixed" otherwise."""
-    modes = []
-    for normal, tangential, d in zip(vn.tolist(), vt.tolist(), np.asarray(distances).tolist()):
-        if normal > max(0.0, -d) + tol:
-            modes.append(Mode.SEPARATE)
-        elif tangential > tol:
-            modes.append(Mode.RIGHT)
-        elif tangential < -tol:
-            modes.append(Mode.LEFT)
-        else:
-            modes.append(Mode.FIXED)
-    return tuple(modes)
-
-
-def velocity_tolerance(xi: np.ndarray) -> float:
-    """VELOCITY_ABSOLUTE + VELOCITY_RELATIVE |xi|."""
-    return VELOCITY_ABSOLUTE + VELOCITY_RELATIVE * float(np.linalg.norm(xi))
 
 
 def _finger_arrays(step: Step, positions=None) -> tuple[np.ndarray, np.ndarray]:

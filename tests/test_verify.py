@@ -15,14 +15,8 @@ from cmg_ompl.mechanics import Physics
 
 from cmg_ompl.trajectory import EnvContact, FingerContact, Step, Trajectory
 from cmg_ompl.equilibrium import balance_residual, load_wrench
-from cmg_ompl.verifier import (
-    MIN_INTERPOLATION_SAMPLES,
-    SUMMARY_LINES,
-    contact_velocities,
-    infer_modes,
-    interpolation_times,
-    verify,
-)
+from cmg_ompl.verifier import SUMMARY_LINES, verify
+from cmg_ompl.verifier_motion import MIN_INTERPOLATION_SAMPLES, contact_velocities, infer_modes, interpolation_times
 from conftest import load_benchmark
 
 P1, P2, P6, P7 = (load_benchmark(name) for name in ("p1", "p2", "p6", "p7"))
