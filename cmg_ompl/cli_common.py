@@ -90,6 +90,10 @@ def simplified_text(trajectory) -> str:
             f"{trajectory.finger_relocations} | steps {raw['steps']} -> {len(trajectory.steps)}")
 
 
+PROGRESS_LINES = 20
+"""Lines the progress of many runs prints when stderr is no terminal: one every 5 % of the runs."""
+
+
 def progress_printer(finished: list[int]):
     """A SweepProgress callback: a line redrawn in place on a terminal, else a line every 5 % of the runs; nothing
     when there is nothing to run. `finished` gets the count of runs done after each call."""
@@ -100,7 +104,7 @@ def progress_printer(finished: list[int]):
         finished.append(progress.done)
         if progress.total == 0:
             return
-        step = max(1, progress.total // 20)
+        step = max(1, progress.total // PROGRESS_LINES)
         if tty:
             print(f"\r{progress.line()}", end="\n" if progress.done == progress.total else "", file=sys.stderr,
                   flush=True)

@@ -33,6 +33,10 @@ from .tree import Node
 NO_TURN = 1e-6
 """A turn toward q_rand below this (radians) is none: there is no short and long way round, only the one target."""
 
+PAPER_TRACKING = -1.0
+"""min_tracking's least value, the paper's rule: every cosine reaches it, so any nonzero feasible twist follows the
+mode and fingers are relocated only at zero velocity."""
+
 
 def turn_targets(q_near: ArrayLike, q_rand: ArrayLike) -> tuple[np.ndarray, ...]:
     """q_rand with its angle unwrapped to turn the short way from q_near, then the long way round."""
@@ -184,7 +188,7 @@ class Extender:
         the twist of eq. 5 is the desired twist projected on the mode's velocity constraints, whatever the fingers,
         and on the table with min_tracking a motion must follow that projection (World.follows_mode), so either way
         a projection shorter than ZERO_VELOCITY toward every target makes relocating them futile."""
-        if not self.world.physics.plane.separable and self.settings.min_tracking <= -1.0:
+        if not self.world.physics.plane.separable and self.settings.min_tracking <= PAPER_TRACKING:
             return True
         for target in targets:
             v = self.world.mode_velocity(node.q, node.contacts, mode, steered_twist(node.q, target, self.settings.h))
