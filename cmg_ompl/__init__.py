@@ -1,8 +1,8 @@
 """cmg_ompl: contact-mode guided sampling-based planning for quasistatic dexterous manipulation in 2D.
 
-The physics (polygons, contacts, modes, mechanics, qp, stability, integrate, search, simplification) imports no OMPL;
-the OMPL pieces and the verifier load on first use, and so does anything slow to import that a command may not need
-(matplotlib, scipy, qpsolvers). The simplifier's module is `simplification`, not `simplify`: importing a submodule of
+The physics (polygons, contacts, modes, mechanics, qp, stability, integrate, extender, search, simplification)
+imports no OMPL; the OMPL pieces and the verifier load on first use, and so does anything slow to import that a
+command may not need (matplotlib, scipy, qpsolvers). The simplifier's module is `simplification`, not `simplify`: importing a submodule of
 that name would replace the function `cmg_ompl.simplify` with the module.
 """
 
