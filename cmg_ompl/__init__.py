@@ -2,8 +2,8 @@
 
 The physics (polygons, contacts, modes, mechanics, qp, stability, integrate, extender, search, simplification)
 imports no OMPL; the OMPL pieces and the verifier load on first use, and so does anything slow to import that a
-command may not need (matplotlib, scipy, qpsolvers). The simplifier's module is `simplification`, not `simplify`: importing a submodule of
-that name would replace the function `cmg_ompl.simplify` with the module.
+command may not need (matplotlib, scipy, qpsolvers). The simplifier's module is `simplification`, not `simplify`:
+importing a submodule of that name would replace the function `cmg_ompl.simplify` with the module.
 """
 
 from pathlib import Path
