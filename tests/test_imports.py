@@ -1,5 +1,6 @@
-"""The import graph of cmg_ompl has no circle: read from the source with ast, type-only imports (under
-`if TYPE_CHECKING:`) left out, imports inside functions counted."""
+"""The import graph of cmg_ompl has no circle: read from the source with ast, imports inside functions counted;
+none either with the type-only imports (under `if TYPE_CHECKING:`) counted too, as the schema (problem) imports no
+physics that would import it back."""
 
 from __future__ import annotations
 
@@ -26,13 +27,13 @@ def _is_type_checking(node: ast.If) -> bool:
         isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING")
 
 
-def _imports(tree: ast.AST) -> list[ast.Import | ast.ImportFrom]:
-    """The import statements of a module, those under `if TYPE_CHECKING:` left out."""
+def _imports(tree: ast.AST, type_only: bool) -> list[ast.Import | ast.ImportFrom]:
+    """The import statements of a module, those under `if TYPE_CHECKING:` only with type_only."""
     found, stack = [], [tree]
     while stack:
         node = stack.pop()
         for child in ast.iter_child_nodes(node):
-            if isinstance(child, ast.If) and _is_type_checking(child):
+            if isinstance(child, ast.If) and _is_type_checking(child) and not type_only:
                 stack.extend(child.orelse)
             elif isinstance(child, (ast.Import, ast.ImportFrom)):
                 found.append(child)
@@ -41,11 +42,11 @@ def _imports(tree: ast.AST) -> list[ast.Import | ast.ImportFrom]:
     return found
 
 
-def imported(name: str, path: Path, modules: dict[str, Path]) -> set[str]:
+def imported(name: str, path: Path, modules: dict[str, Path], type_only: bool = False) -> set[str]:
     """The package's modules that module `name` imports (`from X import y`: X.y where that is a module, else X)."""
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
     edges = set()
-    for node in _imports(ast.parse(path.read_text(), str(path))):
+    for node in _imports(ast.parse(path.read_text(), str(path)), type_only):
         if isinstance(node, ast.Import):
             edges.update(alias.name for alias in node.names if alias.name in modules)
             continue
@@ -57,9 +58,10 @@ def imported(name: str, path: Path, modules: dict[str, Path]) -> set[str]:
     return {edge for edge in edges if edge in modules and edge != name}
 
 
-def import_graph() -> dict[str, set[str]]:
+def import_graph(type_only: bool = False) -> dict[str, set[str]]:
+    """Each module's imports of the package's modules (with type_only, those under TYPE_CHECKING too)."""
     modules = module_names()
-    return {name: imported(name, path, modules) for name, path in modules.items()}
+    return {name: imported(name, path, modules, type_only) for name, path in modules.items()}
 
 
 def circles(graph: dict[str, set[str]]) -> list[list[str]]:
@@ -95,6 +97,7 @@ def test_the_graph_is_read():
     assert "cmg_ompl.contacts" in graph["cmg_ompl.integrate"]
     assert "cmg_ompl.qp" in graph["cmg_ompl.mechanics"]
     assert "cmg_ompl.problem" not in graph["cmg_ompl.equilibrium"]       # type-only
+    assert "cmg_ompl.problem" in import_graph(type_only=True)["cmg_ompl.equilibrium"]
 
 
 def test_circles_are_found():
@@ -104,3 +107,7 @@ def test_circles_are_found():
 
 def test_the_import_graph_has_no_circle():
     assert circles(import_graph()) == []
+
+
+def test_not_even_type_only_imports_close_a_circle():
+    assert circles(import_graph(type_only=True)) == []
