@@ -25,7 +25,7 @@ from cmg_ompl.mechanics import Physics
 
 from cmg_ompl.tolerances import CONTACT_DISTANCE, PENETRATION, PENETRATION_INTERPOLATED
 from cmg_ompl.verifier import interpolation_times
-from cmg_ompl.problem import load_problem
+from cmg_ompl.loader import load_problem
 from conftest import REPO, load_benchmark
 
 

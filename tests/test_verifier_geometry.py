@@ -15,7 +15,8 @@ import shapely
 
 from cmg_ompl import verifier_geometry as vg
 from cmg_ompl.polygons import Polygon
-from cmg_ompl.problem import Problem, load_problem
+from cmg_ompl.loader import load_problem
+from cmg_ompl.problem import Problem
 from cmg_ompl.tolerances import FINGER_CLEARANCE, PENETRATION
 from cmg_ompl.trajectory import FingerContact, Step, Trajectory
 from cmg_ompl.verifier import verify
