@@ -77,12 +77,12 @@ from numpy.typing import ArrayLike
 from cmg_ompl import se2
 from cmg_ompl.errors import ProblemError
 from cmg_ompl.contacts import Environment
+from cmg_ompl.planes import PLANES
 from cmg_ompl.polygons import Polygon, aabb_vertices, box_vertices, polygon_problems
 from cmg_ompl.keys import (Fault, as_bool, as_int, as_list, as_number, as_points, as_string, as_table, as_vector,
                            check_keys, require)
 from cmg_ompl.tolerances import GEOMETRY_EPS
 
-PLANES = ("vertical", "tabletop")
 MAX_FRICTION = 100.0
 """Friction coefficients above this are rejected: no material has them, and LPs lose precision on them."""
 MAX_FINGERS = 32
@@ -217,7 +217,7 @@ def _parse_object(table: dict, plane: str) -> tuple[Polygon, float, float]:
     check_keys(table, "object", _OBJECT_KEYS)
     polygon = _parse_shape(table, "object", _object_box)
     mu = _friction(require(table, "object", "mu"), "object.mu")
-    if plane == "vertical":
+    if PLANES[plane].gravity_in_plane:
         if "support_mu" in table:
             raise Fault("object.support_mu", "only a tabletop problem has support friction (it would be ignored)")
         return polygon, mu, 0.0
