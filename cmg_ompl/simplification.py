@@ -60,10 +60,9 @@ planning time; on Table I's plans 3 gives the same counts as 4 for 9 % fewer QPs
 
 LANDING = 1e-3
 """The landing step's twist may differ from the exact twist onto the later step's pose by this much relative to its
-length (the verifier's relative velocity tolerance), plus LANDING_ABSOLUTE."""
-
-LANDING_ABSOLUTE = 1e-5
-"""The absolute part of the landing tolerance: the verifier's VELOCITY_ABSOLUTE."""
+length (the verifier's relative velocity tolerance), and by nothing absolute: on the tabletop the load follows the
+twist's direction, so a landing a few 1e-5 long with an absolute allowance could point elsewhere than its forces push
+(P7 seed 38 of the paper's criterion: a 4e-5 step 25 % off)."""
 
 Counts = tuple[int, int, int]
 """(contact_modes_in_path, finger_relocations, distinct_contact_states) of a step list."""
@@ -345,8 +344,7 @@ class Simplifier:
         modes = tuple(segment.modes[-1][m] for m in match)
         xi = se2.body_twist(q_end, goal)
         solution = self.world.solve(q_end, fingers, segment.end_contacts, modes, xi)
-        if not solution.feasible or float(np.linalg.norm(solution.v - xi)) > (
-                LANDING_ABSOLUTE + LANDING * float(np.linalg.norm(xi))):
+        if not solution.feasible or float(np.linalg.norm(solution.v - xi)) > LANDING * float(np.linalg.norm(xi)):
             return None
         landed = Segment(np.array([q_end, goal]), (segment.end_contacts,), (modes,), (solution,),
                          self.world.contacts(goal), Stop.REACHED)

@@ -160,3 +160,15 @@ def test_a_landing_keeps_the_fingers_clear_of_the_environment(monkeypatch):
     result = simplify(problem, raw, seed=5)
     assert verify(problem, result).valid
     assert result.contact_modes_in_path < raw.contact_modes_in_path
+
+
+def test_a_tiny_landing_step_points_where_its_forces_push():
+    """P7 seed 38's raw plan of the paper's criterion (stored): a chain ends 4e-5 from a later step's pose on the
+    tabletop, where the load follows the twist's direction; a landing twist allowed 1e-5 absolute error was 25 % off
+    and failed the verifier's quasistatic check."""
+    problem = load_problem(REPO / "problems" / "p7_planar_passage.toml")
+    raw = Trajectory.from_json((REPO / "tests" / "data" / "p7_s38_raw.json").read_text())
+    assert verify(problem, raw).valid
+    result = simplify(problem, raw, seed=38)
+    assert verify(problem, result).valid
+    assert result.contact_modes_in_path < raw.contact_modes_in_path
