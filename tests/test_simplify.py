@@ -148,27 +148,18 @@ def test_simplify_command_bad_input_is_one_line_and_exit_two(tmp_path, p1_raw, c
     assert not (tmp_path / "out.json").exists()
 
 
-def test_a_landing_keeps_the_fingers_clear_of_the_environment(monkeypatch):
-    """P6 seed 5's raw plan (stored) with three aims after each node: a chain lands on a later step's pose with
-    fingers that overlap a wall there unless the landing checks them."""
-    import cmg_ompl.simplification as simplification
-
-    monkeypatch.setattr(simplification, "REACH", 3)
-    problem = load_problem(REPO / "problems" / "p6_inhand_t.toml")
-    raw = Trajectory.from_json((REPO / "tests" / "data" / "p6_s5_raw.json").read_text())
+@pytest.mark.parametrize("task, plan_file, seed", [
+    # a chain lands on a later step's pose with fingers that overlap a wall there unless the landing checks them
+    ("p6_inhand_t", "p6_s5_raw.json", 5),
+    # a chain ends 4e-5 from a later step's pose on the tabletop, where the load follows the twist's direction: a
+    # landing twist allowed 1e-5 absolute error was 25 % off and failed the verifier's quasistatic check
+    ("p7_planar_passage", "p7_s38_raw.json", 38),
+])
+def test_a_landing_is_a_valid_step(task, plan_file, seed):
+    """Stored raw plans (P6 seed 5, P7 seed 38 of the paper's criterion) whose shortcuts once landed invalidly."""
+    problem = load_problem(REPO / "problems" / f"{task}.toml")
+    raw = Trajectory.from_json((REPO / "tests" / "data" / plan_file).read_text())
     assert verify(problem, raw).valid
-    result = simplify(problem, raw, seed=5)
-    assert verify(problem, result).valid
-    assert result.contact_modes_in_path < raw.contact_modes_in_path
-
-
-def test_a_tiny_landing_step_points_where_its_forces_push():
-    """P7 seed 38's raw plan of the paper's criterion (stored): a chain ends 4e-5 from a later step's pose on the
-    tabletop, where the load follows the twist's direction; a landing twist allowed 1e-5 absolute error was 25 % off
-    and failed the verifier's quasistatic check."""
-    problem = load_problem(REPO / "problems" / "p7_planar_passage.toml")
-    raw = Trajectory.from_json((REPO / "tests" / "data" / "p7_s38_raw.json").read_text())
-    assert verify(problem, raw).valid
-    result = simplify(problem, raw, seed=38)
+    result = simplify(problem, raw, seed=seed)
     assert verify(problem, result).valid
     assert result.contact_modes_in_path < raw.contact_modes_in_path
