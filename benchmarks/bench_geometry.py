@@ -1,5 +1,5 @@
-"""Median time of the geometry queries in the P7 world (docs/original_code.md §1.9): contacts, penetration, finger
-squares.
+"""Median time of the geometry queries in the P7 world (docs/original_code.md §1.9): contacts, penetration, the
+swept bound of one integration step's depth, finger squares.
 
 Run from the repository root: python -m benchmarks.bench_geometry
 Against other code (a checkout or `git worktree add --detach DIR COMMIT`), contacts and penetration at one pose,
@@ -95,14 +95,17 @@ def main() -> None:
     obj = Polygon.box(1.0, 2.0)
     small = np.ones((4, 2))
     print(f"machine reference, one numpy add of two 4 x 2 arrays: {median_us(lambda q: small + small, [0]):.2f} us")
-    print(f"{'pose':<22}{'contacts':>9}{'contacts us':>13}{'penetration us':>16}{'both, one pose us':>19}")
+    step = np.array([0.15, 0.0, 0.1])  # about an integration step: h = 0.2 of translation and turn
+    print(f"{'pose':<22}{'contacts':>9}{'contacts us':>13}{'penetration us':>16}{'both, one pose us':>19}"
+          f"{'swept step us':>15}")
     for name, q in POSES.items():
         poses = [np.array(q), np.array(q) + [1e-12, 0.0, 0.0]]  # the same contacts, a fresh pass each call
         count = len(env.contacts(obj, poses[0]))
         contacts = median_us(lambda p: env.contacts(obj, p), poses)
         penetration = median_us(lambda p: env.penetration(obj, p), poses)
         both = median_us(lambda p: (env.penetration(obj, p), env.contacts(obj, p)), poses)
-        print(f"{name:<22}{count:>9}{contacts:>13.1f}{penetration:>16.1f}{both:>19.1f}")
+        swept = median_us(lambda p: env.swept_penetration(obj, p, step), poses)
+        print(f"{name:<22}{count:>9}{contacts:>13.1f}{penetration:>16.1f}{both:>19.1f}{swept:>15.1f}")
     one, two = np.array([[-2.5, -1.25]]), np.array([[-2.5, -1.25], [-1.5, -1.25]])
     print(f"square_clear, 1 square of 0.15: {median_us(lambda c: env.square_clear(c, 0.15), [one]):.1f} us")
     print(f"square_clear, 2 squares of 0.2: {median_us(lambda c: env.square_clear(c, 0.2), [two]):.1f} us")

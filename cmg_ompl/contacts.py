@@ -39,7 +39,7 @@ import shapely
 
 from cmg_ompl import se2
 from cmg_ompl.clearance import Clearance
-from cmg_ompl.depth import Pieces, depths
+from cmg_ompl.depth import Pieces, chord_lowest, depths, lowest_along, swept_depths
 from cmg_ompl.polygons import Polygon, cross
 from cmg_ompl.tolerances import CONTACT_DISTANCE, CONTACT_MERGE, GEOMETRY_EPS
 
@@ -384,9 +384,10 @@ class Environment:
         self._last = (obj, key, posed)
         return posed
 
-    def _fresh_pass(self, obj: Polygon, q: np.ndarray, margin: float) -> tuple[_Scene, _Pass] | None:
-        """`_posed_pass` without the last-pose memory. One product gives the world vertices [R v + t, 1] and,
-        in the last four columns, [x, y, -x, -y] + margin, whose column maxima bound the object's box."""
+    def _near(self, obj: Polygon, q: np.ndarray, margin: float) -> tuple[_Compiled, np.ndarray, bytes]:
+        """The object's compiled rows, its world vertices [R v + t, 1] at pose q, and the mask (one byte per
+        obstacle) of the obstacles whose boxes come within margin of its box. One product gives the world vertices
+        and, in the last four columns, [x, y, -x, -y] + margin, whose column maxima bound the object's box."""
         x, y, theta = q.tolist()
         cos, sin = math.cos(theta), math.sin(theta)
         compiled = self._compiled.get(obj)
@@ -397,8 +398,15 @@ class Environment:
                                             [x, y, 1.0, x + margin, y + margin, margin - x, margin - y]])
         ux, uy, uz, uw = posed[:, 3:].max(axis=0).tolist()
         subset = bytes([bx < ux and by < uy and bz < uz and bw < uw for bx, by, bz, bw in self._boxes])
+        return compiled, posed, subset
+
+    def _fresh_pass(self, obj: Polygon, q: np.ndarray, margin: float) -> tuple[_Scene, _Pass] | None:
+        """`_posed_pass` without the last-pose memory."""
+        compiled, posed, subset = self._near(obj, q, margin)
         if subset == self._none_near:
             return None
+        x, y, theta = q.tolist()
+        cos, sin = math.cos(theta), math.sin(theta)
         scene = compiled.scenes.get(subset)
         if scene is None:
             kept = np.flatnonzero(np.frombuffer(subset, dtype=bool))
@@ -429,14 +437,34 @@ class Environment:
         scene, p = posed
         if scene.convex:
             return _convex_depth(scene, p)
+        x, y, theta = np.asarray(q, dtype=float).tolist()
+        return float(depths(self._object_pieces(obj), math.cos(theta), math.sin(theta), x, y,
+                            self._pieces_of(scene.kept)).max())
+
+    def swept_penetration(self, obj: Polygon, q: ArrayLike, xi: ArrayLike, arcs: bool = True) -> float:
+        """An upper bound on the penetration of the object along the motion q exp(t xi), t in [0, 1] (|omega| < pi):
+        `depth.swept_depths` over the obstacles whose boxes come within the longest vertex path of the object's at q;
+        exact where one separating axis is the least throughout (see depth). With arcs False, the cheaper bound of
+        the vertices' chords widened by their sagittas (depth.chord_lowest)."""
+        q, xi = np.asarray(q, dtype=float), np.asarray(xi, dtype=float)
+        _, _, subset = self._near(obj, q, obj.travel(xi) + CONTACT_DISTANCE + GEOMETRY_EPS)
+        if subset == self._none_near:
+            return 0.0
+        kept = tuple(np.flatnonzero(np.frombuffer(subset, dtype=bool)).tolist())
+        return float(swept_depths(self._object_pieces(obj), q, xi, self._pieces_of(kept),
+                                  lowest_along if arcs else chord_lowest).max())
+
+    def _object_pieces(self, obj: Polygon) -> Pieces:
         pieces = self._pieces.get(obj)
         if pieces is None:
             pieces = self._pieces[obj] = Pieces.of([obj.vertices])
-        obstacles = self._obstacle_pieces.get(scene.kept)
+        return pieces
+
+    def _pieces_of(self, kept: tuple[int, ...]) -> Pieces:
+        obstacles = self._obstacle_pieces.get(kept)
         if obstacles is None:
-            obstacles = self._obstacle_pieces[scene.kept] = Pieces.of([self.obstacles[i].vertices for i in scene.kept])
-        x, y, theta = np.asarray(q, dtype=float).tolist()
-        return float(depths(pieces, math.cos(theta), math.sin(theta), x, y, obstacles).max())
+            obstacles = self._obstacle_pieces[kept] = Pieces.of([self.obstacles[i].vertices for i in kept])
+        return obstacles
 
     def square_clear(self, centres: ArrayLike, size: float) -> list[bool]:
         """Per world centre (x, y): whether the axis-aligned square of side size (a point if 0) there misses every

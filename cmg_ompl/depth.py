@@ -11,11 +11,18 @@ inside when every h(u) > 0, at distance min_u h(u) from the boundary. A pair of 
 otherwise the union's boundary is measured with shapely.
 
 The object's depth among obstacles is the largest of its depths to each obstacle.
+
+Along a motion q exp(t xi), t in [0, 1], `swept_depths` bounds the depth from above: with the obstacles in the frame
+of q, each separating axis u's overlap h_u(t) has a maximum over t in closed form (each vertex moves on a circular
+arc, see `lowest_along`), and depth(t) = min_u h_u(t) <= min_u max_t h_u(t). The bound is exact where one axis is
+the least throughout, and loose where the least axis changes within the motion (a corner passed): there the caller
+halves the motion. For non-convex polygons it bounds the depth of their convex hulls, which is at least theirs.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -168,3 +175,68 @@ def _union_depth(a: np.ndarray, b: np.ndarray) -> float:
     hulls = shapely.convex_hull(shapely.multipoints(differences))
     union = shapely.union_all(hulls)
     return float(shapely.distance(shapely.boundary(union), shapely.Point(0.0, 0.0)))
+
+
+def _ends(points: np.ndarray, directions: np.ndarray, vx: float, vy: float, w: float) -> np.ndarray:
+    """d . p at t = 0 and at t = 1 (lowest_along), the lesser of the two, (P, U)."""
+    cos, sin = math.cos(w), math.sin(w)
+    ex, ey = (sin / w, 2.0 * math.sin(0.5 * w) ** 2 / w) if w != 0.0 else (1.0, 0.0)
+    moved = points @ np.array([[cos, sin], [-sin, cos]]) + (ex * vx - ey * vy, ey * vx + ex * vy)
+    return np.minimum(points @ directions.T, moved @ directions.T)
+
+
+def lowest_along(points: np.ndarray, directions: np.ndarray, xi: np.ndarray) -> np.ndarray:
+    """min over t in [0, 1] of d . p(t), (P, U), for points p (P, 2) moved by exp(t xi), p(t) = R(wt) p + V(wt) v t,
+    and directions d (U, 2); xi = (vx, vy, w) with |w| < pi.
+
+    d . p'(t) = d . R(wt) u = P cos(wt) + Q sin(wt), u = v + w J p, P = d . u, Q = d . J u: for |w| < pi at most
+    one stationary point wt = atan2(-P, Q) + k pi lies inside, so the least of t = 0, t = 1 and that point is it.
+    With w != 0, p(t) = R(wt) p + (sin(wt) v - 2 sin^2(wt / 2) J v) / w."""
+    vx, vy, w = (float(c) for c in xi)
+    lowest = _ends(points, directions, vx, vy, w)
+    if w == 0.0:
+        return lowest
+    px, py = points[:, 0, None], points[:, 1, None]
+    dx, dy = directions[:, 0], directions[:, 1]
+    ux, uy = vx - w * py, vy + w * px
+    turn = np.mod(np.arctan2(-(ux * dx + uy * dy), ux * dy - uy * dx), np.pi)
+    if w < 0.0:
+        turn -= np.pi
+    inside = turn / w < 1.0  # turn / w >= 0 by construction
+    if not inside.any():
+        return lowest
+    c, s = np.cos(turn), np.sin(turn)
+    a, b = s / w, 2.0 * np.sin(0.5 * turn) ** 2 / w
+    middle = (c * px - s * py + a * vx - b * vy) * dx + (s * px + c * py + b * vx + a * vy) * dy
+    return np.where(inside, np.minimum(lowest, middle), lowest)
+
+
+def chord_lowest(points: np.ndarray, directions: np.ndarray, xi: np.ndarray) -> np.ndarray:
+    """A lower bound on `lowest_along`, cheaper: each point's arc stays within its sagitta r (1 - cos(w / 2)) =
+    |u| 2 sin^2(w / 4) / |w| (u its velocity, r = |u| / |w|) of its chord, whose projections lie between the ends'.
+    Equal to it for a translation, and for the point a motion turns about."""
+    vx, vy, w = (float(c) for c in xi)
+    lowest = _ends(points, directions, vx, vy, w)
+    if w == 0.0:
+        return lowest
+    speeds = np.hypot(vx - w * points[:, 1], vy + w * points[:, 0])
+    return lowest - (speeds * (2.0 * math.sin(0.25 * w) ** 2 / abs(w)))[:, None]
+
+
+def swept_depths(obj: Pieces, q: Sequence[float], xi: np.ndarray, obstacles: Pieces,
+                 lowest: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray] = lowest_along) -> np.ndarray:
+    """An upper bound, per obstacle, on depth(object at q exp(t xi), obstacle) over t in [0, 1] (module docstring);
+    obj has one polygon. Obstacle axes: h = offset - min_t min_a u . a(t); the object's axes, with the obstacle's
+    vertices b moving in the object's frame by exp(-t xi): h = offset - min_t min_b u . b(t). With `lowest`
+    chord_lowest instead of lowest_along, a looser bound (by at most the largest sagitta), cheaper."""
+    x, y, theta = (float(c) for c in q)
+    cos, sin = math.cos(theta), math.sin(theta)
+    body = obj if obj.hulls is None else obj.hulls
+    fixed = obstacles if obstacles.hulls is None else obstacles.hulls
+    vb, nb, cb = fixed.turned(cos, -sin, -(cos * x + sin * y), sin * x - cos * y)  # in the frame of q
+    va, na, ca = body.vertices[0], body.normals[0], body.offsets[0]
+    pieces, size = nb.shape[:2]
+    along_obstacle = (cb - lowest(va, nb.reshape(-1, 2), xi).min(axis=0).reshape(pieces, size)).min(axis=1)
+    lowest_b = lowest(vb.reshape(-1, 2), na, -np.asarray(xi, dtype=float)).reshape(pieces, size, -1).min(axis=1)
+    bound = np.minimum(along_obstacle, (ca - lowest_b).min(axis=1))  # one piece per obstacle: itself or its hull
+    return np.where(bound > GEOMETRY_EPS, bound, 0.0)

@@ -5,8 +5,8 @@ steers the body twist toward q_d, projects it on the mode's feasible motions wit
 (eq. 5), moves by q <- q * exp(v) (eq. 7), re-detects contacts, and stops at the first event: q_d reached, zero velocity
 (q is the closest point of the mode's manifold), no feasible velocity, the fingers pushing the object astray of the
 mode's motion (with min_tracking), a finger colliding or leaving its workspace, or a contact appearing or being lost. A
-step that would penetrate, at its end or at an interior sample (an obstacle corner met and left within one step), or
-lose a contact the mode keeps, is cut by bisection at the event: it ends touching, as a contact's support holds only
+step that would penetrate, at its end or inside (an obstacle corner met and left within one step, found by a bound on
+the depth along the step), or lose a contact the mode keeps, is cut by bisection at the event: it ends touching, as a contact's support holds only
 while the contact lasts. The desired twist is steered so that the answer, as the last answer predicts, is h long (see
 _step_solution): the mode may turn the motion away from q_d, and a desired twist of length h would then give ever
 shorter steps. A QP twist longer than the steered one plus two contact distances of depth correction counts as no
@@ -40,10 +40,10 @@ CUT_PENETRATION = 0.5 * PENETRATION
 """A step cut at a penetration ends where the depth is at most this: half the valid depth, so that the contact it
 ends on leaves the next steps (whose depth correction is a step old) room before PENETRATION."""
 
-SAMPLE_SPACING = 0.1
-"""Largest distance any object point moves between two poses of a step whose depth is checked (the step's ends and
-interior samples). Every sample within PENETRATION keeps the verifier's PENETRATION_INTERPOLATED, twice as deep,
-between them unless an obstacle corner clips the object between two samples; one midpoint for a step of h = 0.2."""
+LEAF_TRAVEL = 0.01
+"""Where the swept bound of a motion's depth (Environment.swept_penetration) stays above PENETRATION, the motion is
+halved until no object point travels further than this in a part, whose midpoint's exact depth then decides: the
+verifier's sample spacing. For convex pairs the bound is exact off obstacle corners, so the halving settles there."""
 
 _MATCH_DISTANCE = 0.02
 _MATCH_NORMAL = 1e-3
@@ -208,14 +208,23 @@ def _furthest(q: np.ndarray, v: np.ndarray, ok: Callable[[np.ndarray], bool]) ->
     return se2.step(q, lo * v) if lo > 0.0 else None
 
 
-def _deepest_inside(world: World, q: np.ndarray, xi: np.ndarray) -> float:
-    """The largest penetration at the interior samples q * exp((i / n) xi), i = 1 .. n - 1, of the motion by xi,
-    n = ceil(D / SAMPLE_SPACING) for the longest path D any object vertex takes, |(vx - omega y, vy + omega x)|
-    (the motion's speed at vertex (x, y), constant along it); 0 when there are none."""
-    vx, vy, omega = xi.tolist()
-    reach = max(math.hypot(vx - omega * py, vy + omega * px) for px, py in world.obj.vertices.tolist())
-    n = math.ceil(reach / SAMPLE_SPACING)
-    return max((world.env.penetration(world.obj, se2.step(q, (i / n) * xi)) for i in range(1, n)), default=0.0)
+def _clear_inside(world: World, q: np.ndarray, xi: np.ndarray) -> bool:
+    """Whether the motion q exp(t xi), t in [0, 1], stays within PENETRATION of the obstacles: the swept bound (its
+    cheap chord version first), on halves of the motion where it is above, down to parts of LEAF_TRAVEL, where the
+    midpoint's depth decides."""
+    parts = [(q, xi)]
+    while parts:
+        p, part = parts.pop()
+        if (world.env.swept_penetration(world.obj, p, part, arcs=False) <= PENETRATION
+                or world.env.swept_penetration(world.obj, p, part) <= PENETRATION):
+            continue
+        half = 0.5 * part
+        if world.obj.travel(part) <= LEAF_TRAVEL:
+            if world.env.penetration(world.obj, se2.step(p, half)) > PENETRATION:
+                return False
+            continue
+        parts += [(se2.step(p, half), half), (p, half)]
+    return True
 
 
 def _supported(modes: tuple[Mode, ...], match: list[int]) -> bool:
@@ -307,10 +316,9 @@ def forward_integrate(world: World, q_start: ArrayLike, q_target: ArrayLike, fin
         if stepping.until_closest and _length(desired_twist(q_next, q_target)) >= distance:
             return finish(Stop.RECEDING, contacts)
         stop = None
-        if (world.env.penetration(world.obj, q_next) > PENETRATION
-                or _deepest_inside(world, q, solution.v) > PENETRATION):
+        if world.env.penetration(world.obj, q_next) > PENETRATION or not _clear_inside(world, q, solution.v):
             q_next = _furthest(q, solution.v, lambda p: world.env.penetration(world.obj, p) <= CUT_PENETRATION
-                               and _deepest_inside(world, q, se2.body_twist(q, p)) <= PENETRATION)
+                               and _clear_inside(world, q, se2.body_twist(q, p)))
             if q_next is None:
                 return finish(Stop.NEW_CONTACT, contacts)
             stop = Stop.NEW_CONTACT

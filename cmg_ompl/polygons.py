@@ -6,6 +6,8 @@ and vertex k+1 (mod N); a box [width, height] is centred on the origin with edge
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -138,6 +140,12 @@ class Polygon:
     def posed(self, q: ArrayLike) -> np.ndarray:
         """The world vertices R(theta) v + (x, y) at pose q."""
         return se2.to_world_arrays(q, self.vertices)
+
+    def travel(self, xi: ArrayLike) -> float:
+        """The longest path of a vertex under the body twist xi = (vx, vy, omega): the largest speed
+        |(vx - omega y, vy + omega x)| of a vertex (x, y), constant along the motion."""
+        vx, vy, omega = (float(c) for c in xi)
+        return max(math.hypot(vx - omega * py, vy + omega * px) for px, py in self.vertices.tolist())
 
     def is_simple(self) -> bool:
         """True when the outline does not touch or cross itself."""

@@ -12,7 +12,8 @@ import shapely
 from hypothesis import given, settings, strategies as st
 
 from cmg_ompl.contacts import Environment
-from cmg_ompl.depth import convex_pieces
+from cmg_ompl import se2
+from cmg_ompl.depth import convex_pieces, lowest_along
 from cmg_ompl.polygons import Polygon
 from cmg_ompl.tolerances import PENETRATION
 from tests.depth_reference import directional_mtd, minkowski_mtd, triangles
@@ -120,6 +121,44 @@ def test_convex_pieces_cover_the_polygon():
         assert shapely.symmetric_difference(union, shapely.Polygon(vertices)).area < 1e-12
         assert all(shapely.Polygon(p).convex_hull.area == pytest.approx(shapely.Polygon(p).area) for p in pieces)
     assert len(convex_pieces(Polygon.box(1.0, 2.0).vertices)) == 1
+
+
+def test_lowest_along_matches_dense_sampling():
+    """The closed-form least projection of a point moving on an arc, against 1001 samples of the motion, including
+    straight motions (omega 0 and 1e-9) and turns close to a half turn."""
+    rng = np.random.default_rng(5)
+    times = np.linspace(0.0, 1.0, 1001)
+    for k in range(120):
+        points, directions = rng.normal(size=(5, 2)), rng.normal(size=(3, 2))
+        directions /= np.linalg.norm(directions, axis=1)[:, None]
+        xi = rng.normal(size=3) * 0.5
+        xi[2] = (0.0, 1e-9, 3.0 * math.tanh(xi[2]))[k % 3]
+        sampled = np.min([np.array(se2.to_world(se2.exp(t * xi), points)) @ directions.T for t in times], axis=0)
+        closed = lowest_along(points, directions, xi)
+        assert np.all(closed <= sampled + 1e-9)
+        assert np.all(sampled - closed < 1e-5)  # the samples' resolution (2001 samples of a path at most ~3 long)
+
+
+def test_the_swept_bound_covers_the_depth_along_every_motion():
+    """Environment.swept_penetration, and its chord version above it, are at least the exact depth at 21 samples of
+    each of 120 motions per scene (up to h = 0.2 long, poses near the delicate places); the bound equals the depth
+    where the object is convex and shallow inside a convex obstacle (one separating axis the least throughout, the
+    usual contact)."""
+    rng = np.random.default_rng(6)
+    for name, obj, obstacles, sample in _scenes(rng):
+        env, polygon = Environment([Polygon(o) for o in obstacles]), Polygon(obj)
+        for _ in range(120):
+            q, xi = sample(rng), rng.normal(size=3) * 0.07
+            bound = env.swept_penetration(polygon, q, xi)
+            sampled = max(env.penetration(polygon, se2.step(q, t * xi)) for t in np.linspace(0.0, 1.0, 21))
+            assert env.swept_penetration(polygon, q, xi, arcs=False) >= bound - 1e-12
+            assert bound >= sampled - 1e-9, (name, q.tolist(), xi.tolist())
+    floor, puck = Environment([Polygon.aabb(-5.0, -1.0, 5.0, 0.0)]), Polygon.box(0.3, 0.3)
+    for _ in range(200):
+        q = np.array([rng.uniform(-1, 1), 0.15 - rng.uniform(0, PENETRATION), rng.normal(0.0, 0.02)])
+        xi = np.array([rng.normal(0.0, 0.2), rng.normal(0.0, 0.003), rng.normal(0.0, 0.01)])
+        sampled = max(floor.penetration(puck, se2.step(q, t * xi)) for t in np.linspace(0.0, 1.0, 201))
+        assert floor.swept_penetration(puck, q, xi) == pytest.approx(sampled, abs=1e-6)
 
 
 # --- properties ---------------------------------------------------------------------------------------------------

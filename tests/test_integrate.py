@@ -11,21 +11,22 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import tomllib
 
 import numpy as np
 import pytest
 
-from cmg_ompl import se2
+from cmg_ompl import se2, variants
 from cmg_ompl import verifier_geometry as vg
 from cmg_ompl.contact_models import PointFinger
 from cmg_ompl.fingers import Finger, fingers_ok
 from cmg_ompl.contacts import Contacts
-from cmg_ompl.integrate import Stepping, Stop, World, forward_integrate, match_contacts
+from cmg_ompl.integrate import Stepping, Stop, World, _clear_inside, forward_integrate, match_contacts
 from cmg_ompl.mechanics import Physics
 
 from cmg_ompl.tolerances import CONTACT_DISTANCE, PENETRATION, PENETRATION_INTERPOLATED
 from cmg_ompl.verifier import interpolation_times
-from cmg_ompl.loader import load_problem
+from cmg_ompl.loader import load_problem, parse_problem
 from conftest import REPO, load_benchmark
 
 
@@ -479,3 +480,21 @@ def test_a_step_that_would_clip_an_obstacle_corner_ends_at_it():
     for a, b in zip(segment.poses[:-1], segment.poses[1:]):
         times = interpolation_times(vg.body_twist(a, b))
         assert max(vg.penetration(problem, vg.interpolate(a, b, t)) for t in times) <= PENETRATION_INTERPOLATED
+
+
+def test_a_corner_clipped_between_samples_is_caught_by_the_bound():
+    """The mirrored puck maze, seed 0: the motion from step 46 to 47 of the plan the sampled check let through.
+    Both ends are clear, and the one interior sample the old check took was within PENETRATION, but the puck's corner cuts 0.0228
+    into the block [-2.2, 0, -1, 3] on the way (more than the verifier's PENETRATION_INTERPOLATED). The swept bound
+    sees it, and the integrator's check refuses the motion."""
+    problem = variants.mirrored(tomllib.loads((REPO / "examples" / "puck_maze.toml").read_text(encoding="utf-8")))
+    problem = parse_problem(problem, "puck_maze [mirrored]")
+    a = np.array((-2.266784919955, 3.2020808444, 1.35998558262))
+    b = np.array((-2.370161329693, 3.041123006603, 1.355271739232))
+    xi, env, puck = se2.body_twist(a, b), problem.environment, problem.obj
+    dense = max(env.penetration(puck, se2.step(a, t * xi)) for t in np.linspace(0.0, 1.0, 201))
+    assert env.penetration(puck, a) == env.penetration(puck, b) == 0.0
+    assert env.penetration(puck, se2.step(a, 0.5 * xi)) <= PENETRATION
+    assert dense > PENETRATION_INTERPOLATED
+    assert env.swept_penetration(puck, a, xi) >= dense
+    assert not _clear_inside(world_of(problem), a, xi)
