@@ -19,8 +19,9 @@ shares none of that code, checks the result where plans are returned (`cmg-ompl 
 
 What keeps it cheap: each integration is remembered per (pose, fingers, mode, targets), so aims and finger options
 that repeat one cost nothing; an integration stops where it stops closing on its target; sampled fingers start their chain under the mode they were sampled for; other
-placements are not tried where they could only add a relocation (may_relocate); and a plan already at the floor of
-the counts the paper compares (at_floor) is returned at once. Measurements: docs/simplify.md.
+placements are not tried where they could only add a relocation (may_relocate); and a plan at the floor of the
+counts the paper compares (at_floor) is returned at once, whether it came so or a shortcut took it there (the other
+finger options of that aim and the later nodes are not tried). Measurements: docs/simplify.md.
 """
 
 from __future__ import annotations
@@ -149,6 +150,8 @@ class Simplifier:
                     break
                 if self.should_stop():
                     break
+            if self.floor(steps):
+                break
             i = next((k for k in node_indices(steps) if k > i), len(steps))
         return steps
 
@@ -173,7 +176,14 @@ class Simplifier:
                 rank = self.rank(candidate)
                 if best_rank is None or rank < best_rank:
                     best, best_rank = candidate, rank
+            if best is not None and self.floor(best):
+                break
         return best if best is not None and self.better(best, steps) else None
+
+    def floor(self, steps: list[Step]) -> bool:
+        """Whether the steps are at the floor of the counts the paper compares (at_floor): no later shortcut or
+        other finger option can lower them."""
+        return at_floor(replace(self.input, steps=tuple(steps)))
 
     def chains(self, node: Node, fingers: tuple[Finger, ...], aim: Callable[[np.ndarray], np.ndarray],
                steps: list[Step], i: int, to_goal: bool, modes: list[tuple[Mode, ...]] | None = None
