@@ -227,6 +227,20 @@ def _clear_inside(world: World, q: np.ndarray, xi: np.ndarray) -> bool:
     return True
 
 
+def _cut(world: World, q: np.ndarray, v: np.ndarray) -> np.ndarray | None:
+    """The pose furthest along q exp(t v) (_furthest) that ends within CUT_PENETRATION of the obstacles by a motion
+    clear of them (_clear_inside). Bisection on the end's depth alone, the motion checked once at the answer: the
+    same answer as checking both at every halving, as a motion clear to a pose is clear to every pose before it;
+    where it is not (a corner passed before the end's contact), bisection on both."""
+    def shallow(p: np.ndarray) -> bool:
+        return world.env.penetration(world.obj, p) <= CUT_PENETRATION
+
+    end = _furthest(q, v, shallow)
+    if end is None or _clear_inside(world, q, se2.body_twist(q, end)):
+        return end
+    return _furthest(q, v, lambda p: shallow(p) and _clear_inside(world, q, se2.body_twist(q, p)))
+
+
 def _supported(modes: tuple[Mode, ...], match: list[int]) -> bool:
     """Whether every contact the mode keeps (not separate) is continued by a new one (match_contacts)."""
     separate = Mode.SEPARATE
@@ -317,8 +331,7 @@ def forward_integrate(world: World, q_start: ArrayLike, q_target: ArrayLike, fin
             return finish(Stop.RECEDING, contacts)
         stop = None
         if world.env.penetration(world.obj, q_next) > PENETRATION or not _clear_inside(world, q, solution.v):
-            q_next = _furthest(q, solution.v, lambda p: world.env.penetration(world.obj, p) <= CUT_PENETRATION
-                               and _clear_inside(world, q, se2.body_twist(q, p)))
+            q_next = _cut(world, q, solution.v)
             if q_next is None:
                 return finish(Stop.NEW_CONTACT, contacts)
             stop = Stop.NEW_CONTACT
