@@ -441,18 +441,20 @@ class Environment:
         return float(depths(self._object_pieces(obj), math.cos(theta), math.sin(theta), x, y,
                             self._pieces_of(scene.kept)).max())
 
-    def swept_penetration(self, obj: Polygon, q: ArrayLike, xi: ArrayLike, arcs: bool = True) -> float:
+    def swept_penetration(self, obj: Polygon, q: ArrayLike, xi: ArrayLike, arcs: bool = True,
+                          within: float = -math.inf) -> float:
         """An upper bound on the penetration of the object along the motion q exp(t xi), t in [0, 1] (|omega| < pi):
         `depth.swept_depths` over the obstacles whose boxes come within the longest vertex path of the object's at q;
         exact where one separating axis is the least throughout (see depth). With arcs False, the cheaper bound of
-        the vertices' chords widened by their sagittas (depth.chord_lowest)."""
+        the vertices' chords widened by their sagittas (depth.chord_lowest). A caller that asks only whether the
+        bound is at most `within` may get a looser one that is."""
         q, xi = np.asarray(q, dtype=float), np.asarray(xi, dtype=float)
         _, _, subset = self._near(obj, q, obj.travel(xi) + CONTACT_DISTANCE + GEOMETRY_EPS)
         if subset == self._none_near:
             return 0.0
         kept = tuple(np.flatnonzero(np.frombuffer(subset, dtype=bool)).tolist())
         return float(swept_depths(self._object_pieces(obj), q, xi, self._pieces_of(kept),
-                                  lowest_along if arcs else chord_lowest).max())
+                                  lowest_along if arcs else chord_lowest, within).max())
 
     def _object_pieces(self, obj: Polygon) -> Pieces:
         pieces = self._pieces.get(obj)

@@ -224,11 +224,13 @@ def chord_lowest(points: np.ndarray, directions: np.ndarray, xi: np.ndarray) -> 
 
 
 def swept_depths(obj: Pieces, q: Sequence[float], xi: np.ndarray, obstacles: Pieces,
-                 lowest: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray] = lowest_along) -> np.ndarray:
+                 lowest: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray] = lowest_along,
+                 within: float = -math.inf) -> np.ndarray:
     """An upper bound, per obstacle, on depth(object at q exp(t xi), obstacle) over t in [0, 1] (module docstring);
     obj has one polygon. Obstacle axes: h = offset - min_t min_a u . a(t); the object's axes, with the obstacle's
     vertices b moving in the object's frame by exp(-t xi): h = offset - min_t min_b u . b(t). With `lowest`
-    chord_lowest instead of lowest_along, a looser bound (by at most the largest sagitta), cheaper."""
+    chord_lowest instead of lowest_along, a looser bound (by at most the largest sagitta), cheaper. Where the
+    obstacles' axes alone bound every obstacle within `within`, that looser bound is the answer."""
     x, y, theta = (float(c) for c in q)
     cos, sin = math.cos(theta), math.sin(theta)
     body = obj if obj.hulls is None else obj.hulls
@@ -237,6 +239,8 @@ def swept_depths(obj: Pieces, q: Sequence[float], xi: np.ndarray, obstacles: Pie
     va, na, ca = body.vertices[0], body.normals[0], body.offsets[0]
     pieces, size = nb.shape[:2]
     along_obstacle = (cb - lowest(va, nb.reshape(-1, 2), xi).min(axis=0).reshape(pieces, size)).min(axis=1)
+    if along_obstacle.max() <= within:
+        return np.where(along_obstacle > GEOMETRY_EPS, along_obstacle, 0.0)
     lowest_b = lowest(vb.reshape(-1, 2), na, -np.asarray(xi, dtype=float)).reshape(pieces, size, -1).min(axis=1)
     bound = np.minimum(along_obstacle, (ca - lowest_b).min(axis=1))  # one piece per obstacle: itself or its hull
     return np.where(bound > GEOMETRY_EPS, bound, 0.0)

@@ -215,8 +215,8 @@ def _clear_inside(world: World, q: np.ndarray, xi: np.ndarray) -> bool:
     parts = [(q, xi)]
     while parts:
         p, part = parts.pop()
-        if (world.env.swept_penetration(world.obj, p, part, arcs=False) <= PENETRATION
-                or world.env.swept_penetration(world.obj, p, part) <= PENETRATION):
+        if (world.env.swept_penetration(world.obj, p, part, arcs=False, within=PENETRATION) <= PENETRATION
+                or world.env.swept_penetration(world.obj, p, part, within=PENETRATION) <= PENETRATION):
             continue
         half = 0.5 * part
         if world.obj.travel(part) <= LEAF_TRAVEL:

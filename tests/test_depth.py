@@ -152,6 +152,7 @@ def test_the_swept_bound_covers_the_depth_along_every_motion():
             bound = env.swept_penetration(polygon, q, xi)
             sampled = max(env.penetration(polygon, se2.step(q, t * xi)) for t in np.linspace(0.0, 1.0, 21))
             assert env.swept_penetration(polygon, q, xi, arcs=False) >= bound - 1e-12
+            assert (env.swept_penetration(polygon, q, xi, within=PENETRATION) <= PENETRATION) == (bound <= PENETRATION)
             assert bound >= sampled - 1e-9, (name, q.tolist(), xi.tolist())
     floor, puck = Environment([Polygon.aabb(-5.0, -1.0, 5.0, 0.0)]), Polygon.box(0.3, 0.3)
     for _ in range(200):
