@@ -37,18 +37,18 @@ for _ in range(repeats):
     start = time.perf_counter()
     result = api.plan(problem, seed=seed, simplify=False, restarts=False)
     times.append(time.perf_counter() - start)
-print(json.dumps([min(times), len(result.poses), result.status]))
+print(json.dumps([min(times), len(result.poses)]))
 """
 
 
-def timed(root: Path, task: str, seed: int, repeats: int) -> tuple[float, int, str]:
-    """(best planning time, tree nodes, status) of the code under root on problems/<task>.toml."""
+def timed(root: Path, task: str, seed: int, repeats: int) -> tuple[float, int]:
+    """(best planning time, tree nodes) of the code under root on problems/<task>.toml."""
     problems = root / "problems"
     out = subprocess.run([sys.executable, "-c", CHILD, str(problems / f"{task}.toml"), str(seed), str(repeats),
                           str(problems / "p1_move_pivot.toml")], cwd=root, env={**os.environ, "PYTHONPATH": str(root)},
                          capture_output=True, text=True, check=True)
-    best, nodes, status = json.loads(out.stdout.strip().splitlines()[-1])
-    return best, nodes, status
+    best, nodes = json.loads(out.stdout.strip().splitlines()[-1])
+    return best, nodes
 
 
 def main() -> None:

@@ -384,12 +384,12 @@ class Environment:
         self._last = (obj, key, posed)
         return posed
 
-    def _near(self, obj: Polygon, q: np.ndarray, margin: float) -> tuple[_Compiled, np.ndarray, bytes]:
-        """The object's compiled rows, its world vertices [R v + t, 1] at pose q, and the mask (one byte per
-        obstacle) of the obstacles whose boxes come within margin of its box. One product gives the world vertices
-        and, in the last four columns, [x, y, -x, -y] + margin, whose column maxima bound the object's box."""
-        x, y, theta = q.tolist()
-        cos, sin = math.cos(theta), math.sin(theta)
+    def _near(self, obj: Polygon, x: float, y: float, cos: float, sin: float, margin: float
+              ) -> tuple[_Compiled, np.ndarray, bytes]:
+        """The object's compiled rows, its world vertices [R v + t, 1] at pose (x, y, theta) (cos, sin of theta),
+        and the mask (one byte per obstacle) of the obstacles whose boxes come within margin of its box. One product
+        gives the world vertices and, in the last four columns, [x, y, -x, -y] + margin, whose column maxima bound
+        the object's box."""
         compiled = self._compiled.get(obj)
         if compiled is None:
             compiled = self._compiled[obj] = _Compiled(_homogeneous(obj.vertices), {})
@@ -402,11 +402,11 @@ class Environment:
 
     def _fresh_pass(self, obj: Polygon, q: np.ndarray, margin: float) -> tuple[_Scene, _Pass] | None:
         """`_posed_pass` without the last-pose memory."""
-        compiled, posed, subset = self._near(obj, q, margin)
-        if subset == self._none_near:
-            return None
         x, y, theta = q.tolist()
         cos, sin = math.cos(theta), math.sin(theta)
+        compiled, posed, subset = self._near(obj, x, y, cos, sin, margin)
+        if subset == self._none_near:
+            return None
         scene = compiled.scenes.get(subset)
         if scene is None:
             kept = np.flatnonzero(np.frombuffer(subset, dtype=bool))
@@ -449,7 +449,9 @@ class Environment:
         the vertices' chords widened by their sagittas (depth.chord_lowest). A caller that asks only whether the
         bound is at most `within` may get a looser one that is."""
         q, xi = np.asarray(q, dtype=float), np.asarray(xi, dtype=float)
-        _, _, subset = self._near(obj, q, obj.travel(xi) + CONTACT_DISTANCE + GEOMETRY_EPS)
+        x, y, theta = q.tolist()
+        _, _, subset = self._near(obj, x, y, math.cos(theta), math.sin(theta),
+                                  obj.travel(xi) + CONTACT_DISTANCE + GEOMETRY_EPS)
         if subset == self._none_near:
             return 0.0
         kept = tuple(np.flatnonzero(np.frombuffer(subset, dtype=bool)).tolist())

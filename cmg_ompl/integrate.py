@@ -2,16 +2,16 @@
 
 From pose q toward a desired pose q_d under an environment contact mode, with the fingers fixed on the object: each step
 steers the body twist toward q_d, projects it on the mode's feasible motions with the closest-feasible-velocity QP
-(eq. 5), moves by q <- q * exp(v) (eq. 7), re-detects contacts, and stops at the first event: q_d reached, zero velocity
-(q is the closest point of the mode's manifold), no feasible velocity, the fingers pushing the object astray of the
-mode's motion (with min_tracking), a finger colliding or leaving its workspace, or a contact appearing or being lost. A
-step that would penetrate, at its end or inside (an obstacle corner met and left within one step, found by a bound on
-the depth along the step), or lose a contact the mode keeps, is cut by bisection at the event: it ends touching, as a contact's support holds only
-while the contact lasts. The desired twist is steered so that the answer, as the last answer predicts, is h long (see
-_step_solution): the mode may turn the motion away from q_d, and a desired twist of length h would then give ever
-shorter steps. A QP twist longer than the steered one plus two contact distances of depth correction counts as no
-feasible velocity: it arises only when the mode's gap-closing equalities a.v = -d nearly contradict each other
-(contacts almost in line), and would be a jump.
+(eq. 5), moves by q <- q * exp(v) (eq. 7), re-detects contacts, and stops at the first event: q_d reached, zero
+velocity (q is the closest point of the mode's manifold), no feasible velocity, the fingers pushing the object astray of
+the mode's motion (with min_tracking), a finger colliding or leaving its workspace, or a contact appearing or being
+lost. A step that would penetrate, at its end or inside (an obstacle corner met and left within one step, found by a
+bound on the depth along the step), or lose a contact the mode keeps, is cut by bisection at the event: it ends
+touching, as a contact's support holds only while the contact lasts. The desired twist is steered so that the answer,
+as the last answer predicts, is h long (see _step_solution): the mode may turn the motion away from q_d, and a desired
+twist of length h would then give ever shorter steps. A QP twist longer than the steered one plus two contact distances
+of depth correction counts as no feasible velocity: it arises only when the mode's gap-closing equalities a.v = -d
+nearly contradict each other (contacts almost in line), and would be a jump.
 """
 
 from __future__ import annotations

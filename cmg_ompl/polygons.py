@@ -7,7 +7,6 @@ and vertex k+1 (mod N); a box [width, height] is centred on the origin with edge
 from __future__ import annotations
 
 import math
-
 from dataclasses import dataclass, field
 
 import numpy as np
