@@ -1,6 +1,7 @@
-"""Planning time of this checkout against other code, paired: each seed planned by the other code, then by this one,
-in fresh processes, one tree (restarts off), no simplification, the best of --repeats runs each after a warm-up
-plan. Prints per seed both times, tree sizes and the ratio, then per problem the medians and the median ratio.
+"""Planning time of this checkout against other code, paired: one worker process per side, each asked in turn to
+plan the same task and seed, alternating which side goes first (A B B A ...) so that a drift in the machine's speed
+hits both alike; one tree (restarts off), no simplification, the best of --repeats runs per side. Prints per seed
+both times, tree sizes and the ratio, then per problem the medians and the median ratio.
 
 Run from the repository root, the other code checked out with `git worktree add --detach DIR COMMIT`:
   python benchmarks/paired_planning.py DIR [--problems p1,p5] [--seeds 0-4] [--repeats 3]
@@ -23,32 +24,50 @@ if __package__ in (None, ""):
 from benchmarks.bench_mechanics import machine  # noqa: E402
 from cmg_ompl.sweep import parse_seeds  # noqa: E402
 
-CHILD = """
+WORKER = """
 import json, sys, time
 try:
     from cmg_ompl.problem import load_problem  # code from before loader.py
 except ImportError:
     from cmg_ompl.loader import load_problem
 from cmg_ompl import api
-problem, seed, repeats = load_problem(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3])
-api.plan(load_problem(sys.argv[4]), seed=0, simplify=False, restarts=False)
-times = []
-for _ in range(repeats):
+api.plan(load_problem("problems/p1_move_pivot.toml"), seed=0, simplify=False, restarts=False)
+problems = {}
+for line in sys.stdin:
+    task, seed = line.split()
+    problem = problems.setdefault(task, load_problem(f"problems/{task}.toml"))
     start = time.perf_counter()
-    result = api.plan(problem, seed=seed, simplify=False, restarts=False)
-    times.append(time.perf_counter() - start)
-print(json.dumps([min(times), len(result.poses)]))
+    result = api.plan(problem, seed=int(seed), simplify=False, restarts=False)
+    print(json.dumps([time.perf_counter() - start, len(result.poses)]), flush=True)
 """
 
 
-def timed(root: Path, task: str, seed: int, repeats: int) -> tuple[float, int]:
-    """(best planning time, tree nodes) of the code under root on problems/<task>.toml."""
-    problems = root / "problems"
-    out = subprocess.run([sys.executable, "-c", CHILD, str(problems / f"{task}.toml"), str(seed), str(repeats),
-                          str(problems / "p1_move_pivot.toml")], cwd=root, env={**os.environ, "PYTHONPATH": str(root)},
-                         capture_output=True, text=True, check=True)
-    best, nodes = json.loads(out.stdout.strip().splitlines()[-1])
-    return best, nodes
+class Worker:
+    """A planning process on the code under root."""
+
+    def __init__(self, root: Path) -> None:
+        self.process = subprocess.Popen([sys.executable, "-c", WORKER], cwd=root, text=True, stdin=subprocess.PIPE,
+                                        stdout=subprocess.PIPE, env={**os.environ, "PYTHONPATH": str(root)})
+
+    def plan(self, task: str, seed: int) -> tuple[float, int]:
+        """(planning time, tree nodes) of problems/<task>.toml with this seed."""
+        self.process.stdin.write(f"{task} {seed}\n")
+        self.process.stdin.flush()
+        seconds, nodes = json.loads(self.process.stdout.readline())
+        return seconds, nodes
+
+    def close(self) -> None:
+        self.process.stdin.close()
+        self.process.wait()
+
+
+def paired(other: Worker, this: Worker, task: str, seed: int, repeats: int) -> tuple[tuple[float, int], ...]:
+    """The best (time, nodes) of each side over repeats rounds, the first side alternating between rounds."""
+    runs: dict[Worker, list[tuple[float, int]]] = {other: [], this: []}
+    for round_ in range(repeats):
+        for worker in ((other, this) if round_ % 2 == 0 else (this, other)):
+            runs[worker].append(worker.plan(task, seed))
+    return min(runs[other]), min(runs[this])
 
 
 def main() -> None:
@@ -60,12 +79,12 @@ def main() -> None:
     args = parser.parse_args()
     prefixes = args.problems.split(",")
     tasks = sorted(p.stem for p in (ROOT / "problems").glob("p*.toml") if p.stem.split("_")[0] in prefixes)
+    other, this = Worker(args.other.resolve()), Worker(ROOT)
     summary = []
     for task in tasks:
         ratios, olds, news = [], [], []
         for seed in args.seeds:
-            old = timed(args.other.resolve(), task, seed, args.repeats)
-            new = timed(ROOT, task, seed, args.repeats)
+            old, new = paired(other, this, task, seed, args.repeats)
             ratios.append(new[0] / old[0])
             olds.append(old[0])
             news.append(new[0])
@@ -73,6 +92,8 @@ def main() -> None:
                   f"ratio {ratios[-1]:.2f}", flush=True)
         summary.append(f"{task}: other {statistics.median(olds):.3f} s, this {statistics.median(news):.3f} s, "
                        f"median ratio {statistics.median(ratios):.2f}")
+    other.close()
+    this.close()
     print("\n".join(summary))
     print(f"machine: {machine()}")
 

@@ -39,7 +39,7 @@ import shapely
 
 from cmg_ompl import se2
 from cmg_ompl.clearance import Clearance
-from cmg_ompl.depth import Pieces, chord_lowest, depths, lowest_along, swept_depths
+from cmg_ompl.depth import Pieces, depths, swept_depths
 from cmg_ompl.polygons import Polygon, cross
 from cmg_ompl.tolerances import CONTACT_DISTANCE, CONTACT_MERGE, GEOMETRY_EPS
 
@@ -446,7 +446,7 @@ class Environment:
         """An upper bound on the penetration of the object along the motion q exp(t xi), t in [0, 1] (|omega| < pi):
         `depth.swept_depths` over the obstacles whose boxes come within the longest vertex path of the object's at q;
         exact where one separating axis is the least throughout (see depth). With arcs False, the cheaper bound of
-        the vertices' chords widened by their sagittas (depth.chord_lowest). A caller that asks only whether the
+        the vertices' chords widened by their sagittas. A caller that asks only whether the
         bound is at most `within` may get a looser one that is."""
         q, xi = np.asarray(q, dtype=float), np.asarray(xi, dtype=float)
         x, y, theta = q.tolist()
@@ -455,8 +455,7 @@ class Environment:
         if subset == self._none_near:
             return 0.0
         kept = tuple(np.flatnonzero(np.frombuffer(subset, dtype=bool)).tolist())
-        return float(swept_depths(self._object_pieces(obj), q, xi, self._pieces_of(kept),
-                                  lowest_along if arcs else chord_lowest, within).max())
+        return float(swept_depths(self._object_pieces(obj), q, xi, self._pieces_of(kept), arcs, within).max())
 
     def _object_pieces(self, obj: Polygon) -> Pieces:
         pieces = self._pieces.get(obj)

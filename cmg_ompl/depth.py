@@ -22,12 +22,14 @@ halves the motion. For non-convex polygons it bounds the depth of their convex h
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 
 import numpy as np
 import shapely
+from numpy.typing import ArrayLike
 
+from cmg_ompl import se2
 from cmg_ompl.polygons import cross
 from cmg_ompl.tolerances import GEOMETRY_EPS
 
@@ -83,7 +85,8 @@ class Pieces:
     to K by repeating its last vertex and normal (which changes no max, min or hull); offsets (P, K) = normal .
     edge start, the half-plane n . x <= offset of each edge; owner (P,) the polygon each piece belongs to; single
     (polygons,) whether that polygon is one convex piece; hulls the polygons' convex hulls as one piece each
-    (None when every polygon is convex: they are their own hulls)."""
+    (None when every polygon is convex: they are their own hulls); points (P K, 3) the vertices as rows [v, 1] and
+    planes (P K, 3) the edges as rows [normal, offset], flat."""
 
     vertices: np.ndarray
     normals: np.ndarray
@@ -91,6 +94,13 @@ class Pieces:
     owner: np.ndarray
     single: np.ndarray
     hulls: Pieces | None
+    points: np.ndarray = field(init=False, repr=False)
+    planes: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        flat = self.vertices.reshape(-1, 2)
+        object.__setattr__(self, "points", np.column_stack([flat, np.ones(len(flat))]))
+        object.__setattr__(self, "planes", np.column_stack([self.normals.reshape(-1, 2), self.offsets.ravel()]))
 
     @staticmethod
     def of(polygons: Sequence[np.ndarray]) -> Pieces:
@@ -177,70 +187,70 @@ def _union_depth(a: np.ndarray, b: np.ndarray) -> float:
     return float(shapely.distance(shapely.boundary(union), shapely.Point(0.0, 0.0)))
 
 
-def _ends(points: np.ndarray, directions: np.ndarray, vx: float, vy: float, w: float) -> np.ndarray:
-    """d . p at t = 0 and at t = 1 (lowest_along), the lesser of the two, (P, U)."""
-    cos, sin = math.cos(w), math.sin(w)
-    ex, ey = (sin / w, 2.0 * math.sin(0.5 * w) ** 2 / w) if w != 0.0 else (1.0, 0.0)
-    moved = points @ np.array([[cos, sin], [-sin, cos]]) + (ex * vx - ey * vy, ey * vx + ex * vy)
-    return np.minimum(points @ directions.T, moved @ directions.T)
+def _track(vx: float, vy: float, w: float) -> np.ndarray:
+    """The (3, 6) map [p, 1] @ T = [p, p(1), u] of a point p under exp(t xi), xi = (vx, vy, w): its end p(1) = R(w) p
+    + V(w) v and its velocity u = v + w J p, whose length is constant along the arc."""
+    c, s = math.cos(w), math.sin(w)
+    ex, ey = se2.exp((vx, vy, w))[:2].tolist()
+    return np.array([[1.0, 0.0, c, s, 0.0, w], [0.0, 1.0, -s, c, -w, 0.0], [0.0, 0.0, ex, ey, vx, vy]])
 
 
-def lowest_along(points: np.ndarray, directions: np.ndarray, xi: np.ndarray) -> np.ndarray:
+def _lowest(track: np.ndarray, directions: np.ndarray, xi: tuple[float, float, float], arcs: bool) -> np.ndarray:
+    """min over t in [0, 1] of d . p(t), (P, U), for the points whose `_track` rows under xi are track (P, 6) and the
+    directions d (U, 2); |w| < pi. Exact with arcs (see lowest_along); otherwise a lower bound, cheaper: the ends'
+    least less each arc's sagitta to its chord, |u| 2 sin^2(w / 4) / |w|, exact for a translation."""
+    vx, vy, w = xi
+    ends = np.minimum(track[:, :2] @ directions.T, track[:, 2:4] @ directions.T)
+    if w == 0.0:
+        return ends
+    if not arcs:
+        return ends - (np.hypot(track[:, 4], track[:, 5]) * (2.0 * math.sin(0.25 * w) ** 2 / abs(w)))[:, None]
+    px, py, ux, uy = track[:, 0, None], track[:, 1, None], track[:, 4, None], track[:, 5, None]
+    dx, dy = directions[:, 0], directions[:, 1]
+    turn = np.mod(np.arctan2(-(ux * dx + uy * dy), ux * dy - uy * dx), np.pi)
+    if w < 0.0:
+        turn -= np.pi
+    inside = turn / w < 1.0  # turn / w >= 0 by construction
+    if not inside.any():
+        return ends
+    c, s = np.cos(turn), np.sin(turn)
+    a, b = s / w, 2.0 * np.sin(0.5 * turn) ** 2 / w
+    middle = (c * px - s * py + a * vx - b * vy) * dx + (s * px + c * py + b * vx + a * vy) * dy
+    return np.where(inside, np.minimum(ends, middle), ends)
+
+
+def lowest_along(points: np.ndarray, directions: np.ndarray, xi: ArrayLike) -> np.ndarray:
     """min over t in [0, 1] of d . p(t), (P, U), for points p (P, 2) moved by exp(t xi), p(t) = R(wt) p + V(wt) v t,
     and directions d (U, 2); xi = (vx, vy, w) with |w| < pi.
 
     d . p'(t) = d . R(wt) u = P cos(wt) + Q sin(wt), u = v + w J p, P = d . u, Q = d . J u: for |w| < pi at most
     one stationary point wt = atan2(-P, Q) + k pi lies inside, so the least of t = 0, t = 1 and that point is it.
     With w != 0, p(t) = R(wt) p + (sin(wt) v - 2 sin^2(wt / 2) J v) / w."""
-    vx, vy, w = (float(c) for c in xi)
-    lowest = _ends(points, directions, vx, vy, w)
-    if w == 0.0:
-        return lowest
-    px, py = points[:, 0, None], points[:, 1, None]
-    dx, dy = directions[:, 0], directions[:, 1]
-    ux, uy = vx - w * py, vy + w * px
-    turn = np.mod(np.arctan2(-(ux * dx + uy * dy), ux * dy - uy * dx), np.pi)
-    if w < 0.0:
-        turn -= np.pi
-    inside = turn / w < 1.0  # turn / w >= 0 by construction
-    if not inside.any():
-        return lowest
-    c, s = np.cos(turn), np.sin(turn)
-    a, b = s / w, 2.0 * np.sin(0.5 * turn) ** 2 / w
-    middle = (c * px - s * py + a * vx - b * vy) * dx + (s * px + c * py + b * vx + a * vy) * dy
-    return np.where(inside, np.minimum(lowest, middle), lowest)
+    twist = tuple(np.asarray(xi, dtype=float).tolist())
+    track = np.column_stack([points, np.ones(len(points))]) @ _track(*twist)
+    return _lowest(track, directions, twist, arcs=True)
 
 
-def chord_lowest(points: np.ndarray, directions: np.ndarray, xi: np.ndarray) -> np.ndarray:
-    """A lower bound on `lowest_along`, cheaper: each point's arc stays within its sagitta r (1 - cos(w / 2)) =
-    |u| 2 sin^2(w / 4) / |w| (u its velocity, r = |u| / |w|) of its chord, whose projections lie between the ends'.
-    Equal to it for a translation, and for the point a motion turns about."""
-    vx, vy, w = (float(c) for c in xi)
-    lowest = _ends(points, directions, vx, vy, w)
-    if w == 0.0:
-        return lowest
-    speeds = np.hypot(vx - w * points[:, 1], vy + w * points[:, 0])
-    return lowest - (speeds * (2.0 * math.sin(0.25 * w) ** 2 / abs(w)))[:, None]
-
-
-def swept_depths(obj: Pieces, q: Sequence[float], xi: np.ndarray, obstacles: Pieces,
-                 lowest: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray] = lowest_along,
+def swept_depths(obj: Pieces, q: ArrayLike, xi: ArrayLike, obstacles: Pieces, arcs: bool = True,
                  within: float = -math.inf) -> np.ndarray:
     """An upper bound, per obstacle, on depth(object at q exp(t xi), obstacle) over t in [0, 1] (module docstring);
-    obj has one polygon. Obstacle axes: h = offset - min_t min_a u . a(t); the object's axes, with the obstacle's
-    vertices b moving in the object's frame by exp(-t xi): h = offset - min_t min_b u . b(t). With `lowest`
-    chord_lowest instead of lowest_along, a looser bound (by at most the largest sagitta), cheaper. Where the
-    obstacles' axes alone bound every obstacle within `within`, that looser bound is the answer."""
-    x, y, theta = (float(c) for c in q)
+    obj has one polygon. In the frame of q: obstacle axes, h = offset - min_t min_a u . a(t); the object's axes, with
+    the obstacle's vertices b moving by exp(-t xi), h = offset - min_t min_b u . b(t). With arcs False, a looser
+    bound (by at most the largest sagitta), cheaper. Where the obstacles' axes alone bound every obstacle within
+    `within`, that looser bound is the answer."""
+    x, y, theta = np.asarray(q, dtype=float).tolist()
+    vx, vy, w = np.asarray(xi, dtype=float).tolist()
     cos, sin = math.cos(theta), math.sin(theta)
     body = obj if obj.hulls is None else obj.hulls
     fixed = obstacles if obstacles.hulls is None else obstacles.hulls
-    vb, nb, cb = fixed.turned(cos, -sin, -(cos * x + sin * y), sin * x - cos * y)  # in the frame of q
-    va, na, ca = body.vertices[0], body.normals[0], body.offsets[0]
-    pieces, size = nb.shape[:2]
-    along_obstacle = (cb - lowest(va, nb.reshape(-1, 2), xi).min(axis=0).reshape(pieces, size)).min(axis=1)
+    pieces, size = fixed.offsets.shape
+    planes = fixed.planes @ np.array([[cos, -sin, -x], [sin, cos, -y], [0.0, 0.0, 1.0]])  # [n, offset] in q's frame
+    lowest_a = _lowest(body.points @ _track(vx, vy, w), planes[:, :2], (vx, vy, w), arcs)
+    along_obstacle = (planes[:, 2] - lowest_a.min(axis=0)).reshape(pieces, size).min(axis=1)
     if along_obstacle.max() <= within:
         return np.where(along_obstacle > GEOMETRY_EPS, along_obstacle, 0.0)
-    lowest_b = lowest(vb.reshape(-1, 2), na, -np.asarray(xi, dtype=float)).reshape(pieces, size, -1).min(axis=1)
-    bound = np.minimum(along_obstacle, (ca - lowest_b).min(axis=1))  # one piece per obstacle: itself or its hull
+    to_q = np.array([[cos, -sin, 0.0], [sin, cos, 0.0], [-(cos * x + sin * y), sin * x - cos * y, 1.0]])
+    lowest_b = _lowest(fixed.points @ (to_q @ _track(-vx, -vy, -w)), body.planes[:, :2], (-vx, -vy, -w), arcs)
+    along_object = (body.planes[:, 2] - lowest_b.reshape(pieces, size, -1).min(axis=1)).min(axis=1)
+    bound = np.minimum(along_obstacle, along_object)  # one piece per obstacle: itself or its hull
     return np.where(bound > GEOMETRY_EPS, bound, 0.0)
