@@ -154,6 +154,7 @@ class _Scene:
     corner_before_start: np.ndarray
     kept: tuple[int, ...] = ()
     convex: bool = False
+    convex_obstacles: bool = False
 
 
 COVER_PROBE = 1e-7
@@ -339,6 +340,21 @@ def _convex_depth(scene: _Scene, p: _Pass) -> float:
     return depth if depth > GEOMETRY_EPS else 0.0
 
 
+def _separated(scene: _Scene, p: _Pass) -> bool:
+    """Whether every obstacle of the scene, all convex, has an edge whose line has every object vertex on its outer
+    side (within GEOMETRY_EPS): then no interiors meet, and the depth is 0."""
+    n = int(scene.firsts[1])
+    return bool(np.maximum.reduceat(p.lines[:n, n:].min(axis=0), scene.firsts[1:] - n).min() >= -GEOMETRY_EPS)
+
+
+def _deepest_vertex(scene: _Scene, p: _Pass) -> float:
+    """The largest distance of a vertex strictly inside the other side's polygon from that polygon's boundary, 0 if
+    none is: a lower bound on the depth, as a translation that separates the two must carry that vertex out."""
+    if not p.inside.any():
+        return 0.0
+    return float(np.minimum.reduceat(p.distance, scene.firsts, axis=1)[p.inside].max())
+
+
 @dataclass(frozen=True, eq=False)
 class _Compiled:
     """An object's vertices as rows [v, 1] and its scenes, one per subset of near obstacles (keyed by the mask)."""
@@ -412,7 +428,8 @@ class Environment:
             kept = np.flatnonzero(np.frombuffer(subset, dtype=bool))
             scene = compiled.scenes[subset] = replace(
                 _compile(obj, [self.obstacles[i] for i in kept], [self._covered[i] for i in kept]),
-                kept=tuple(kept.tolist()), convex=obj.convex and all(self.obstacles[i].convex for i in kept))
+                kept=tuple(kept.tolist()), convex=obj.convex and all(self.obstacles[i].convex for i in kept),
+                convex_obstacles=all(self.obstacles[i].convex for i in kept))
         return scene, _pass(scene, posed[:, :3], cos, sin, x, y)
 
     def contacts(self, obj: Polygon, q: ArrayLike, threshold: float = CONTACT_DISTANCE) -> Contacts:
@@ -427,16 +444,22 @@ class Environment:
             points, normals, distances = (np.concatenate(pair) for pair in zip((points, normals, distances), corners))
         return _merged(points, normals, distances)
 
-    def penetration(self, obj: Polygon, q: ArrayLike) -> float:
+    def penetration(self, obj: Polygon, q: ArrayLike, within: float = math.inf) -> float:
         """Penetration depth >= 0 of the object at pose q: the largest over the obstacles of the minimum
         translation distance that separates the object from it (cmg_ompl.depth); 0 when touching or apart.
-        Only the obstacles whose boxes come near the object's can overlap it (the pass `contacts` shares)."""
+        Only the obstacles whose boxes come near the object's can overlap it (the pass `contacts` shares). A caller
+        that asks only whether the depth exceeds `within` may get a smaller value that does (a vertex's depth)."""
         posed = self._posed_pass(obj, q, CONTACT_DISTANCE + GEOMETRY_EPS)
         if posed is None:
             return 0.0
         scene, p = posed
         if scene.convex:
             return _convex_depth(scene, p)
+        if scene.convex_obstacles and _separated(scene, p):
+            return 0.0
+        deepest = _deepest_vertex(scene, p)
+        if deepest > within:
+            return deepest
         x, y, theta = np.asarray(q, dtype=float).tolist()
         return float(depths(self._object_pieces(obj), math.cos(theta), math.sin(theta), x, y,
                             self._pieces_of(scene.kept)).max())
