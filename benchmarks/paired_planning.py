@@ -35,7 +35,9 @@ api.plan(load_problem("problems/p1_move_pivot.toml"), seed=0, simplify=False, re
 problems = {}
 for line in sys.stdin:
     task, seed = line.split()
-    problem = problems.setdefault(task, load_problem(f"problems/{task}.toml"))
+    if task not in problems:
+        problems[task] = load_problem(f"problems/{task}.toml")
+    problem = problems[task]
     start = time.perf_counter()
     result = api.plan(problem, seed=int(seed), simplify=False, restarts=False)
     print(json.dumps([time.perf_counter() - start, len(result.poses)]), flush=True)
