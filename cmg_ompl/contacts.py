@@ -469,8 +469,8 @@ class Environment:
         """An upper bound on the penetration of the object along the motion q exp(t xi), t in [0, 1] (|omega| < pi):
         `depth.swept_depths` over the obstacles whose boxes come within the longest vertex path of the object's at q;
         exact where one separating axis is the least throughout (see depth). With arcs False, the cheaper bound of
-        the vertices' chords widened by their sagittas. A caller that asks only whether the
-        bound is at most `within` may get a looser one that is."""
+        the vertices' chords widened by their sagittas. A caller that asks only whether the bound is at most
+        `within` may get a looser one that is."""
         q, xi = np.asarray(q, dtype=float), np.asarray(xi, dtype=float)
         x, y, theta = q.tolist()
         _, _, subset = self._near(obj, x, y, math.cos(theta), math.sin(theta),
