@@ -136,7 +136,8 @@ class _Scene:
     positions, measured from each edge's midpoint, of a vertex beyond the ends of edges; `corner_before_start` is
     `before_start` for the (object vertex, obstacle vertex) pairs, both convex and the obstacle's with neither
     edge covered, and -inf for every other pair. `neighbours` is `next` followed by `prev`, for one gather of both
-    neighbours' rows.
+    neighbours' rows. `kept` lists the obstacles' indices in the environment; `convex` tells whether the object and
+    all of them are convex, `convex_obstacles` whether they are.
     """
 
     obstacle_points: np.ndarray
