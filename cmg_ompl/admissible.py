@@ -91,7 +91,7 @@ def goal_poses(problem: Problem, grid: int = GRID):
 def goal_fault(problem: Problem) -> str | None:
     """Why no goal pose is free of penetration, or None when one is."""
     for q in goal_poses(problem):
-        if problem.environment.penetration(problem.obj, q, within=PENETRATION) <= PENETRATION:
+        if not problem.environment.penetrates(problem.obj, q, PENETRATION):
             return None
     depth = problem.environment.penetration(problem.obj, problem.goal)
     return (f"the goal region holds no pose free of penetration: the goal pose penetrates an obstacle by {depth:.3g} "

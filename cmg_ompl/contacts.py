@@ -136,8 +136,8 @@ class _Scene:
     positions, measured from each edge's midpoint, of a vertex beyond the ends of edges; `corner_before_start` is
     `before_start` for the (object vertex, obstacle vertex) pairs, both convex and the obstacle's with neither
     edge covered, and -inf for every other pair. `neighbours` is `next` followed by `prev`, for one gather of both
-    neighbours' rows. `kept` lists the obstacles' indices in the environment; `convex` tells whether the object and
-    all of them are convex, `convex_obstacles` whether they are.
+    neighbours' rows. `kept` lists the obstacles' indices in the environment, `convex_obstacles` whether they are
+    all convex.
     """
 
     obstacle_points: np.ndarray
@@ -154,7 +154,6 @@ class _Scene:
     neighbours: np.ndarray
     corner_before_start: np.ndarray
     kept: tuple[int, ...] = ()
-    convex: bool = False
     convex_obstacles: bool = False
 
 
@@ -429,8 +428,7 @@ class Environment:
             kept = np.flatnonzero(np.frombuffer(subset, dtype=bool))
             scene = compiled.scenes[subset] = replace(
                 _compile(obj, [self.obstacles[i] for i in kept], [self._covered[i] for i in kept]),
-                kept=tuple(kept.tolist()), convex=obj.convex and all(self.obstacles[i].convex for i in kept),
-                convex_obstacles=all(self.obstacles[i].convex for i in kept))
+                kept=tuple(kept.tolist()), convex_obstacles=all(self.obstacles[i].convex for i in kept))
         return scene, _pass(scene, posed[:, :3], cos, sin, x, y)
 
     def contacts(self, obj: Polygon, q: ArrayLike, threshold: float = CONTACT_DISTANCE) -> Contacts:
@@ -445,22 +443,33 @@ class Environment:
             points, normals, distances = (np.concatenate(pair) for pair in zip((points, normals, distances), corners))
         return _merged(points, normals, distances)
 
-    def penetration(self, obj: Polygon, q: ArrayLike, within: float = math.inf) -> float:
+    def penetration(self, obj: Polygon, q: ArrayLike) -> float:
         """Penetration depth >= 0 of the object at pose q: the largest over the obstacles of the minimum
         translation distance that separates the object from it (cmg_ompl.depth); 0 when touching or apart.
-        Only the obstacles whose boxes come near the object's can overlap it (the pass `contacts` shares). A caller
-        that asks only whether the depth exceeds `within` may get a smaller value that does (a vertex's depth)."""
+        Only the obstacles whose boxes come near the object's can overlap it (the pass `contacts` shares)."""
+        return self._depth(obj, q, math.inf)
+
+    def penetrates(self, obj: Polygon, q: ArrayLike, limit: float) -> bool:
+        """Whether the penetration depth at pose q exceeds limit; a vertex deeper than limit inside the other
+        polygon answers without the convex pieces (its depth is a lower bound of the MTD)."""
+        return self._depth(obj, q, limit) > limit
+
+    def _depth(self, obj: Polygon, q: ArrayLike, limit: float) -> float:
+        """The penetration depth at q, or where it exceeds limit possibly a smaller value that does. From the pass:
+        the separating-axis depth of a convex object among convex obstacles; 0 where every convex obstacle lies
+        beyond one of its edges; the deepest vertex's depth when above limit. Otherwise the pieces (depth.depths)."""
         posed = self._posed_pass(obj, q, CONTACT_DISTANCE + GEOMETRY_EPS)
         if posed is None:
             return 0.0
         scene, p = posed
-        if scene.convex:
+        if scene.convex_obstacles and obj.convex:
             return _convex_depth(scene, p)
         if scene.convex_obstacles and _separated(scene, p):
             return 0.0
-        deepest = _deepest_vertex(scene, p)
-        if deepest > within:
-            return deepest
+        if limit < math.inf:
+            deepest = _deepest_vertex(scene, p)
+            if deepest > limit:
+                return deepest
         x, y, theta = np.asarray(q, dtype=float).tolist()
         return float(depths(self._object_pieces(obj), math.cos(theta), math.sin(theta), x, y,
                             self._pieces_of(scene.kept)).max())

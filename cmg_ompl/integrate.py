@@ -220,7 +220,7 @@ def _clear_inside(world: World, q: np.ndarray, xi: np.ndarray) -> bool:
             continue
         half = 0.5 * part
         if world.obj.travel(part) <= LEAF_TRAVEL:
-            if world.env.penetration(world.obj, se2.step(p, half), within=PENETRATION) > PENETRATION:
+            if world.env.penetrates(world.obj, se2.step(p, half), PENETRATION):
                 return False
             continue
         parts += [(se2.step(p, half), half), (p, half)]
@@ -233,7 +233,7 @@ def _cut(world: World, q: np.ndarray, v: np.ndarray) -> np.ndarray | None:
     same answer as checking both at every halving, as a motion clear to a pose is clear to every pose before it;
     where it is not (a corner passed before the end's contact), bisection on both."""
     def shallow(p: np.ndarray) -> bool:
-        return world.env.penetration(world.obj, p, within=CUT_PENETRATION) <= CUT_PENETRATION
+        return not world.env.penetrates(world.obj, p, CUT_PENETRATION)
 
     end = _furthest(q, v, shallow)
     if end is None or _clear_inside(world, q, se2.body_twist(q, end)):
@@ -330,8 +330,7 @@ def forward_integrate(world: World, q_start: ArrayLike, q_target: ArrayLike, fin
         if stepping.until_closest and _length(desired_twist(q_next, q_target)) >= distance:
             return finish(Stop.RECEDING, contacts)
         stop = None
-        if (world.env.penetration(world.obj, q_next, within=PENETRATION) > PENETRATION
-                or not _clear_inside(world, q, solution.v)):
+        if world.env.penetrates(world.obj, q_next, PENETRATION) or not _clear_inside(world, q, solution.v):
             q_next = _cut(world, q, solution.v)
             if q_next is None:
                 return finish(Stop.NEW_CONTACT, contacts)

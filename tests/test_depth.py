@@ -82,18 +82,17 @@ def test_depth_matches_the_minkowski_reference_on_10000_poses():
     assert worst < 1e-9  # measured: 1.1e-15
 
 
-def test_a_depth_asked_against_a_threshold_answers_as_the_exact_one():
-    """penetration(q, within=w) lies on the same side of w as the exact depth, and never above it (a vertex's depth
-    answers a deep pose): 2,000 poses of every scene, thresholds 0 to twice PENETRATION."""
+def test_penetrates_answers_as_the_exact_depth():
+    """Environment.penetrates(q, limit) is exactly whether the exact depth exceeds limit (a vertex's depth answers
+    a deep pose): 2,000 poses of every scene, limits 0 to twice PENETRATION."""
     rng = np.random.default_rng(11)
     for name, obj, obstacles, sample in _scenes(rng):
         env, polygon = Environment([Polygon(o) for o in obstacles]), Polygon(obj)
         for _ in range(400):
             q = sample(rng)
             exact = env.penetration(polygon, q)
-            for within in (0.0, 0.5 * PENETRATION, PENETRATION, 2.0 * PENETRATION):
-                answer = env.penetration(polygon, q, within=within)
-                assert (answer > within) == (exact > within) and answer <= exact + 1e-12, (name, q.tolist(), within)
+            for limit in (0.0, 0.5 * PENETRATION, PENETRATION, 2.0 * PENETRATION):
+                assert env.penetrates(polygon, q, limit) == (exact > limit), (name, q.tolist(), limit)
 
 
 def test_depth_matches_the_directional_brute_force():
