@@ -79,6 +79,8 @@ def main() -> None:
     parser.add_argument("--seeds", type=parse_seeds, default=list(range(5)), help="e.g. 0-4 (default)")
     parser.add_argument("--repeats", type=int, default=3, help="runs per seed and side, the best kept (default 3)")
     args = parser.parse_args()
+    if not (args.other / "cmg_ompl").is_dir():
+        parser.error(f"{args.other}: not a checkout of this project (no cmg_ompl/ in it)")
     prefixes = args.problems.split(",")
     tasks = sorted(p.stem for p in (ROOT / "problems").glob("p*.toml") if p.stem.split("_")[0] in prefixes)
     other, this = Worker(args.other.resolve()), Worker(ROOT)
