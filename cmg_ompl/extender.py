@@ -22,7 +22,8 @@ from . import se2
 from .contacts import Contacts, LocalContacts, Pair
 from .equilibrium import held
 from .fingers import Finger, FingerSampler, finger_arrays, finger_pairs, fingers_ok
-from .integrate import Segment, Stepping, Stop, World, desired_twist, forward_integrate, steered_twist
+from .integrate import (Segment, Stepping, Stop, World, desired_twist, forward_integrate, steered_twist,
+                        with_fingers)
 from .mechanics import Physics, Solution, feasibility_depends_on_twist, mean_distance
 from .modes import Mode, enumerate_modes
 from .settings import Settings
@@ -115,15 +116,24 @@ class Extender:
         return Extension(fingers, relocation, tuple(pieces)) if pieces else None
 
     def integrate(self, node: Node, fingers: tuple[Finger, ...], mode: tuple[Mode, ...], target: ArrayLike,
-                  first: Solution, should_stop: Callable[[], bool] = lambda: False, until_closest: bool = False
-                  ) -> Segment:
+                  first: Solution, should_stop: Callable[[], bool] = lambda: False, until_closest: bool = False,
+                  paths: dict[tuple, Segment] | None = None) -> Segment:
         """FORWARD-INTEGRATE from the node toward target with the fingers under the mode (first: the first step's
         solution), at most max_steps_factor steps per h of distance, cut at the first pose that passes the goal
-        test (_cut_at_goal); with until_closest, ended at its closest approach to the target (Stepping)."""
+        test (_cut_at_goal); with until_closest, ended at its closest approach to the target (Stepping). With
+        `paths`, where the world shares them (World.shares_paths), a segment that no finger ended is remembered there
+        per (pose, mode, target, until_closest), and the same motion with other fingers follows it
+        (integrate.with_fingers): the same segment for less work."""
         distance = float(np.linalg.norm(desired_twist(node.q, target)))
         max_steps = self.settings.max_steps_factor * max(1, math.ceil(distance / self.settings.h))
         stepping = Stepping(self.settings.h, max_steps, self.settings.min_tracking, should_stop, until_closest)
+        shared = paths is not None and self.world.shares_paths
+        key = (node.q.tobytes(), mode, np.asarray(target, dtype=float).tobytes(), until_closest)
+        if shared and key in paths:
+            return self._cut_at_goal(with_fingers(self.world, paths[key], fingers, first), fingers)
         segment = forward_integrate(self.world, node.q, target, fingers, node.contacts, mode, stepping, first)
+        if shared and segment.stop not in (Stop.INFEASIBLE, Stop.FINGER_COLLISION, Stop.INTERRUPTED):
+            paths[key] = segment
         return self._cut_at_goal(segment, fingers)
 
     def first_motion(self, node: Node, fingers: tuple[Finger, ...], mode: tuple[Mode, ...],

@@ -27,7 +27,9 @@ from numpy.typing import ArrayLike
 from . import se2
 from .contacts import Contacts, Environment
 from .fingers import Finger, finger_pairs, fingers_ok
-from .mechanics import Physics, Solution, closest_feasible_velocity, mode_velocity
+from .contact_qp import INFEASIBLE
+from .mechanics import (Physics, Solution, balancing_forces, closest_feasible_velocity, feasibility_depends_on_twist,
+                        mode_velocity)
 from .modes import Mode
 from .polygons import Polygon
 from .qp import DEFAULT_SOLVER
@@ -103,6 +105,19 @@ class World:
             return False
         length = float(np.linalg.norm(p))
         return length >= ZERO_VELOCITY and float(v @ p) >= min_tracking * float(np.linalg.norm(v)) * length
+
+    def balance(self, q: ArrayLike, fingers: Sequence[Finger], contacts: Contacts, modes: Sequence[Mode]
+                ) -> tuple[np.ndarray, np.ndarray] | None:
+        """In a separable plane, the forces of solve at pose q whatever the twist (mechanics.balancing_forces)."""
+        return balancing_forces(self.physics, float(q[2]), finger_pairs(fingers), contacts.in_object_frame(q),
+                                tuple(modes), self.solver)
+
+    @property
+    def shares_paths(self) -> bool:
+        """Whether a motion's path is the same for every finger placement up to where the fingers end it
+        (with_fingers): in a separable plane, where eq. 5's twist is the mode's projection of v_d whatever the
+        fingers, with a backend whose feasibility there does not depend on v_d."""
+        return self.physics.plane.separable and not feasibility_depends_on_twist(self.physics, self.solver)
 
     def hold(self, q: ArrayLike, fingers: Sequence[Finger], contacts: Contacts) -> Solution:
         """Static equilibrium at q with forces: every contact sticking (gaps ignored), the fingers fixed, v = 0."""
@@ -265,6 +280,34 @@ def _step_solution(world: World, q, fingers: Sequence[Finger], contacts: Contact
         if solution.feasible and _length(solution.v) <= h:
             return solution, length
     return world.solve(q, fingers, contacts, modes, shortened(remaining, h)), min(distance, h)
+
+
+def with_fingers(world: World, path: Segment, fingers: Sequence[Finger], first: Solution) -> Segment:
+    """forward_integrate's segment with these fingers, in a world that shares paths (World.shares_paths), from the
+    segment of the same motion (start, target, mode, stepping) with other fingers that no finger ended (its stop
+    neither INFEASIBLE nor FINGER_COLLISION; first: these fingers' solution of the first step). There the twists,
+    poses and contacts do not depend on the fingers, which only end the motion: at the first step whose load they
+    and the contacts cannot balance (Stop.INFEASIBLE), or whose end they cannot reach clear (Stop.FINGER_COLLISION);
+    the steps carry these fingers' forces. At a last pose whose step the path refused these fingers would stop too,
+    as the path did or as infeasible: the stop is the path's."""
+    poses, solutions = [path.poses[0]], []
+
+    def finish(stop: Stop, k: int, end_contacts: Contacts) -> Segment:
+        return Segment(np.array(poses), path.contacts[:k], path.modes[:k], tuple(solutions), end_contacts, stop)
+
+    for k, (q, contacts, modes, motion) in enumerate(zip(path.poses, path.contacts, path.modes, path.solutions)):
+        if k == 0:
+            solution = first
+        else:
+            forces = world.balance(q, fingers, contacts, modes)
+            if forces is None:
+                return finish(Stop.INFEASIBLE, k, contacts)
+            solution = Solution(True, motion.v, *forces)
+        if not fingers_ok(world.problem, world.env, fingers, path.poses[k + 1]):
+            return finish(Stop.FINGER_COLLISION, k, contacts)
+        poses.append(path.poses[k + 1])
+        solutions.append(solution)
+    return finish(path.stop, len(solutions), path.end_contacts)
 
 
 def _never() -> bool:

@@ -134,6 +134,17 @@ def closest_feasible_velocity(physics: Physics, theta: float, fingers: Sequence[
                                                    np.asarray(v_desired, dtype=float), len(fingers), solver)
 
 
+def balancing_forces(physics: Physics, theta: float, fingers: Sequence[Pair], env: LocalContacts,
+                     modes: Sequence[Mode], solver: str = DEFAULT_SOLVER) -> tuple[np.ndarray, np.ndarray] | None:
+    """In a separable plane (the vertical), the forces of closest_feasible_velocity whatever the twist: the least
+    finger and environment forces (finger_forces, env_forces) under the mode against the load, None if there are none
+    (eq. 5 is then infeasible for every v_d)."""
+    pairs = env.pairs
+    check_modes(pairs, modes)
+    forces = force_model(physics.finger, physics.mu_env, fingers, pairs, modes)
+    return physics.plane.balance(physics, theta, forces, len(fingers), solver)
+
+
 def mode_velocity(env: LocalContacts, modes: Sequence[Mode], v_desired: ArrayLike, solver: str = DEFAULT_SOLVER
                   ) -> np.ndarray | None:
     """The projection of v_d onto the mode's velocity constraints alone (eq. 2: A v = b, G v <= h), None if they

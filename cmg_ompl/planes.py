@@ -50,6 +50,11 @@ class Plane(ABC):
                                   v_desired: np.ndarray, n_fingers: int, solver: str) -> Solution:
         """Eq. 5 with the mode's force columns and velocity rows."""
 
+    def balance(self, physics: Constants, theta: float, forces: Forces, n_fingers: int, solver: str
+                ) -> tuple[np.ndarray, np.ndarray] | None:
+        """In a separable plane, the forces of eq. 5 whatever the twist (see Vertical); elsewhere they depend on it."""
+        raise ValueError(f"{self!r}: the forces depend on the twist")
+
     def __repr__(self) -> str:
         return f"<plane {self.name}>"
 
@@ -64,14 +69,22 @@ class Vertical(Plane):
 
     def closest_feasible_velocity(self, physics: Constants, theta: float, forces: Forces, velocity: VelocityRows,
                                   v_desired: np.ndarray, n_fingers: int, solver: str) -> Solution:
-        """The least forces against the load, and v the projection of v_d on the mode's velocity polyhedron."""
-        alpha = least_forces(forces, self.load_wrench(physics, theta).tolist(), solver)
-        if alpha is None:
+        """The least forces against the load (balance), and v the projection of v_d on the mode's velocity
+        polyhedron."""
+        balanced = self.balance(physics, theta, forces, n_fingers, solver)
+        if balanced is None:
             return INFEASIBLE
         v = project_velocity(v_desired, velocity, solver)
         if v is None:
             return INFEASIBLE
-        return Solution(True, v, *split(forces, alpha.tolist(), n_fingers))
+        return Solution(True, v, *balanced)
+
+    def balance(self, physics: Constants, theta: float, forces: Forces, n_fingers: int, solver: str
+                ) -> tuple[np.ndarray, np.ndarray] | None:
+        """(finger_forces, env_forces) of the least forces against the load at angle theta, whatever the twist, or
+        None if the columns cannot supply it."""
+        alpha = least_forces(forces, self.load_wrench(physics, theta).tolist(), solver)
+        return None if alpha is None else split(forces, alpha.tolist(), n_fingers)
 
 
 def _limit_surface_norm(physics: Constants, v) -> float:

@@ -127,6 +127,7 @@ class Simplifier:
         self.margins = settings.stability_margin_min is not None or trajectory.min_stability_margin is not None
         self.segments: dict[tuple, Segment | None] = {}
         self.firsts: dict[tuple, tuple[np.ndarray, Solution] | None] = {}
+        self.paths: dict[tuple, Segment] = {}
         self.nodes: dict[tuple, Node] = {}
         self.pose_modes: dict[bytes, list[tuple[Mode, ...]]] = {}
 
@@ -266,7 +267,7 @@ class Simplifier:
             return self.segments[key]
         motion = self.first(node, fingers, mode, targets)
         segment = None if motion is None else self.extender.integrate(node, fingers, mode, *motion, self.should_stop,
-                                                                      until_closest=True)
+                                                                      until_closest=True, paths=self.paths)
         if segment is not None and segment.stop is Stop.INTERRUPTED:
             return None
         if segment is not None and (not segment.moved or (self.extender.settings.stability_margin_min is not None

@@ -498,3 +498,56 @@ def test_a_corner_clipped_between_samples_is_caught_by_the_bound():
     assert dense > PENETRATION_INTERPOLATED
     assert env.swept_penetration(puck, a, xi) >= dense
     assert not _clear_inside(world_of(problem), a, xi)
+
+
+@pytest.mark.parametrize("name", ["p1_move_pivot", "p4_cliff", "p5_obstacle_course"])
+def test_a_path_no_finger_ended_is_the_path_of_every_placement(name):
+    """In the vertical plane with_fingers(path of fingers A, fingers B) is forward_integrate with B, step for step:
+    the same poses, contacts, modes and twists and B's own forces (brute force over the poses of a plan, every mode,
+    random placement pairs and two targets)."""
+    from cmg_ompl import api
+    from cmg_ompl.extender import Extender, node_modes, turn_targets
+    from cmg_ompl.fingers import FingerSampler
+    from cmg_ompl.integrate import with_fingers
+    from cmg_ompl.settings import Settings
+    from cmg_ompl.tree import Node
+
+    problem = load_benchmark(name)
+    steps = api.plan(problem, seed=0, simplify=False, restarts=False).trajectory.steps
+    extender = Extender(problem, Settings().validated())
+    world, sampler, rng = extender.world, FingerSampler(problem), np.random.default_rng(3)
+    assert world.shares_paths
+    checked = shortened = 0
+    for step in steps[::max(1, len(steps) // 16)]:
+        q = np.array(step.q)
+        contacts = world.contacts(q)
+        placements = [sampler.sample(rng, range(problem.fingers.count)) for _ in range(16)]
+        placements = [f for f in placements if fingers_ok(problem, world.env, f, q)]
+        for a, b in zip(placements[::2], placements[1::2]):
+            node_a, node_b = Node(q, a, contacts), Node(q, b, contacts)
+            for target in (problem.goal_for(q), q + rng.normal(0.0, 0.5, 3)):
+                targets = turn_targets(q, target)
+                for mode in node_modes(node_a):
+                    first_a = extender.first_motion(node_a, a, mode, targets)
+                    first_b = extender.first_motion(node_b, b, mode, targets)
+                    if first_a is None or first_b is None:
+                        continue
+                    assert np.array_equal(first_a[0], first_b[0])
+                    stepping = Stepping(0.2, 50, extender.settings.min_tracking, until_closest=True)
+                    path = forward_integrate(world, q, first_a[0], a, contacts, mode, stepping, first_a[1])
+                    if path.stop in (Stop.INFEASIBLE, Stop.FINGER_COLLISION):
+                        continue
+                    direct = forward_integrate(world, q, first_b[0], b, contacts, mode, stepping, first_b[1])
+                    followed = with_fingers(world, path, b, first_b[1])
+                    assert np.array_equal(followed.poses, direct.poses)
+                    assert followed.modes == direct.modes
+                    assert all(np.array_equal(x.points, y.points) for x, y in zip(followed.contacts, direct.contacts))
+                    assert np.array_equal(followed.end_contacts.points, direct.end_contacts.points)
+                    for x, y in zip(followed.solutions, direct.solutions):
+                        assert np.array_equal(x.v, y.v)
+                        assert np.array_equal(x.finger_forces, y.finger_forces)
+                        assert np.array_equal(x.env_forces, y.env_forces)
+                    assert followed.stop is direct.stop or direct.stop is Stop.INFEASIBLE
+                    checked += 1
+                    shortened += len(direct.solutions) < len(path.solutions)
+    assert checked >= 20 and shortened >= 1
