@@ -56,10 +56,10 @@ mode stops the object)."""
 PLACEMENTS = 2
 """An aim tries at most this many of the plan's placements (the latest first) besides the node's own."""
 
-HEADINGS = 2
+HEADINGS = 3
 """A link integrates at most this many modes: of those whose first step moves the object, the ones whose twist makes
-the least angle with the steered twist toward the aim (on Table I's plans, seeds 0-9, 2 gives counts as good as
-every mode's for 8-37 % fewer depth queries, 1 loses runs on P6; docs/simplify.md)."""
+the least angle with the steered twist toward the aim (on Table I's problems, seeds 0-9, 3 gives counts as good as
+every mode's, one plan better, for fewer integrations; 2 loses runs on P3's live plans, 1 on P6; docs/simplify.md)."""
 
 REACH = 3
 """Besides the last node, the shortcuts from node i try the REACH nodes after it: the attempts grow linearly with the
