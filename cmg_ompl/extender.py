@@ -22,8 +22,8 @@ from . import se2
 from .contacts import Contacts, LocalContacts, Pair
 from .equilibrium import held
 from .fingers import Finger, FingerSampler, finger_arrays, finger_pairs, fingers_ok
-from .integrate import (Segment, Stepping, Stop, World, desired_twist, forward_integrate, steered_twist,
-                        with_fingers)
+from .integrate import (RememberingWorld, Segment, Stepping, Stop, World, desired_twist, forward_integrate,
+                        steered_twist, with_fingers)
 from .mechanics import Physics, Solution, feasibility_depends_on_twist, mean_distance
 from .modes import Mode, enumerate_modes
 from .settings import Settings
@@ -71,14 +71,16 @@ class Extension:
 
 
 class Extender:
-    """EXTEND over one problem: the world (contacts and mechanics, World), the settings (validated ones: Search
-    and simplify validate them) and random stream `stream` of the seed (stream 0: the seed alone; k > 0: (seed, k))."""
+    """EXTEND over one problem: the world (contacts and mechanics, World; with `remember`, a RememberingWorld), the
+    settings (validated ones: Search and simplify validate them) and random stream `stream` of the seed (stream 0:
+    the seed alone; k > 0: (seed, k))."""
 
-    def __init__(self, problem, settings: Settings, stream: int = 0):
+    def __init__(self, problem, settings: Settings, stream: int = 0, remember: bool = False):
         self.problem = problem
         self.settings = settings
         self.sampler = FingerSampler(problem)
-        self.world = World(problem.obj, problem.environment, Physics.from_problem(problem), problem, settings.solver)
+        world = RememberingWorld if remember else World
+        self.world = world(problem.obj, problem.environment, Physics.from_problem(problem), problem, settings.solver)
         self.rng = np.random.default_rng(settings.seed if stream == 0 else [settings.seed, stream])
         self.margin_length = mean_distance(problem.obj.vertices)
 

@@ -17,7 +17,7 @@ nearly contradict each other (contacts almost in line), and would be a jump.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import Enum
 from typing import Callable, Sequence
 
@@ -123,6 +123,46 @@ class World:
         """Static equilibrium at q with forces: every contact sticking (gaps ignored), the fingers fixed, v = 0."""
         touching = Contacts(contacts.points, contacts.normals, np.zeros(len(contacts)))
         return self.solve(q, fingers, touching, (Mode.FIXED,) * len(contacts), np.zeros(3))
+
+
+@dataclass(frozen=True, eq=False)
+class RememberingWorld(World):
+    """A World that, in a separable plane, solves eq. 5 as its two independent halves and remembers each: the least
+    forces per (pose, fingers, contacts, mode) and the mode's projection of v_d per (pose, contacts, mode, v_d). The
+    same answers as World's; the simplifier, whose aims and placements ask the same halves again, uses it."""
+
+    _forces: dict = field(default_factory=dict, init=False, repr=False)
+    _twists: dict = field(default_factory=dict, init=False, repr=False)
+
+    def solve(self, q: ArrayLike, fingers: Sequence[Finger], contacts: Contacts, modes: Sequence[Mode],
+              v_desired: ArrayLike) -> Solution:
+        if not self.physics.plane.separable:
+            return super().solve(q, fingers, contacts, modes, v_desired)
+        forces = self.balance(q, fingers, contacts, modes)
+        if forces is None:
+            return INFEASIBLE
+        v = self.mode_velocity(q, contacts, modes, v_desired)
+        return INFEASIBLE if v is None else Solution(True, v, *forces)
+
+    def balance(self, q: ArrayLike, fingers: Sequence[Finger], contacts: Contacts, modes: Sequence[Mode]
+                ) -> tuple[np.ndarray, np.ndarray] | None:
+        key = (_bytes(q), tuple(fingers), _bytes(contacts.points), _bytes(contacts.normals), tuple(modes))
+        if key not in self._forces:
+            self._forces[key] = super().balance(q, fingers, contacts, modes)
+        return self._forces[key]
+
+    def mode_velocity(self, q: ArrayLike, contacts: Contacts, modes: Sequence[Mode], v_desired: ArrayLike
+                      ) -> np.ndarray | None:
+        key = (_bytes(q), _bytes(contacts.points), _bytes(contacts.normals), _bytes(contacts.distances),
+               tuple(modes), _bytes(v_desired))
+        if key not in self._twists:
+            self._twists[key] = super().mode_velocity(q, contacts, modes, v_desired)
+        return self._twists[key]
+
+
+def _bytes(values: ArrayLike) -> bytes:
+    """The float64 bytes of an array or sequence: a key for exact equality."""
+    return np.asarray(values, dtype=float).tobytes()
 
 
 @dataclass(frozen=True, eq=False)

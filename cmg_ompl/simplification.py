@@ -121,7 +121,7 @@ class Simplifier:
     def __init__(self, problem, trajectory: Trajectory, settings: Settings, should_stop: Callable[[], bool]):
         self.problem = problem
         self.input = trajectory
-        self.extender = Extender(problem, settings)
+        self.extender = Extender(problem, settings, remember=True)
         self.world = self.extender.world
         self.should_stop = should_stop
         self.margins = settings.stability_margin_min is not None or trajectory.min_stability_margin is not None
@@ -198,9 +198,9 @@ class Simplifier:
                steps: list[Step], i: int, to_goal: bool, modes: list[tuple[Mode, ...]] | None = None
                ) -> list[list[Step]]:
         """Pieces from the node with these fingers: up to MAX_LINKS integrations toward aim(q), each under the
-        headings among the modes of the pose it starts from (the first link's among `modes` when given); the pieces of the first link that ends
-        one (see ending) are the answer, else the link that gets nearest the aim continues the chain while it gets
-        nearer."""
+        headings among the modes of the pose it starts from (the first link's among `modes` when given); the pieces
+        of the first link that ends one (see ending) are the answer, else the link that gets nearest the aim
+        continues the chain while it gets nearer."""
         motions: list[Step] = []
         for _ in range(MAX_LINKS):
             targets = turn_targets(node.q, aim(node.q))
@@ -261,7 +261,8 @@ class Simplifier:
                 targets: tuple[np.ndarray, ...]) -> Segment | None:
         """The search's FORWARD-INTEGRATE from the node with the fingers under the mode toward the first target
         CLOSEST-FEASIBLE-VEL moves it to, ended at its closest approach to that target, if it moves and (with
-        stability_margin_min) every step is stable enough; remembered per (pose, fingers, mode, targets), the pose fixing the contacts; None when interrupted."""
+        stability_margin_min) every step is stable enough; remembered per (pose, fingers, mode, targets), the pose
+        fixing the contacts; None when interrupted."""
         key = _key_of(node, fingers, mode, targets)
         if key in self.segments:
             return self.segments[key]
@@ -298,10 +299,10 @@ class Simplifier:
                        ) -> Iterator[tuple[tuple[Finger, ...], list[Step], list[tuple[Mode, ...]] | None]]:
         """The fingers an attempt from node i may use, each with the relocation step that puts them on (none for the
         node's own) and the modes its first link tries (None: all): the node's fingers, then node j's, then those the
-        plan uses between them, latest first, PLACEMENTS of them at most (a placement counts when its fingers are clear of the environment at
-        node i and the fingers they keep hold the object there with the environment); toward the goal, then, for
-        each mode, fingers CHANGE-MANIP-CONTACT samples to move the object under it, tried under that mode only (as
-        EXTEND does). Only the node's own fingers when another placement could only add a relocation (see
+        plan uses between them, latest first, PLACEMENTS of them at most (a placement counts when its fingers are
+        clear of the environment at node i and the fingers they keep hold the object there with the environment);
+        toward the goal, then, for each mode, fingers CHANGE-MANIP-CONTACT samples to move the object under it,
+        tried under that mode only (as EXTEND does). Only the node's own fingers when another placement could only add a relocation (see
         may_relocate)."""
         seen = {node_key(node.fingers)} if node.fingers else set()
         if node.fingers:
