@@ -551,3 +551,43 @@ def test_a_path_no_finger_ended_is_the_path_of_every_placement(name):
                     checked += 1
                     shortened += len(direct.solutions) < len(path.solutions)
     assert checked >= 20 and shortened >= 1
+
+
+def test_a_remembering_world_gives_the_worlds_answers_asked_twice():
+    """RememberingWorld.solve, hold and mode_velocity equal World's exactly, on first asking and from memory (the poses
+    of P5's plan, every mode, random placements and desired twists, and on the tabletop, where it solves as World)."""
+    from cmg_ompl import api
+    from cmg_ompl.extender import Extender, node_modes
+    from cmg_ompl.fingers import FingerSampler
+    from cmg_ompl.integrate import RememberingWorld
+    from cmg_ompl.settings import Settings
+    from cmg_ompl.tree import Node
+
+    def same(x, y):
+        assert x.feasible == y.feasible
+        for a, b in ((x.v, y.v), (x.finger_forces, y.finger_forces), (x.env_forces, y.env_forces)):
+            assert (a is None and b is None) or np.array_equal(a, b)
+
+    rng = np.random.default_rng(5)
+    feasible = 0
+    for name in ("p5_obstacle_course", "p7_planar_passage"):
+        problem = load_benchmark(name)
+        world = Extender(problem, Settings().validated()).world
+        remembering = Extender(problem, Settings().validated(), remember=True).world
+        assert isinstance(remembering, RememberingWorld)
+        sampler = FingerSampler(problem)
+        steps = api.plan(problem, seed=0, simplify=False, restarts=False).trajectory.steps
+        for step in steps[::max(1, len(steps) // 10)]:
+            q = np.array(step.q)
+            contacts = world.contacts(q)
+            fingers = sampler.sample(rng, range(problem.fingers.count))
+            same(remembering.hold(q, fingers, contacts), world.hold(q, fingers, contacts))
+            for mode in node_modes(Node(q, fingers, contacts)):
+                v = rng.normal(0.0, 0.2, 3)
+                for _ in range(2):
+                    expected = world.solve(q, fingers, contacts, mode, v)
+                    same(remembering.solve(q, fingers, contacts, mode, v), expected)
+                    a, b = remembering.mode_velocity(q, contacts, mode, v), world.mode_velocity(q, contacts, mode, v)
+                    assert (a is None and b is None) or np.array_equal(a, b)
+                    feasible += expected.feasible
+    assert feasible >= 20
