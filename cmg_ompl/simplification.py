@@ -6,9 +6,9 @@ first, the simplifier aims at the last node and then at the next REACH nodes j, 
 aim that shortens the plan. An aim is tried with node i's fingers, then with the PLACEMENTS latest placements the plan
 uses from node j back to node i (put on by a relocation at i that the fingers kept and the environment hold), and,
 toward the goal, with the placements CHANGE-MANIP-CONTACT samples. With each, a chain of at most MAX_LINKS integrations
-runs toward the aim: each link under the HEADINGS contact modes of the pose it starts from whose first step heads most
-directly at the aim (the search's CLOSEST-FEASIBLE-VEL and FORWARD-INTEGRATE, ended at its closest approach to the
-aim), the link that gets nearest the aim continuing the chain. A link ends the piece when the search's
+runs toward the aim: each link under every contact mode of the pose it starts from (the search's CLOSEST-FEASIBLE-VEL
+and FORWARD-INTEGRATE, ended at its closest approach to the aim), the link that gets nearest the aim continuing the
+chain. A link ends the piece when the search's
 goal test cuts it (the object rests in the goal), or when it passes within REACHED_DISTANCE of a later step's pose and
 one more step under its mode lands on that pose exactly (its twist within LANDING of what the mode allows); fingers
 that differ from that step's hand over by a relocation there. Of the pieces an aim yields the one with the fewest runs
@@ -17,11 +17,12 @@ gets no worse in runs, relocations and distinct contact states and better in one
 comes from the search's own physics (integrations, holds, relocations), as the search's steps do; the verifier, which
 shares none of that code, checks the result where plans are returned (`cmg-ompl plan`, the benchmarks, the tests).
 
-What keeps it cheap: each integration and first step is remembered per (pose, fingers, mode, targets), so aims and
-finger options that repeat one cost nothing; a link integrates only its HEADINGS best-headed modes; an integration
-stops where it stops closing on its target; sampled fingers start their chain under the mode they were sampled for;
-other placements are not tried where they could only add a relocation (may_relocate); and a plan at the floor of the
-counts the paper compares (at_floor) is returned at once, whether it came so or a shortcut took it there (the other
+What keeps it cheap: each integration is remembered per (pose, fingers, mode, targets), so aims and finger options
+that repeat one cost nothing, and in the vertical plane a motion no finger ended is followed with other fingers
+(Extender.integrate's paths) and eq. 5's two halves are remembered (RememberingWorld); an integration stops where it
+stops closing on its target; sampled fingers start their chain under the mode they were sampled for; other placements
+are not tried where they could only add a relocation (may_relocate); and a plan at the floor of the counts the paper
+compares (at_floor) is returned at once, whether it came so or a shortcut took it there (the other
 finger options of that aim and the later nodes are not tried). Measurements: docs/simplify.md.
 """
 
@@ -38,8 +39,7 @@ from numpy.typing import ArrayLike
 from . import se2
 from .export import motion_steps, relocation_step, rest_step
 from .fingers import Finger, finger_on, fingers_ok
-from .integrate import REACHED_DISTANCE, Segment, Stop, desired_twist, match_contacts, steered_twist
-from .mechanics import Solution
+from .integrate import REACHED_DISTANCE, Segment, Stop, desired_twist, match_contacts
 from .modes import Mode
 from .extender import Extender, node_modes, turn_targets
 from .settings import Settings
@@ -55,11 +55,6 @@ mode stops the object)."""
 
 PLACEMENTS = 2
 """An aim tries at most this many of the plan's placements (the latest first) besides the node's own."""
-
-HEADINGS = 3
-"""A link integrates at most this many modes: of those whose first step moves the object, the ones whose twist makes
-the least angle with the steered twist toward the aim (on Table I's problems, seeds 0-9, 3 gives counts as good as
-every mode's, one plan better, for fewer integrations; 2 loses runs on P3's live plans, 1 on P6; docs/simplify.md)."""
 
 REACH = 3
 """Besides the last node, the shortcuts from node i try the REACH nodes after it: the attempts grow linearly with the
@@ -126,7 +121,6 @@ class Simplifier:
         self.should_stop = should_stop
         self.margins = settings.stability_margin_min is not None or trajectory.min_stability_margin is not None
         self.segments: dict[tuple, Segment | None] = {}
-        self.firsts: dict[tuple, tuple[np.ndarray, Solution] | None] = {}
         self.paths: dict[tuple, Segment] = {}
         self.nodes: dict[tuple, Node] = {}
         self.pose_modes: dict[bytes, list[tuple[Mode, ...]]] = {}
@@ -197,16 +191,16 @@ class Simplifier:
     def chains(self, node: Node, fingers: tuple[Finger, ...], aim: Callable[[np.ndarray], np.ndarray],
                steps: list[Step], i: int, to_goal: bool, modes: list[tuple[Mode, ...]] | None = None
                ) -> list[list[Step]]:
-        """Pieces from the node with these fingers: up to MAX_LINKS integrations toward aim(q), each under the
-        headings among the modes of the pose it starts from (the first link's among `modes` when given); the pieces
-        of the first link that ends one (see ending) are the answer, else the link that gets nearest the aim
-        continues the chain while it gets nearer."""
+        """Pieces from the node with these fingers: up to MAX_LINKS integrations toward aim(q), each under every
+        mode of the pose it starts from (the first under `modes` when given); the pieces of the first link that ends
+        one (see ending) are the answer, else the link that gets nearest the aim continues the chain while it gets
+        nearer."""
         motions: list[Step] = []
         for _ in range(MAX_LINKS):
             targets = turn_targets(node.q, aim(node.q))
             gap = float(np.linalg.norm(desired_twist(node.q, targets[0])))
             pieces, nearest, nearest_gap = [], None, gap - REACHED_DISTANCE
-            for mode in self.headings(node, fingers, modes or self.modes(node), targets):
+            for mode in modes or self.modes(node):
                 if self.should_stop():
                     return pieces
                 segment = self.segment(node, fingers, mode, targets)
@@ -232,41 +226,16 @@ class Simplifier:
             self.pose_modes[key] = node_modes(node)
         return self.pose_modes[key]
 
-    def headings(self, node: Node, fingers: tuple[Finger, ...], modes: list[tuple[Mode, ...]],
-                 targets: tuple[np.ndarray, ...]) -> list[tuple[Mode, ...]]:
-        """Of the modes whose first step moves the object with the fingers (first), the HEADINGS ones whose twist v
-        has the largest cosine with the steered twist d toward the target it takes, v.d / (|v| |d|) (0 where d = 0:
-        the node is at the target, and the step only corrects the contacts' depth); the earlier mode among equals."""
-        h = self.extender.settings.h
-        scored = []
-        for order, mode in enumerate(modes):
-            motion = self.first(node, fingers, mode, targets)
-            if motion is not None:
-                target, solution = motion
-                d = steered_twist(node.q, target, h)
-                lengths = float(np.linalg.norm(solution.v)) * float(np.linalg.norm(d))
-                scored.append((-float(solution.v @ d) / lengths if lengths > 0.0 else 0.0, order, mode))
-        return [mode for _, _, mode in sorted(scored)[:HEADINGS]]
-
-    def first(self, node: Node, fingers: tuple[Finger, ...], mode: tuple[Mode, ...],
-              targets: tuple[np.ndarray, ...]) -> tuple[np.ndarray, Solution] | None:
-        """The search's first step (Extender.first_motion) from the node with the fingers under the mode: the target
-        it takes and its solution; remembered per (pose, fingers, mode, targets)."""
-        key = _key_of(node, fingers, mode, targets)
-        if key not in self.firsts:
-            self.firsts[key] = self.extender.first_motion(node, fingers, mode, targets)
-        return self.firsts[key]
-
     def segment(self, node: Node, fingers: tuple[Finger, ...], mode: tuple[Mode, ...],
                 targets: tuple[np.ndarray, ...]) -> Segment | None:
         """The search's FORWARD-INTEGRATE from the node with the fingers under the mode toward the first target
         CLOSEST-FEASIBLE-VEL moves it to, ended at its closest approach to that target, if it moves and (with
         stability_margin_min) every step is stable enough; remembered per (pose, fingers, mode, targets), the pose
         fixing the contacts; None when interrupted."""
-        key = _key_of(node, fingers, mode, targets)
+        key = (node.q.tobytes(), node_key(fingers), mode, b"".join(t.tobytes() for t in targets))
         if key in self.segments:
             return self.segments[key]
-        motion = self.first(node, fingers, mode, targets)
+        motion = self.extender.first_motion(node, fingers, mode, targets)
         segment = None if motion is None else self.extender.integrate(node, fingers, mode, *motion, self.should_stop,
                                                                       until_closest=True, paths=self.paths)
         if segment is not None and segment.stop is Stop.INTERRUPTED:
@@ -302,8 +271,8 @@ class Simplifier:
         plan uses between them, latest first, PLACEMENTS of them at most (a placement counts when its fingers are
         clear of the environment at node i and the fingers they keep hold the object there with the environment);
         toward the goal, then, for each mode, fingers CHANGE-MANIP-CONTACT samples to move the object under it,
-        tried under that mode only (as EXTEND does). Only the node's own fingers when another placement could only add a relocation (see
-        may_relocate)."""
+        tried under that mode only (as EXTEND does). Only the node's own fingers when another placement could only
+        add a relocation (see may_relocate)."""
         seen = {node_key(node.fingers)} if node.fingers else set()
         if node.fingers:
             yield node.fingers, [], None
@@ -424,12 +393,6 @@ class Simplifier:
 def _key(finger: Finger) -> tuple:
     """The finger's placement as Step.finger_key lists it."""
     return finger.index, finger.point, finger.normal
-
-
-def _key_of(node: Node, fingers: tuple[Finger, ...], mode: tuple[Mode, ...], targets: tuple[np.ndarray, ...]) -> tuple:
-    """What fixes an integration from the node: its pose (which fixes its contacts), the fingers, the mode and the
-    targets."""
-    return node.q.tobytes(), node_key(fingers), mode, b"".join(t.tobytes() for t in targets)
 
 
 def node_key(fingers: tuple[Finger, ...]) -> tuple:
