@@ -1,10 +1,12 @@
 """Planning time of this checkout against other code, paired: one worker process per side, each asked in turn to
 plan the same task and seed, alternating which side goes first (A B B A ...) so that a drift in the machine's speed
 hits both alike; one tree (restarts off), no simplification, the best of --repeats runs per side. Prints per seed
-both times, tree sizes and the ratio, then per problem the medians and the median ratio.
+both times, tree sizes and the ratio, then per problem the medians and the median ratio. With --simplify, each side
+times the simplification of its single-tree raw plan instead (planned once per seed, untimed), and the sizes are
+the simplified plans' steps.
 
 Run from the repository root, the other code checked out with `git worktree add --detach DIR COMMIT`:
-  python benchmarks/paired_planning.py DIR [--problems p1,p5] [--seeds 0-4] [--repeats 3]
+  python benchmarks/paired_planning.py DIR [--problems p1,p5] [--seeds 0-4] [--repeats 3] [--simplify]
 """
 
 from __future__ import annotations
@@ -30,30 +32,37 @@ try:
     from cmg_ompl.problem import load_problem  # code from before loader.py
 except ImportError:
     from cmg_ompl.loader import load_problem
-from cmg_ompl import api
+from cmg_ompl import api, simplify
 api.plan(load_problem("problems/p1_move_pivot.toml"), seed=0, simplify=False, restarts=False)
-problems = {}
+problems, raw = {}, {}
 for line in sys.stdin:
-    task, seed = line.split()
+    task, seed, what = line.split()
     if task not in problems:
         problems[task] = load_problem(f"problems/{task}.toml")
-    problem = problems[task]
+    problem, seed = problems[task], int(seed)
+    if what == "simplify" and (task, seed) not in raw:
+        raw[task, seed] = api.plan(problem, seed=seed, simplify=False, restarts=False).trajectory
     start = time.perf_counter()
-    result = api.plan(problem, seed=int(seed), simplify=False, restarts=False)
-    print(json.dumps([time.perf_counter() - start, len(result.poses)]), flush=True)
+    if what == "simplify":
+        size = len(simplify(problem, raw[task, seed], seed=seed).steps)
+    else:
+        size = len(api.plan(problem, seed=seed, simplify=False, restarts=False).poses)
+    print(json.dumps([time.perf_counter() - start, size]), flush=True)
 """
 
 
 class Worker:
-    """A planning process on the code under root."""
+    """A planning process on the code under root; with simplify, it times the simplification of raw plans."""
 
-    def __init__(self, root: Path) -> None:
+    def __init__(self, root: Path, simplify: bool = False) -> None:
+        self.what = "simplify" if simplify else "plan"
         self.process = subprocess.Popen([sys.executable, "-c", WORKER], cwd=root, text=True, stdin=subprocess.PIPE,
                                         stdout=subprocess.PIPE, env={**os.environ, "PYTHONPATH": str(root)})
 
     def plan(self, task: str, seed: int) -> tuple[float, int]:
-        """(planning time, tree nodes) of problems/<task>.toml with this seed."""
-        self.process.stdin.write(f"{task} {seed}\n")
+        """(planning time, tree nodes) of problems/<task>.toml with this seed; with simplify, (simplification
+        time, simplified steps)."""
+        self.process.stdin.write(f"{task} {seed} {self.what}\n")
         self.process.stdin.flush()
         seconds, nodes = json.loads(self.process.stdout.readline())
         return seconds, nodes
@@ -78,12 +87,13 @@ def main() -> None:
     parser.add_argument("--problems", default="p1,p2,p3,p4,p5,p6,p7", help="comma-separated prefixes (default all)")
     parser.add_argument("--seeds", type=parse_seeds, default=list(range(5)), help="e.g. 0-4 (default)")
     parser.add_argument("--repeats", type=int, default=3, help="runs per seed and side, the best kept (default 3)")
+    parser.add_argument("--simplify", action="store_true", help="time the simplification of the raw plans instead")
     args = parser.parse_args()
     if not (args.other / "cmg_ompl").is_dir():
         parser.error(f"{args.other}: not a checkout of this project (no cmg_ompl/ in it)")
     prefixes = args.problems.split(",")
     tasks = sorted(p.stem for p in (ROOT / "problems").glob("p*.toml") if p.stem.split("_")[0] in prefixes)
-    other, this = Worker(args.other.resolve()), Worker(ROOT)
+    other, this = Worker(args.other.resolve(), args.simplify), Worker(ROOT, args.simplify)
     summary = []
     for task in tasks:
         ratios, olds, news = [], [], []
@@ -92,7 +102,8 @@ def main() -> None:
             ratios.append(new[0] / old[0])
             olds.append(old[0])
             news.append(new[0])
-            print(f"{task} seed {seed}: other {old[0]:.3f} s ({old[1]} nodes), this {new[0]:.3f} s ({new[1]} nodes), "
+            unit = "steps" if args.simplify else "nodes"
+            print(f"{task} seed {seed}: other {old[0]:.3f} s ({old[1]} {unit}), this {new[0]:.3f} s ({new[1]} {unit}), "
                   f"ratio {ratios[-1]:.2f}", flush=True)
         summary.append(f"{task}: other {statistics.median(olds):.3f} s, this {statistics.median(news):.3f} s, "
                        f"median ratio {statistics.median(ratios):.2f}")
