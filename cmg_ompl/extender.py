@@ -71,16 +71,17 @@ class Extension:
 
 
 class Extender:
-    """EXTEND over one problem: the world (contacts and mechanics, World; with `remember`, a RememberingWorld), the
-    settings (validated ones: Search and simplify validate them) and random stream `stream` of the seed (stream 0:
-    the seed alone; k > 0: (seed, k))."""
+    """EXTEND over one problem: the world (contacts and mechanics, World; with `remember` in a separable plane, a
+    RememberingWorld), the settings (validated ones: Search and simplify validate them) and random stream `stream`
+    of the seed (stream 0: the seed alone; k > 0: (seed, k))."""
 
     def __init__(self, problem, settings: Settings, stream: int = 0, remember: bool = False):
         self.problem = problem
         self.settings = settings
         self.sampler = FingerSampler(problem)
-        world = RememberingWorld if remember else World
-        self.world = world(problem.obj, problem.environment, Physics.from_problem(problem), problem, settings.solver)
+        physics = Physics.from_problem(problem)
+        world = RememberingWorld if remember and physics.plane.separable else World
+        self.world = world(problem.obj, problem.environment, physics, problem, settings.solver)
         self.rng = np.random.default_rng(settings.seed if stream == 0 else [settings.seed, stream])
         self.margin_length = mean_distance(problem.obj.vertices)
 
