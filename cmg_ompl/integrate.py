@@ -81,6 +81,14 @@ class World:
         """Environment contacts of the object at pose q (world frame)."""
         return self.env.contacts(self.obj, q)
 
+    def penetrates(self, q: ArrayLike, limit: float) -> bool:
+        """Whether the object at pose q penetrates the obstacles deeper than limit (Environment.penetrates)."""
+        return self.env.penetrates(self.obj, q, limit)
+
+    def swept_penetration(self, q: ArrayLike, xi: ArrayLike, arcs: bool = True, within: float = -math.inf) -> float:
+        """A bound on the object's penetration along q exp(t xi), t in [0, 1] (Environment.swept_penetration)."""
+        return self.env.swept_penetration(self.obj, q, xi, arcs=arcs, within=within)
+
     def solve(self, q: ArrayLike, fingers: Sequence[Finger], contacts: Contacts, modes: Sequence[Mode],
               v_desired: ArrayLike) -> Solution:
         """CLOSEST-FEASIBLE-VEL at pose q: eq. 5 with the fingers fixed and the contacts under `modes`."""
@@ -128,11 +136,29 @@ class World:
 @dataclass(frozen=True, eq=False)
 class RememberingWorld(World):
     """A World that, in a separable plane, solves eq. 5 as its two independent halves and remembers each: the least
-    forces per (pose, fingers, contacts, mode) and the mode's projection of v_d per (pose, contacts, mode, v_d). The
-    same answers as World's; the simplifier, whose aims and placements ask the same halves again, uses it."""
+    forces per (pose, fingers, contacts, mode) and the mode's projection of v_d per (pose, contacts, mode, v_d); and
+    that remembers its geometry: the contacts and the depth answers per pose, the swept bounds per motion. The same
+    answers as World's; the simplifier, whose aims and placements ask the same ones again, uses it."""
 
     _forces: dict = field(default_factory=dict, init=False, repr=False)
     _twists: dict = field(default_factory=dict, init=False, repr=False)
+    _geometry: dict = field(default_factory=dict, init=False, repr=False)
+
+    def contacts(self, q: ArrayLike) -> Contacts:
+        return self._remembered(("contacts", _bytes(q)), super().contacts, q)
+
+    def penetrates(self, q: ArrayLike, limit: float) -> bool:
+        return self._remembered(("penetrates", _bytes(q), limit), super().penetrates, q, limit)
+
+    def swept_penetration(self, q: ArrayLike, xi: ArrayLike, arcs: bool = True, within: float = -math.inf) -> float:
+        return self._remembered(("swept", _bytes(q), _bytes(xi), arcs, within), super().swept_penetration, q, xi,
+                                arcs, within)
+
+    def _remembered(self, key: tuple, answer: Callable, *args):
+        """answer(*args), computed once per key."""
+        if key not in self._geometry:
+            self._geometry[key] = answer(*args)
+        return self._geometry[key]
 
     def solve(self, q: ArrayLike, fingers: Sequence[Finger], contacts: Contacts, modes: Sequence[Mode],
               v_desired: ArrayLike) -> Solution:
@@ -270,12 +296,12 @@ def _clear_inside(world: World, q: np.ndarray, xi: np.ndarray) -> bool:
     parts = [(q, xi)]
     while parts:
         p, part = parts.pop()
-        if (world.env.swept_penetration(world.obj, p, part, arcs=False, within=PENETRATION) <= PENETRATION
-                or world.env.swept_penetration(world.obj, p, part, within=PENETRATION) <= PENETRATION):
+        if (world.swept_penetration(p, part, arcs=False, within=PENETRATION) <= PENETRATION
+                or world.swept_penetration(p, part, within=PENETRATION) <= PENETRATION):
             continue
         half = 0.5 * part
         if world.obj.travel(part) <= LEAF_TRAVEL:
-            if world.env.penetrates(world.obj, se2.step(p, half), PENETRATION):
+            if world.penetrates(se2.step(p, half), PENETRATION):
                 return False
             continue
         parts += [(se2.step(p, half), half), (p, half)]
@@ -288,7 +314,7 @@ def _cut(world: World, q: np.ndarray, v: np.ndarray) -> np.ndarray | None:
     same answer as checking both at every halving, as a motion clear to a pose is clear to every pose before it;
     where it is not (a corner passed before the end's contact), bisection on both."""
     def shallow(p: np.ndarray) -> bool:
-        return not world.env.penetrates(world.obj, p, CUT_PENETRATION)
+        return not world.penetrates(p, CUT_PENETRATION)
 
     end = _furthest(q, v, shallow)
     if end is None or _clear_inside(world, q, se2.body_twist(q, end)):
@@ -413,7 +439,7 @@ def forward_integrate(world: World, q_start: ArrayLike, q_target: ArrayLike, fin
         if stepping.until_closest and _length(desired_twist(q_next, q_target)) >= distance:
             return finish(Stop.RECEDING, contacts)
         stop = None
-        if world.env.penetrates(world.obj, q_next, PENETRATION) or not _clear_inside(world, q, solution.v):
+        if world.penetrates(q_next, PENETRATION) or not _clear_inside(world, q, solution.v):
             q_next = _cut(world, q, solution.v)
             if q_next is None:
                 return finish(Stop.NEW_CONTACT, contacts)

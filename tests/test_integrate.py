@@ -554,8 +554,9 @@ def test_a_path_no_finger_ended_is_the_path_of_every_placement(name):
 
 
 def test_a_remembering_world_gives_the_worlds_answers_asked_twice():
-    """RememberingWorld.solve, hold and mode_velocity equal World's exactly, on first asking and from memory (the poses
-    of P5's plan, every mode, random placements and desired twists, and on the tabletop, where it solves as World)."""
+    """RememberingWorld.solve, hold, mode_velocity and its geometry equal World's exactly, on first asking and from
+    memory (the poses of P5's plan, every mode, random placements and desired twists, and on the tabletop, where it
+    solves as World)."""
     from cmg_ompl import api
     from cmg_ompl.extender import Extender, node_modes
     from cmg_ompl.fingers import FingerSampler
@@ -583,6 +584,15 @@ def test_a_remembering_world_gives_the_worlds_answers_asked_twice():
             contacts = world.contacts(q)
             fingers = sampler.sample(rng, range(problem.fingers.count))
             same(remembering.hold(q, fingers, contacts), world.hold(q, fingers, contacts))
+            xi = rng.normal(0.0, 0.1, 3)
+            for _ in range(2):
+                remembered = remembering.contacts(q)
+                for a, b in zip((remembered.points, remembered.normals, remembered.distances),
+                                (contacts.points, contacts.normals, contacts.distances)):
+                    assert np.array_equal(a, b)
+                for limit in (0.0, PENETRATION):
+                    assert remembering.penetrates(q, limit) == world.penetrates(q, limit)
+                assert remembering.swept_penetration(q, xi) == world.swept_penetration(q, xi)
             for mode in node_modes(Node(q, fingers, contacts)):
                 v = rng.normal(0.0, 0.2, 3)
                 for _ in range(2):
