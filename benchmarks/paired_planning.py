@@ -64,8 +64,8 @@ class Worker:
         time, simplified steps)."""
         self.process.stdin.write(f"{task} {seed} {self.what}\n")
         self.process.stdin.flush()
-        seconds, nodes = json.loads(self.process.stdout.readline())
-        return seconds, nodes
+        seconds, size = json.loads(self.process.stdout.readline())
+        return seconds, size
 
     def close(self) -> None:
         self.process.stdin.close()

@@ -22,8 +22,8 @@ that repeat one cost nothing, and in the vertical plane a motion no finger ended
 (Extender.integrate's paths) and eq. 5's two halves are remembered (RememberingWorld); an integration stops where it
 stops closing on its target; sampled fingers start their chain under the mode they were sampled for; other placements
 are not tried where they could only add a relocation (may_relocate); and a plan at the floor of the counts the paper
-compares (at_floor) is returned at once, whether it came so or a shortcut took it there (the other
-finger options of that aim and the later nodes are not tried). Measurements: docs/simplify.md.
+compares (at_floor) is returned at once, whether it came so or a shortcut took it there (the other finger options of
+that aim and the later nodes are not tried). Measurements: docs/simplify.md.
 """
 
 from __future__ import annotations

@@ -16,13 +16,17 @@ import tomllib
 import numpy as np
 import pytest
 
-from cmg_ompl import se2, variants
+from cmg_ompl import api, se2, variants
 from cmg_ompl import verifier_geometry as vg
 from cmg_ompl.contact_models import PointFinger
-from cmg_ompl.fingers import Finger, fingers_ok
+from cmg_ompl.extender import Extender, node_modes, turn_targets
+from cmg_ompl.fingers import Finger, FingerSampler, fingers_ok
 from cmg_ompl.contacts import Contacts
-from cmg_ompl.integrate import Stepping, Stop, World, _clear_inside, forward_integrate, match_contacts
+from cmg_ompl.integrate import (RememberingWorld, Stepping, Stop, World, _clear_inside, forward_integrate,
+                                match_contacts, with_fingers)
 from cmg_ompl.mechanics import Physics
+from cmg_ompl.settings import Settings
+from cmg_ompl.tree import Node
 
 from cmg_ompl.tolerances import CONTACT_DISTANCE, PENETRATION, PENETRATION_INTERPOLATED
 from cmg_ompl.verifier import interpolation_times
@@ -505,13 +509,6 @@ def test_a_path_no_finger_ended_is_the_path_of_every_placement(name):
     """In the vertical plane with_fingers(path of fingers A, fingers B) is forward_integrate with B, step for step:
     the same poses, contacts, modes and twists and B's own forces (brute force over the poses of a plan, every mode,
     random placement pairs and two targets)."""
-    from cmg_ompl import api
-    from cmg_ompl.extender import Extender, node_modes, turn_targets
-    from cmg_ompl.fingers import FingerSampler
-    from cmg_ompl.integrate import with_fingers
-    from cmg_ompl.settings import Settings
-    from cmg_ompl.tree import Node
-
     problem = load_benchmark(name)
     steps = api.plan(problem, seed=0, simplify=False, restarts=False).trajectory.steps
     extender = Extender(problem, Settings().validated())
@@ -557,13 +554,6 @@ def test_a_remembering_world_gives_the_worlds_answers_asked_twice():
     """RememberingWorld.solve, hold, mode_velocity and its geometry equal World's exactly, on first asking and from
     memory (the poses of P5's plan, every mode, random placements and desired twists, and on the tabletop, where it
     solves as World)."""
-    from cmg_ompl import api
-    from cmg_ompl.extender import Extender, node_modes
-    from cmg_ompl.fingers import FingerSampler
-    from cmg_ompl.integrate import RememberingWorld
-    from cmg_ompl.settings import Settings
-    from cmg_ompl.tree import Node
-
     def same(x, y):
         assert x.feasible == y.feasible
         for a, b in ((x.v, y.v), (x.finger_forces, y.finger_forces), (x.env_forces, y.env_forces)):
